@@ -1,0 +1,1 @@
+//! On-robot CAN control loop (filled by the bus issue).

@@ -1,0 +1,1 @@
+//! DQN-family trainer on libtorch (filled by the trainer issue).
