@@ -1,7 +1,7 @@
 //! Action index -> body twist (v, omega) -> left/right wheel velocities (`SPEC.md` section 1),
 //! saturated to the robot's limits whatever the model says.
 //!
-//! The simulator drives the robot with [`WheelCommand::twist`] of the saturated command, so the
+//! The simulator drives the robot with [`RobotLimits::twist`] of the saturated command, so the
 //! trainer, the evaluator and the robot on the bus all move the robot the same way.
 
 /// Number of discrete actions (paper Table 1).
@@ -158,11 +158,20 @@ mod tests {
 
     #[test]
     fn anything_is_within_limits() {
-        for &(v, w) in &[(100.0, 0.0), (-3.0, 50.0), (0.0, -1e9), (f32::NAN, 1.0), (1.0, f32::INFINITY)] {
+        for &(v, w) in &[
+            (100.0, 0.0),
+            (-3.0, 50.0),
+            (0.0, -1e9),
+            (f32::NAN, 1.0),
+            (1.0, f32::INFINITY),
+        ] {
             let c = R.wheels(v, w);
             assert!(c.left.abs() <= R.max_wheel_speed && c.right.abs() <= R.max_wheel_speed);
         }
         assert_eq!(R.command(&ActionTable::PAPER, 5), WheelCommand::STOP);
-        assert_eq!(R.command(&ActionTable::PAPER, usize::MAX), WheelCommand::STOP);
+        assert_eq!(
+            R.command(&ActionTable::PAPER, usize::MAX),
+            WheelCommand::STOP
+        );
     }
 }

@@ -4,7 +4,15 @@
 #![forbid(unsafe_code)]
 
 pub mod action;
+pub mod can;
+pub mod model;
+pub mod net;
+pub mod quant;
 pub mod state;
+#[cfg(feature = "writer")]
+pub mod writer;
 
 pub use action::{ActionTable, N_ACTIONS, RobotLimits, WheelCommand};
-pub use state::{LidarLimits, Pose, STATE_LEN, N_RAYS, assemble_state};
+pub use model::{Model, ModelError};
+pub use net::{FloatHead, FloatNetwork, HeadKind, Inference, Normalisation};
+pub use state::{LidarLimits, N_RAYS, Pose, STATE_LEN, assemble_state};

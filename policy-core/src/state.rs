@@ -141,7 +141,11 @@ mod tests {
         ranges[5] = 0.4;
         ranges[9] = 0.4; // tie: first index wins
         ranges[3] = f32::NAN; // cleaned to 3.5
-        let pose = Pose { x: 1.0, y: 1.0, yaw: FRAC_PI_2 };
+        let pose = Pose {
+            x: 1.0,
+            y: 1.0,
+            yaw: FRAC_PI_2,
+        };
         // Goal straight to the robot's left (world -x from a robot facing +y).
         let s = assemble_state(&ranges, pose, (0.0, 1.0), &L);
         assert_eq!(s[3], 3.5);
@@ -171,7 +175,11 @@ mod tests {
     #[test]
     fn non_finite_pose_never_yields_nan() {
         let ranges = [3.5f32; N_RAYS];
-        let pose = Pose { x: f32::NAN, y: 0.0, yaw: f32::INFINITY };
+        let pose = Pose {
+            x: f32::NAN,
+            y: 0.0,
+            yaw: f32::INFINITY,
+        };
         let s = assemble_state(&ranges, pose, (1.0, 1.0), &L);
         assert!(s.iter().all(|v| v.is_finite()));
     }

@@ -1,0 +1,74 @@
+//! ns per full inference on the host: state assembly from 24 raw ranges, pose and goal, the
+//! network, argmax; f32 reference and int8 model. Figures go into docs/PERFORMANCE.md.
+//!
+//! `cargo bench -p policy-core --bench inference -- --warm-up-time 1 --measurement-time 3`
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use std::hint::black_box;
+
+use common::{Rng, norm, random_states, trained_looking};
+use criterion::{Criterion, criterion_group, criterion_main};
+use policy_core::net::HeadKind;
+use policy_core::writer::{ModelMeta, write_model};
+use policy_core::{ActionTable, LidarLimits, Model, N_RAYS, Pose, assemble_state};
+
+fn inference(c: &mut Criterion) {
+    let meta = ModelMeta {
+        actions: ActionTable::PAPER,
+        control_period: 0.2,
+        provenance: "bench",
+    };
+    let mut rng = Rng::new(1);
+    let ranges: Vec<[f32; N_RAYS]> = (0..64)
+        .map(|_| core::array::from_fn(|_| rng.uniform(0.0, 4.0)))
+        .collect();
+    let pose = Pose {
+        x: 0.3,
+        y: -0.2,
+        yaw: 0.7,
+    };
+    let goal = (1.2, 0.6);
+    let mut group = c.benchmark_group("inference");
+    for kind in [HeadKind::Dueling, HeadKind::Plain] {
+        let net = trained_looking(&mut Rng::new(2), kind);
+        let bytes = write_model(&net, &norm(), &random_states(3, 1000), &meta).unwrap();
+        let model = Model::from_bytes(&bytes).unwrap();
+        let n = norm();
+        let mut i = 0;
+        group.bench_function(format!("f32/{kind:?}"), |b| {
+            b.iter(|| {
+                i = (i + 1) % ranges.len();
+                let s = assemble_state(
+                    black_box(&ranges[i]),
+                    black_box(pose),
+                    goal,
+                    &LidarLimits::LDS01,
+                );
+                net.infer(&n, &s).action
+            })
+        });
+        group.bench_function(format!("int8/{kind:?}"), |b| {
+            b.iter(|| {
+                i = (i + 1) % ranges.len();
+                let s = assemble_state(
+                    black_box(&ranges[i]),
+                    black_box(pose),
+                    goal,
+                    &LidarLimits::LDS01,
+                );
+                model.infer(&s).action
+            })
+        });
+    }
+    group.bench_function("load/from_bytes", |b| {
+        let net = trained_looking(&mut Rng::new(2), HeadKind::Dueling);
+        let bytes = write_model(&net, &norm(), &random_states(3, 1000), &meta).unwrap();
+        b.iter(|| Model::from_bytes(black_box(&bytes)).is_ok())
+    });
+    group.finish();
+}
+
+criterion_group!(benches, inference);
+criterion_main!(benches);
