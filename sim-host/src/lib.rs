@@ -1,1 +1,16 @@
-//! TurtleBot3 world in Rapier 2D (filled by the sim-host issue).
+#![doc = include_str!("../README.md")]
+#![deny(missing_docs)]
+#![forbid(unsafe_code)]
+
+pub mod bench;
+pub mod env;
+pub mod goals;
+pub mod render;
+pub mod reward;
+pub mod scenario;
+pub mod vec_env;
+pub mod world;
+
+pub use env::{Env, EnvParams, Observation, RewardTerms, Step, StepInfo, integrate_unicycle};
+pub use scenario::{GoalRule, Motion, Obstacle, Scenario, ScenarioError, Wall, load_scenario};
+pub use vec_env::VecEnv;

@@ -1,0 +1,431 @@
+//! The environment: one robot in one scenario, stepped one control period at a time.
+//!
+//! # One step ([`Env::step`])
+//! 1. The action index becomes the saturated wheel command of policy-core
+//!    (`RobotLimits::command`), and that command the body twist (v, omega) (`RobotLimits::twist`);
+//!    an index outside the table is a stop. The robot moves as a unicycle holding (v, omega) for
+//!    `control_period`, integrated exactly (closed-form circular arc, in f64).
+//! 2. The clock advances by `control_period`; obstacles move to the new time.
+//! 3. The LIDAR casts 24 rays from the robot's centre; Gaussian noise (sd `lidar_noise_sd`) is added
+//!    to the rays that hit something; a ray with no hit within `range_max` reads `range_max`.
+//! 4. The 28-value state is built by policy-core's `assemble_state` (the robot's code), which also
+//!    applies the range cleaning rule.
+//! 5. Collision: `d_o < collision_distance`, `d_o` the minimum of the cleaned, noisy ranges in the
+//!    state (SPEC section 3, ROBOTIS stages 2-4). Goal: `d_g < goal_radius`, only if no collision.
+//! 6. Reward (paper Eq. 15, piecewise): collision -> `collision_reward`; goal -> `goal_reward`;
+//!    otherwise `yaw_scale * r_yaw(a) * r_d + r_ob`. [`RewardTerms`] holds the terms, and always
+//!    `reward == yaw_scale * yaw * distance + obstacle + terminal` (on a collision or goal step the
+//!    shaping terms are 0 and `terminal` holds the whole reward).
+//! 7. On a goal the next goal is drawn (scenario rule), `d_start` becomes the distance from the robot
+//!    to it, and the episode goes on: the returned observation already shows the new goal.
+//! 8. `terminated` = collision; `truncated` = the step count reached `max_steps` without a collision.
+
+use policy_core::action::{ActionTable, N_ACTIONS, RobotLimits, WheelCommand};
+use policy_core::state::{
+    IDX_GOAL_BEARING, IDX_GOAL_DISTANCE, IDX_MIN_RANGE, LidarLimits, N_RAYS, Pose, STATE_LEN,
+    assemble_state, wrap_angle,
+};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::goals::GoalSpawner;
+use crate::reward::{distance_rate, yaw_reward};
+use crate::scenario::Scenario;
+use crate::world::{MIN_HIT, World, gaussian_pair};
+
+/// The random generator of an environment: every draw (noise, goals, obstacle headings) comes
+/// from this one generator, seeded by [`Env::reset`].
+pub type EnvRng = ChaCha8Rng;
+
+/// Parameters of an environment that are not part of the scenario. Every default is from SPEC.md.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EnvParams {
+    /// Steps per episode before truncation. Default 500: paper Sec. 5.1 / SPEC section 4.
+    pub max_steps: u32,
+    /// Simulated time per step (s). Default 0.2: one action per LDS-01 scan at 5 Hz, SPEC section 1.
+    pub control_period: f32,
+    /// LIDAR range limits. Default 0.12 to 3.5 m: LDS-01 datasheet, SPEC section 1.
+    pub lidar: LidarLimits,
+    /// Standard deviation of the Gaussian range noise (m), added to rays that hit. Default 0.01:
+    /// SPEC section 1 (the ROBOTIS Gazebo LDS-01 model). 0 turns it off.
+    pub lidar_noise_sd: f32,
+    /// The discrete actions. Default: paper Table 1 (0.15 m/s; -1.5, -0.75, 0, 0.75, 1.5 rad/s).
+    pub actions: ActionTable,
+    /// Wheel geometry and saturation. Default: TurtleBot3 Burger, SPEC section 1 / policy-core.
+    pub robot: RobotLimits,
+    /// Radius of the robot's disc (m). Default 0.105: TurtleBot3 Burger, SPEC section 1.
+    pub robot_radius: f32,
+    /// Factor of the shaped step reward `yaw_scale * r_yaw * r_d`. Default 5: paper Eq. 14.
+    pub yaw_scale: f32,
+    /// Reward of a step that reaches the goal. Default 500: paper Eq. 15 (ROBOTIS stage 4 used 1000).
+    pub goal_reward: f32,
+    /// Reward of a collision step. Default -1000: paper Eq. 15 (ROBOTIS stage 4 used -500).
+    pub collision_reward: f32,
+    /// Obstacle term `r_ob` when `d_o < obstacle_distance`. Default -5: paper Eq. 13.
+    pub obstacle_reward: f32,
+    /// Distance (m) under which the obstacle term applies. Default 0.5: paper Eq. 13.
+    pub obstacle_distance: f32,
+    /// The goal is reached when `d_g` is below this (m). Default 0.2: ROBOTIS, SPEC section 3.
+    pub goal_radius: f32,
+    /// A collision is `d_o` below this (m). Default 0.15: ROBOTIS stages 2-4, SPEC section 3.
+    pub collision_distance: f32,
+}
+
+impl Default for EnvParams {
+    fn default() -> Self {
+        Self {
+            max_steps: 500,
+            control_period: 0.2,
+            lidar: LidarLimits::LDS01,
+            lidar_noise_sd: 0.01,
+            actions: ActionTable::PAPER,
+            robot: RobotLimits::BURGER,
+            robot_radius: 0.105,
+            yaw_scale: 5.0,
+            goal_reward: 500.0,
+            collision_reward: -1000.0,
+            obstacle_reward: -5.0,
+            obstacle_distance: 0.5,
+            goal_radius: 0.2,
+            collision_distance: 0.15,
+        }
+    }
+}
+
+/// What the robot sees after a reset or a step.
+#[derive(Clone, Debug)]
+pub struct Observation {
+    /// The 28-value state of paper Eq. 10 (raw, not normalised), built by `assemble_state`.
+    pub state: [f32; STATE_LEN],
+    /// The LIDAR's ranges before the cleaning rule (m): what the sensor would put on the bus.
+    pub ranges: [f32; N_RAYS],
+    /// The robot's pose.
+    pub pose: Pose,
+    /// The current goal (m).
+    pub goal: (f32, f32),
+    /// Simulated time since the reset (s).
+    pub time: f32,
+}
+
+/// The reward's terms: `reward == yaw_scale * yaw * distance + obstacle + terminal` (yaw_scale 5 by
+/// default). On a collision or goal step `yaw`, `distance` and `obstacle` are 0 and `terminal` is
+/// the whole reward (paper Eq. 15 replaces the shaped reward).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RewardTerms {
+    /// `r_yaw(a)` of paper Eq. 11, in [-1, 1].
+    pub yaw: f32,
+    /// `r_d = 2^(d_g / d_start)` of paper Eq. 12.
+    pub distance: f32,
+    /// `r_ob` of paper Eq. 13 (0 or `obstacle_reward`).
+    pub obstacle: f32,
+    /// `goal_reward` or `collision_reward` on such a step, else 0.
+    pub terminal: f32,
+}
+
+/// Details of one step.
+#[derive(Clone, Debug)]
+pub struct StepInfo {
+    /// The goal was reached this step (a new goal is in `Step::obs`).
+    pub goal_reached: bool,
+    /// The robot collided this step (`terminated`).
+    pub collision: bool,
+    /// Distance to the goal the reward was computed for (m): the goal reached, on a goal step.
+    pub distance: f32,
+    /// The robot's pose after the step.
+    pub pose: Pose,
+    /// The reward's terms.
+    pub terms: RewardTerms,
+    /// Steps taken in this episode, this one included (1 after the first step).
+    pub step: u32,
+    /// Goals reached so far in this episode, this step included.
+    pub goals: u32,
+}
+
+/// The result of one step.
+#[derive(Clone, Debug)]
+pub struct Step {
+    /// The observation after the step.
+    pub obs: Observation,
+    /// The reward.
+    pub reward: f32,
+    /// The episode ended in a terminal state (a collision).
+    pub terminated: bool,
+    /// The episode hit its step limit (not a terminal state: bootstrap through it).
+    pub truncated: bool,
+    /// Details.
+    pub info: StepInfo,
+}
+
+/// One TurtleBot3 in one scenario.
+#[derive(Clone, Debug)]
+pub struct Env {
+    scenario: Scenario,
+    params: EnvParams,
+    world: World,
+    spawner: GoalSpawner,
+    rng: EnvRng,
+    /// Saturated angular velocity of each action (rad/s), to pick the yaw term of a raw command.
+    action_omegas: [f32; N_ACTIONS],
+    pose: Pose,
+    goal: [f32; 2],
+    d_start: f32,
+    steps: u32,
+    goals_reached: u32,
+    ranges: [f32; N_RAYS],
+    state: [f32; STATE_LEN],
+}
+
+impl Env {
+    /// An environment for `scenario`, already reset with seed 0.
+    pub fn new(scenario: Scenario, params: EnvParams) -> Env {
+        let world = World::new(&scenario, params.robot_radius);
+        let spawner = GoalSpawner::new(&scenario.goals, &scenario.obstacles);
+        let action_omegas = core::array::from_fn(|i| {
+            params
+                .robot
+                .twist(params.robot.command(&params.actions, i))
+                .1
+        });
+        let mut env = Env {
+            pose: scenario.robot.start,
+            scenario,
+            params,
+            world,
+            spawner,
+            rng: EnvRng::seed_from_u64(0),
+            action_omegas,
+            goal: [0.0; 2],
+            d_start: 0.0,
+            steps: 0,
+            goals_reached: 0,
+            ranges: [0.0; N_RAYS],
+            state: [0.0; STATE_LEN],
+        };
+        env.reset(0);
+        env
+    }
+
+    /// Starts a fresh episode: reseeds the generator with `seed`, puts the robot at the start pose,
+    /// the obstacles at their start positions and the first goal in place.
+    pub fn reset(&mut self, seed: u64) -> Observation {
+        self.rng = EnvRng::seed_from_u64(seed);
+        self.steps = 0;
+        self.goals_reached = 0;
+        self.pose = self.scenario.robot.start;
+        self.world.reset(&mut self.rng);
+        self.world.set_robot_pose(self.pose);
+        self.goal = self.spawner.first();
+        self.d_start = self.goal_distance();
+        self.sense();
+        self.observation()
+    }
+
+    /// One control period with action `action` (0..5, paper Table 1); out of range is a stop.
+    pub fn step(&mut self, action: usize) -> Step {
+        if action >= N_ACTIONS {
+            return self.step_command(WheelCommand::STOP);
+        }
+        let cmd = self.params.robot.command(&self.params.actions, action);
+        self.step_inner(cmd, action)
+    }
+
+    /// One control period with wheel velocities `cmd` (rad/s), saturated like an action's (for the
+    /// robot on the bus). The yaw term uses the action whose angular velocity is nearest.
+    pub fn step_command(&mut self, cmd: WheelCommand) -> Step {
+        let r = &self.params.robot;
+        let within = |x: f32| x.is_finite() && x.abs() <= r.max_wheel_speed;
+        // A command within the limits is used as given (so an action's own command moves the robot
+        // bit for bit like the action); anything else goes through the saturation of policy-core.
+        let cmd = if within(cmd.left) && within(cmd.right) {
+            cmd
+        } else {
+            let (v, w) = r.twist(cmd);
+            r.wheels(v, w)
+        };
+        let w = r.twist(cmd).1;
+        let mut nearest = 0;
+        for (i, wi) in self.action_omegas.iter().enumerate() {
+            if (wi - w).abs() < (self.action_omegas[nearest] - w).abs() {
+                nearest = i;
+            }
+        }
+        self.step_inner(cmd, nearest)
+    }
+
+    fn step_inner(&mut self, cmd: WheelCommand, yaw_action: usize) -> Step {
+        let p = &self.params;
+        let (v, w) = p.robot.twist(cmd);
+        self.pose = integrate_unicycle(self.pose, v, w, p.control_period);
+        self.steps += 1;
+        let time = self.steps as f64 * p.control_period as f64;
+        self.world.advance(time, p.control_period, &mut self.rng);
+        self.world.set_robot_pose(self.pose);
+        self.sense();
+
+        let p = &self.params;
+        let d_g = self.state[IDX_GOAL_DISTANCE];
+        let d_o = self.state[IDX_MIN_RANGE];
+        let collision = d_o < p.collision_distance;
+        let goal_reached = !collision && d_g < p.goal_radius;
+        let terms = if collision {
+            RewardTerms {
+                terminal: p.collision_reward,
+                ..RewardTerms::default()
+            }
+        } else if goal_reached {
+            RewardTerms {
+                terminal: p.goal_reward,
+                ..RewardTerms::default()
+            }
+        } else {
+            RewardTerms {
+                yaw: yaw_reward(self.state[IDX_GOAL_BEARING], yaw_action),
+                distance: distance_rate(d_g, self.d_start),
+                obstacle: if d_o < p.obstacle_distance {
+                    p.obstacle_reward
+                } else {
+                    0.0
+                },
+                terminal: 0.0,
+            }
+        };
+        let reward = p.yaw_scale * terms.yaw * terms.distance + terms.obstacle + terms.terminal;
+        if goal_reached {
+            self.goals_reached += 1;
+            self.goal = self.spawner.respawn(self.goal, &mut self.rng);
+            self.d_start = self.goal_distance();
+            self.state = assemble_state(
+                &self.ranges,
+                self.pose,
+                (self.goal[0], self.goal[1]),
+                &self.params.lidar,
+            );
+        }
+        Step {
+            obs: self.observation(),
+            reward,
+            terminated: collision,
+            truncated: !collision && self.steps >= self.params.max_steps,
+            info: StepInfo {
+                goal_reached,
+                collision,
+                distance: d_g,
+                pose: self.pose,
+                terms,
+                step: self.steps,
+                goals: self.goals_reached,
+            },
+        }
+    }
+
+    /// Casts the LIDAR (with noise) and rebuilds the state.
+    fn sense(&mut self) {
+        let lidar = self.params.lidar;
+        let hits = self
+            .world
+            .cast_rays(self.pose, lidar.range_max, &mut self.ranges);
+        let sd = self.params.lidar_noise_sd;
+        if sd > 0.0 {
+            for i in (0..N_RAYS).step_by(2) {
+                let (a, b) = gaussian_pair(&mut self.rng);
+                // Noise never turns a hit into a non-positive range (which would read as "no return").
+                if hits[i] {
+                    self.ranges[i] = (self.ranges[i] + sd * a).max(MIN_HIT);
+                }
+                if i + 1 < N_RAYS && hits[i + 1] {
+                    self.ranges[i + 1] = (self.ranges[i + 1] + sd * b).max(MIN_HIT);
+                }
+            }
+        }
+        self.state = assemble_state(
+            &self.ranges,
+            self.pose,
+            (self.goal[0], self.goal[1]),
+            &lidar,
+        );
+    }
+
+    fn goal_distance(&self) -> f32 {
+        (self.goal[0] - self.pose.x).hypot(self.goal[1] - self.pose.y)
+    }
+
+    /// The current observation.
+    pub fn observation(&self) -> Observation {
+        Observation {
+            state: self.state,
+            ranges: self.ranges,
+            pose: self.pose,
+            goal: (self.goal[0], self.goal[1]),
+            time: (self.steps as f64 * self.params.control_period as f64) as f32,
+        }
+    }
+
+    /// Puts the robot at `pose` (no time passes, nothing else moves) and senses again. Reads noise
+    /// from the generator like a step. For tests, pictures and hand-made starts.
+    pub fn set_pose(&mut self, pose: Pose) -> Observation {
+        self.pose = Pose {
+            yaw: wrap_angle(pose.yaw),
+            ..pose
+        };
+        self.world.set_robot_pose(self.pose);
+        self.sense();
+        self.observation()
+    }
+
+    /// Replaces the current goal (m); `d_start` becomes the distance from the robot to it.
+    pub fn set_goal(&mut self, goal: (f32, f32)) -> Observation {
+        self.goal = [goal.0, goal.1];
+        self.d_start = self.goal_distance();
+        self.state = assemble_state(&self.ranges, self.pose, goal, &self.params.lidar);
+        self.observation()
+    }
+
+    /// The scenario.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &EnvParams {
+        &self.params
+    }
+
+    /// The world (colliders, obstacle positions, LIDAR).
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// Distance to the current goal when it was spawned (m), the denominator of `r_d`.
+    pub fn d_start(&self) -> f32 {
+        self.d_start
+    }
+
+    /// Steps taken in this episode.
+    pub fn steps(&self) -> u32 {
+        self.steps
+    }
+}
+
+/// The pose after holding body twist (`v` m/s, `w` rad/s) for `dt` s from `pose`: the exact
+/// unicycle solution (a circular arc, or a straight line when `w` is 0), computed in f64.
+pub fn integrate_unicycle(pose: Pose, v: f32, w: f32, dt: f32) -> Pose {
+    let (x, y, yaw) = (pose.x as f64, pose.y as f64, pose.yaw as f64);
+    let (v, w, dt) = (v as f64, w as f64, dt as f64);
+    let yaw1 = yaw + w * dt;
+    let (x1, y1) = if w.abs() < 1e-9 {
+        (x + v * dt * yaw.cos(), y + v * dt * yaw.sin())
+    } else {
+        let r = v / w;
+        (
+            x + r * (yaw1.sin() - yaw.sin()),
+            y - r * (yaw1.cos() - yaw.cos()),
+        )
+    };
+    Pose {
+        x: x1 as f32,
+        y: y1 as f32,
+        yaw: wrap_angle(yaw1 as f32),
+    }
+}

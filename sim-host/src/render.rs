@@ -1,0 +1,696 @@
+//! Pictures of a scenario (`sim-host render`): walls, obstacles and how they move, goal spots, the
+//! LIDAR rays from the start pose, and optionally robot paths read from a trajectory CSV
+//! (format: the crate README, section "Trajectory CSV").
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::element::DashedPathElement;
+use plotters::prelude::*;
+use policy_core::state::{N_RAYS, Pose};
+
+use crate::env::{EnvParams, Observation, Step};
+use crate::goals::admissible_grid;
+use crate::scenario::{GoalRule, Motion, Scenario, wall_corners};
+use crate::world::World;
+
+/// Why a picture or a trajectory could not be made.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RenderError {
+    /// The trajectory file could not be read.
+    #[error("cannot read trajectory: {0}")]
+    TrajectoryIo(#[from] std::io::Error),
+    /// The trajectory CSV is malformed.
+    #[error("trajectory CSV line {line}: {message}")]
+    TrajectoryFormat {
+        /// 1-based line.
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// plotters failed (font, encoder, file).
+    #[error("drawing failed: {0}")]
+    Draw(String),
+}
+
+fn draw_err<E: std::fmt::Display>(e: E) -> RenderError {
+    RenderError::Draw(e.to_string())
+}
+
+/// One row of a trajectory CSV.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrajectoryPoint {
+    /// Step index within the episode.
+    pub step: u64,
+    /// Robot x (m).
+    pub x: f32,
+    /// Robot y (m).
+    pub y: f32,
+    /// Robot yaw (rad).
+    pub yaw: f32,
+    /// The goal at that step (m), when the file has `goal_x`, `goal_y`.
+    pub goal: Option<(f32, f32)>,
+}
+
+/// A trajectory CSV: the points of each episode, in file order, keyed by episode number.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Trajectory {
+    /// Episode number -> its points.
+    pub episodes: BTreeMap<u64, Vec<TrajectoryPoint>>,
+}
+
+/// Parses trajectory CSV text (header row with at least `episode,step,x,y,yaw`; optional
+/// `goal_x,goal_y`; other columns ignored; no quoting).
+pub fn parse_trajectory(text: &str) -> Result<Trajectory, RenderError> {
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let Some((_, header)) = lines.next() else {
+        return Err(RenderError::TrajectoryFormat {
+            line: 1,
+            message: "empty file: expected a header with episode,step,x,y,yaw".into(),
+        });
+    };
+    let names: Vec<&str> = header.split(',').map(str::trim).collect();
+    let col = |n: &str| names.iter().position(|c| *c == n);
+    let mut need = [0usize; 5];
+    for (slot, n) in need.iter_mut().zip(["episode", "step", "x", "y", "yaw"]) {
+        *slot = col(n).ok_or_else(|| RenderError::TrajectoryFormat {
+            line: 1,
+            message: format!("header has no `{n}` column (need episode,step,x,y,yaw)"),
+        })?;
+    }
+    let goal_cols = col("goal_x").zip(col("goal_y"));
+    let mut traj = Trajectory::default();
+    for (i, line) in lines {
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        let get = |c: usize| -> Result<f64, RenderError> {
+            let s = fields.get(c).ok_or_else(|| RenderError::TrajectoryFormat {
+                line: i + 1,
+                message: format!("{} fields, header has {}", fields.len(), names.len()),
+            })?;
+            s.parse::<f64>().map_err(|_| RenderError::TrajectoryFormat {
+                line: i + 1,
+                message: format!("column `{}`: `{s}` is not a number", names[c]),
+            })
+        };
+        let episode = get(need[0])?;
+        let step = get(need[1])?;
+        if episode < 0.0 || episode.fract() != 0.0 || step < 0.0 || step.fract() != 0.0 {
+            return Err(RenderError::TrajectoryFormat {
+                line: i + 1,
+                message: "episode and step must be non-negative integers".into(),
+            });
+        }
+        let goal = match goal_cols {
+            Some((gx, gy)) => Some((get(gx)? as f32, get(gy)? as f32)),
+            None => None,
+        };
+        traj.episodes
+            .entry(episode as u64)
+            .or_default()
+            .push(TrajectoryPoint {
+                step: step as u64,
+                x: get(need[2])? as f32,
+                y: get(need[3])? as f32,
+                yaw: get(need[4])? as f32,
+                goal,
+            });
+    }
+    Ok(traj)
+}
+
+/// Header of the trajectory CSV written by [`trajectory_start_row`] and [`trajectory_row`].
+pub const TRAJECTORY_HEADER: &str =
+    "episode,step,x,y,yaw,goal_x,goal_y,reward,terminated,truncated,goal_reached";
+
+/// The row (no newline) of an episode's reset observation: step 0, reward 0.
+pub fn trajectory_start_row(episode: u64, obs: &Observation) -> String {
+    let p = obs.pose;
+    format!(
+        "{episode},0,{},{},{},{},{},0,0,0,0",
+        p.x, p.y, p.yaw, obs.goal.0, obs.goal.1
+    )
+}
+
+/// The row (no newline) of one step of an episode; `step` column = `step.info.step` (1 after the
+/// first step). Booleans are written 0/1.
+pub fn trajectory_row(episode: u64, step: &Step) -> String {
+    let (p, g) = (step.obs.pose, step.obs.goal);
+    format!(
+        "{episode},{},{},{},{},{},{},{},{},{},{}",
+        step.info.step,
+        p.x,
+        p.y,
+        p.yaw,
+        g.0,
+        g.1,
+        step.reward,
+        u8::from(step.terminated),
+        u8::from(step.truncated),
+        u8::from(step.info.goal_reached)
+    )
+}
+
+/// Reads a trajectory CSV file.
+pub fn read_trajectory(path: &Path) -> Result<Trajectory, RenderError> {
+    parse_trajectory(&std::fs::read_to_string(path)?)
+}
+
+const WALL: RGBColor = RGBColor(90, 90, 90);
+const CYL_STATIC: RGBColor = RGBColor(70, 110, 180);
+const CYL_ORBIT: RGBColor = RGBColor(40, 150, 200);
+const CYL_WALK: RGBColor = RGBColor(230, 130, 30);
+const GOAL: RGBColor = RGBColor(30, 150, 60);
+const RAY: RGBColor = RGBColor(220, 40, 40);
+const ROBOT: RGBColor = RGBColor(20, 20, 20);
+const TRAJ_GOAL: RGBColor = RGBColor(200, 0, 160);
+/// Episode paths: none of them the rays' red, the goals' green or the cylinders' blues.
+const PATH_COLORS: [RGBColor; 8] = [
+    RGBColor(110, 40, 190),
+    RGBColor(200, 110, 0),
+    RGBColor(0, 120, 120),
+    RGBColor(140, 70, 30),
+    RGBColor(120, 120, 0),
+    RGBColor(230, 60, 150),
+    RGBColor(60, 60, 60),
+    RGBColor(0, 80, 200),
+];
+
+fn circle_pts(c: (f32, f32), r: f32, n: usize) -> Vec<(f32, f32)> {
+    (0..n)
+        .map(|k| {
+            let a = k as f32 * core::f32::consts::TAU / n as f32;
+            (c.0 + r * a.cos(), c.1 + r * a.sin())
+        })
+        .collect()
+}
+
+/// A polyline or polygon in metres.
+type Points = Vec<(f32, f32)>;
+
+/// A small arrow from `from` along unit direction `dir`, `len` long (m): its shaft and its head.
+fn arrow(from: (f32, f32), dir: (f32, f32), len: f32) -> (Points, Points) {
+    let tip = (from.0 + dir.0 * len, from.1 + dir.1 * len);
+    let head = 0.35 * len.min(0.2);
+    let back = (tip.0 - dir.0 * head, tip.1 - dir.1 * head);
+    let n = (-dir.1, dir.0);
+    (
+        vec![from, back],
+        vec![
+            tip,
+            (back.0 + n.0 * head * 0.5, back.1 + n.1 * head * 0.5),
+            (back.0 - n.0 * head * 0.5, back.1 - n.1 * head * 0.5),
+        ],
+    )
+}
+
+/// One legend entry: how to draw its symbol, and its text.
+enum Symbol {
+    Fill(RGBColor),
+    Ring(RGBColor),
+    Line(RGBColor),
+    Dot(RGBColor),
+    Cross(RGBColor),
+    Triangle(RGBColor),
+    /// A scale bar this many pixels long.
+    Scale(i32),
+}
+
+/// Draws `scenario` (and `trajectory`, if any) to a PNG of `size` x `size` pixels of map plus a
+/// legend panel on the right.
+pub fn render(
+    scenario: &Scenario,
+    params: &EnvParams,
+    trajectory: Option<&Trajectory>,
+    out: &Path,
+    size: u32,
+) -> Result<(), RenderError> {
+    let size = size.max(300);
+    // Wide enough for the legend's longest line at the legend's font size (size / 55).
+    let panel = (size * 2 / 5).max((size / 55).max(10) * 26);
+    let root = BitMapBackend::new(out, (size + panel, size)).into_drawing_area();
+    root.fill(&WHITE).map_err(draw_err)?;
+    let (map_area, legend_area) = root.split_horizontally(size);
+    let legend = draw_map(&map_area, scenario, params, trajectory)?;
+    draw_legend(&legend_area, scenario, trajectory, &legend, size)?;
+    root.present().map_err(draw_err)?;
+    Ok(())
+}
+
+fn draw_map(
+    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+    scenario: &Scenario,
+    params: &EnvParams,
+    trajectory: Option<&Trajectory>,
+) -> Result<Vec<(Symbol, String)>, RenderError> {
+    let (x0, y0, x1, y1) = scenario.bounds();
+    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    let half = 0.5 * (x1 - x0).max(y1 - y0) + 0.15;
+    let font = (size_font(area), 0);
+    let label_area = font.0 * 3;
+    let mut chart = ChartBuilder::on(area)
+        .margin(font.0)
+        .x_label_area_size(label_area)
+        .y_label_area_size(label_area)
+        .build_cartesian_2d((cx - half)..(cx + half), (cy - half)..(cy + half))
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .x_labels(11)
+        .y_labels(11)
+        .label_style(("sans-serif", font.0))
+        .axis_desc_style(("sans-serif", font.0 + 2))
+        .light_line_style(TRANSPARENT)
+        .bold_line_style(RGBColor(225, 225, 225))
+        .x_label_formatter(&|v| format!("{v:.1}"))
+        .y_label_formatter(&|v| format!("{v:.1}"))
+        .draw()
+        .map_err(draw_err)?;
+    let mut legend = Vec::new();
+
+    // Walls.
+    chart
+        .draw_series(scenario.walls.iter().map(|w| {
+            Polygon::new(
+                wall_corners(w)
+                    .iter()
+                    .map(|c| (c[0], c[1]))
+                    .collect::<Vec<_>>(),
+                WALL.filled(),
+            )
+        }))
+        .map_err(draw_err)?;
+    legend.push((Symbol::Fill(WALL), "wall".to_string()));
+
+    // Goal spots.
+    match &scenario.goals {
+        GoalRule::Grid { first, .. } => {
+            let pts = admissible_grid(&scenario.goals, &scenario.obstacles);
+            chart
+                .draw_series(
+                    pts.iter()
+                        .map(|p| Circle::new((p[0], p[1]), 2, GOAL.mix(0.45).filled())),
+                )
+                .map_err(draw_err)?;
+            legend.push((Symbol::Dot(GOAL), "possible goal (grid rule)".into()));
+            chart
+                .draw_series([Circle::new((first[0], first[1]), 9, GOAL.stroke_width(3))])
+                .map_err(draw_err)?;
+            legend.push((Symbol::Ring(GOAL), "first goal".into()));
+        }
+        GoalRule::List { x, y, first_index } => {
+            let fs = font.0 - 2;
+            for (i, (&gx, &gy)) in x.iter().zip(y).enumerate() {
+                let w = if i == *first_index { 3 } else { 2 };
+                chart
+                    .draw_series([Circle::new((gx, gy), 9, GOAL.stroke_width(w))])
+                    .map_err(draw_err)?;
+                chart
+                    .draw_series([Text::new(
+                        format!("{i}"),
+                        (gx + 0.07, gy + 0.07),
+                        ("sans-serif", fs).into_font().color(&GOAL),
+                    )])
+                    .map_err(draw_err)?;
+            }
+            legend.push((
+                Symbol::Ring(GOAL),
+                format!("goal list (number = index, first {first_index})"),
+            ));
+        }
+    }
+
+    // Obstacles and their motion.
+    let mut kinds = [false; 3];
+    for o in &scenario.obstacles {
+        let c = (o.center[0], o.center[1]);
+        let (color, k) = match o.motion {
+            Motion::Static => (CYL_STATIC, 0),
+            Motion::Orbit { .. } => (CYL_ORBIT, 1),
+            Motion::RandomWalk { .. } => (CYL_WALK, 2),
+        };
+        kinds[k] = true;
+        if let Motion::Orbit {
+            center,
+            angular_speed,
+        } = o.motion
+        {
+            let r = (c.0 - center[0]).hypot(c.1 - center[1]);
+            let mut path = circle_pts((center[0], center[1]), r, 120);
+            path.push(path[0]);
+            chart
+                .draw_series([DashedPathElement::new(
+                    path,
+                    6,
+                    5,
+                    color.mix(0.6).stroke_width(1),
+                )])
+                .map_err(draw_err)?;
+            let a = (c.1 - center[1]).atan2(c.0 - center[0]);
+            let sgn = angular_speed.signum();
+            let dir = (-a.sin() * sgn, a.cos() * sgn);
+            let start = (
+                c.0 + dir.0 * (o.radius + 0.02),
+                c.1 + dir.1 * (o.radius + 0.02),
+            );
+            let (shaft, head) = arrow(start, dir, 0.22);
+            chart
+                .draw_series([PathElement::new(shaft, color.stroke_width(2))])
+                .map_err(draw_err)?;
+            chart
+                .draw_series([Polygon::new(head, color.filled())])
+                .map_err(draw_err)?;
+        }
+        chart
+            .draw_series([Polygon::new(circle_pts(c, o.radius, 64), color.filled())])
+            .map_err(draw_err)?;
+    }
+    if kinds[0] {
+        legend.push((Symbol::Fill(CYL_STATIC), "cylinder (fixed)".into()));
+    }
+    if kinds[1] {
+        let w = scenario.obstacles.iter().find_map(|o| match o.motion {
+            Motion::Orbit { angular_speed, .. } => Some(angular_speed),
+            _ => None,
+        });
+        legend.push((
+            Symbol::Fill(CYL_ORBIT),
+            format!("cylinder orbiting, {:.2} rad/s (start)", w.unwrap_or(0.0)),
+        ));
+    }
+    if kinds[2] {
+        let v = scenario.obstacles.iter().find_map(|o| match o.motion {
+            Motion::RandomWalk { speed, .. } => Some(speed),
+            _ => None,
+        });
+        legend.push((
+            Symbol::Fill(CYL_WALK),
+            format!(
+                "cylinder on random walk, {:.2} m/s (start)",
+                v.unwrap_or(0.0)
+            ),
+        ));
+    }
+
+    // LIDAR rays from the start pose (noise-free).
+    let start = scenario.robot.start;
+    let world = World::new(scenario, params.robot_radius);
+    let mut ranges = [0.0f32; N_RAYS];
+    let hits = world.cast_rays(start, params.lidar.range_max, &mut ranges);
+    for (i, &r) in ranges.iter().enumerate() {
+        let a = start.yaw + i as f32 * core::f32::consts::TAU / N_RAYS as f32;
+        let end = (start.x + r * a.cos(), start.y + r * a.sin());
+        let style = if i == 0 {
+            RAY.stroke_width(2)
+        } else {
+            RAY.mix(0.55).stroke_width(1)
+        };
+        chart
+            .draw_series([PathElement::new(vec![(start.x, start.y), end], style)])
+            .map_err(draw_err)?;
+        if hits[i] {
+            chart
+                .draw_series([Circle::new(end, 3, RAY.filled())])
+                .map_err(draw_err)?;
+        }
+    }
+    legend.push((
+        Symbol::Line(RAY),
+        format!("LIDAR rays from start ({N_RAYS}, ray 0 bold)"),
+    ));
+
+    // Trajectories.
+    if let Some(t) = trajectory {
+        let n = t.episodes.len();
+        let mut goals: Vec<(f32, f32)> = Vec::new();
+        for (k, (ep, pts)) in t.episodes.iter().enumerate() {
+            let color = PATH_COLORS[k % PATH_COLORS.len()];
+            let path: Vec<(f32, f32)> = pts.iter().map(|p| (p.x, p.y)).collect();
+            chart
+                .draw_series([PathElement::new(path.clone(), color.stroke_width(2))])
+                .map_err(draw_err)?;
+            if let Some(&last) = path.last() {
+                chart
+                    .draw_series([Cross::new(last, 6, color.stroke_width(2))])
+                    .map_err(draw_err)?;
+            }
+            if k < 8 {
+                legend.push((
+                    Symbol::Line(color),
+                    format!("episode {ep} ({} steps)", pts.len()),
+                ));
+            } else if k == 8 {
+                legend.push((
+                    Symbol::Line(RGBColor(150, 150, 150)),
+                    format!("... {} episodes in all", n),
+                ));
+            }
+            for g in pts.iter().filter_map(|p| p.goal) {
+                if !goals.contains(&g) {
+                    goals.push(g);
+                }
+            }
+        }
+        chart
+            .draw_series(
+                goals
+                    .iter()
+                    .map(|&g| TriangleMarker::new(g, 8, TRAJ_GOAL.filled())),
+            )
+            .map_err(draw_err)?;
+        if !goals.is_empty() {
+            legend.push((Symbol::Triangle(TRAJ_GOAL), "goal in trajectory".into()));
+        }
+        legend.push((Symbol::Cross(ROBOT), "last position of an episode".into()));
+    }
+
+    // The robot at its start pose.
+    draw_robot(&mut chart, start, params.robot_radius)?;
+    legend.push((
+        Symbol::Ring(ROBOT),
+        format!("robot start (r = {} m)", params.robot_radius),
+    ));
+
+    // Pixels per metre, for the scale bar in the legend panel.
+    let (px0, _) = chart.backend_coord(&(cx, cy));
+    let (px1, _) = chart.backend_coord(&(cx + 1.0, cy));
+    legend.push((Symbol::Scale((px1 - px0).max(1)), "1 m".into()));
+    Ok(legend)
+}
+
+fn draw_robot<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        '_,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf32, plotters::coord::types::RangedCoordf32>,
+    >,
+    pose: Pose,
+    r: f32,
+) -> Result<(), RenderError> {
+    let mut ring = circle_pts((pose.x, pose.y), r, 48);
+    ring.push(ring[0]);
+    chart
+        .draw_series([Polygon::new(ring.clone(), WHITE.mix(0.8).filled())])
+        .map_err(draw_err)?;
+    chart
+        .draw_series([PathElement::new(ring, ROBOT.stroke_width(2))])
+        .map_err(draw_err)?;
+    let dir = (pose.yaw.cos(), pose.yaw.sin());
+    let (shaft, head) = arrow((pose.x, pose.y), dir, r * 1.6);
+    chart
+        .draw_series([PathElement::new(shaft, ROBOT.stroke_width(2))])
+        .map_err(draw_err)?;
+    chart
+        .draw_series([Polygon::new(head, ROBOT.filled())])
+        .map_err(draw_err)?;
+    Ok(())
+}
+
+fn size_font(area: &DrawingArea<BitMapBackend<'_>, Shift>) -> u32 {
+    (area.dim_in_pixel().1 / 55).max(10)
+}
+
+fn draw_legend(
+    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+    scenario: &Scenario,
+    trajectory: Option<&Trajectory>,
+    items: &[(Symbol, String)],
+    size: u32,
+) -> Result<(), RenderError> {
+    let fs = (size / 55).max(10) as i32;
+    let x = fs / 2;
+    let mut y = fs * 2;
+    let title = ("sans-serif", fs + 10).into_font().style(FontStyle::Bold);
+    area.draw(&Text::new(
+        format!("scenario: {}", scenario.name()),
+        (x, y),
+        title,
+    ))
+    .map_err(draw_err)?;
+    y += fs * 2 + 6;
+    let text = ("sans-serif", fs).into_font();
+    let width_chars = (area.dim_in_pixel().0 as i32 / (fs * 55 / 100)).max(20) as usize;
+    for line in wrap(&scenario.description, width_chars) {
+        area.draw(&Text::new(line, (x, y), text.clone()))
+            .map_err(draw_err)?;
+        y += fs + 6;
+    }
+    if let Some(t) = trajectory {
+        let steps: usize = t.episodes.values().map(Vec::len).sum();
+        area.draw(&Text::new(
+            format!("trajectory: {} episodes, {steps} points", t.episodes.len()),
+            (x, y),
+            text.clone(),
+        ))
+        .map_err(draw_err)?;
+        y += fs + 6;
+    }
+    y += fs;
+    area.draw(&Text::new(
+        "legend",
+        (x, y),
+        ("sans-serif", fs + 2).into_font().style(FontStyle::Bold),
+    ))
+    .map_err(draw_err)?;
+    y += fs + 12;
+    for (sym, label) in items {
+        let (sx, sy) = (x + fs / 2, y + fs / 2);
+        match sym {
+            Symbol::Fill(c) => area.draw(&Rectangle::new(
+                [(sx - fs / 2, sy - fs / 3), (sx + fs / 2, sy + fs / 3)],
+                c.filled(),
+            )),
+            Symbol::Ring(c) => area.draw(&Circle::new((sx, sy), fs / 2, c.stroke_width(2))),
+            Symbol::Line(c) => area.draw(&PathElement::new(
+                vec![(sx - fs / 2, sy), (sx + fs / 2, sy)],
+                c.stroke_width(3),
+            )),
+            Symbol::Dot(c) => area.draw(&Circle::new((sx, sy), fs / 4, c.filled())),
+            Symbol::Cross(c) => area.draw(&Cross::new((sx, sy), fs / 3, c.stroke_width(2))),
+            Symbol::Triangle(c) => area.draw(&TriangleMarker::new((sx, sy), fs / 2, c.filled())),
+            Symbol::Scale(px) => {
+                y += fs / 2;
+                let (sy, x1) = (y + fs / 2, sx - fs / 2 + px);
+                area.draw(&PathElement::new(
+                    vec![(sx - fs / 2, sy), (x1, sy)],
+                    BLACK.stroke_width(4),
+                ))
+                .and_then(|_| {
+                    area.draw(&PathElement::new(
+                        vec![(sx - fs / 2, sy - fs / 3), (sx - fs / 2, sy + fs / 3)],
+                        BLACK.stroke_width(2),
+                    ))
+                })
+                .and_then(|_| {
+                    area.draw(&PathElement::new(
+                        vec![(x1, sy - fs / 3), (x1, sy + fs / 3)],
+                        BLACK.stroke_width(2),
+                    ))
+                })
+                .and_then(|_| {
+                    area.draw(&Text::new(
+                        format!("scale: {label}"),
+                        (x1 + fs / 2, y),
+                        text.clone(),
+                    ))
+                })
+                .map_err(draw_err)?;
+                y += fs + 10;
+                continue;
+            }
+        }
+        .map_err(draw_err)?;
+        area.draw(&Text::new(label.clone(), (x + fs * 2, y), text.clone()))
+            .map_err(draw_err)?;
+        y += fs + 10;
+    }
+    Ok(())
+}
+
+fn wrap(s: &str, width: usize) -> Vec<String> {
+    let mut lines = Vec::new();
+    let mut cur = String::new();
+    for word in s.split_whitespace() {
+        if !cur.is_empty() && cur.len() + 1 + word.len() > width {
+            lines.push(std::mem::take(&mut cur));
+        }
+        if !cur.is_empty() {
+            cur.push(' ');
+        }
+        cur.push_str(word);
+    }
+    if !cur.is_empty() {
+        lines.push(cur);
+    }
+    lines
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trajectory_csv_parses_columns_by_name() {
+        let t = parse_trajectory("step,episode,x,y,yaw,goal_x,goal_y,reward\n0,3,0.0,0.0,0.0,0.6,0.0,1.5\n1,3,0.03,0.0,0.1,0.6,0.0,1.4\n0,4,0,0,0,1,1,0\n").unwrap();
+        assert_eq!(t.episodes.len(), 2);
+        let e3 = &t.episodes[&3];
+        assert_eq!(e3.len(), 2);
+        assert_eq!(e3[1].step, 1);
+        assert_eq!(e3[1].x, 0.03);
+        assert_eq!(e3[1].goal, Some((0.6, 0.0)));
+        assert_eq!(t.episodes[&4][0].goal, Some((1.0, 1.0)));
+    }
+
+    #[test]
+    fn rows_written_by_the_helpers_read_back() {
+        let mut env = crate::Env::new(
+            crate::Scenario::builtin("dynamic").unwrap(),
+            EnvParams::default(),
+        );
+        let mut text = format!(
+            "{TRAJECTORY_HEADER}\n{}\n",
+            trajectory_start_row(4, &env.reset(4))
+        );
+        let mut poses = vec![env.observation().pose];
+        for _ in 0..20 {
+            let s = env.step(3);
+            text.push_str(&trajectory_row(4, &s));
+            text.push('\n');
+            poses.push(s.obs.pose);
+        }
+        let t = parse_trajectory(&text).unwrap();
+        let pts = &t.episodes[&4];
+        assert_eq!(pts.len(), 21);
+        for (k, (pt, pose)) in pts.iter().zip(&poses).enumerate() {
+            assert_eq!(pt.step, k as u64);
+            assert_eq!(
+                (pt.x, pt.y, pt.yaw),
+                (pose.x, pose.y, pose.yaw),
+                "f32 Display round-trips exactly"
+            );
+            assert_eq!(pt.goal, Some((0.6, 0.0)));
+        }
+    }
+
+    #[test]
+    fn trajectory_csv_errors_name_line_and_column() {
+        let e = parse_trajectory("episode,step,x,y\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`yaw`"), "{e}");
+        let e = parse_trajectory("episode,step,x,y,yaw\n0,0,0,0,0\n0,1,abc,0,0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("line 3") && e.contains("`x`"), "{e}");
+        let e = parse_trajectory("episode,step,x,y,yaw\n0,0,0,0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("line 2"), "{e}");
+    }
+}

@@ -1,0 +1,164 @@
+//! Tiny-budget smoke runs of every `sim-host` command.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use policy_core::state::IDX_GOAL_BEARING;
+use sim_host::render::{TRAJECTORY_HEADER, trajectory_row, trajectory_start_row};
+use sim_host::reward::yaw_reward;
+use sim_host::{Env, EnvParams, Scenario};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_sim-host"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sim-host-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+/// Width and height from a PNG's IHDR chunk, after checking the signature.
+fn png_size(path: &Path) -> (u32, u32) {
+    let bytes = std::fs::read(path).unwrap();
+    assert_eq!(
+        &bytes[..8],
+        b"\x89PNG\r\n\x1a\n",
+        "{} is a PNG",
+        path.display()
+    );
+    assert_eq!(&bytes[12..16], b"IHDR");
+    let w = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
+    let h = u32::from_be_bytes(bytes[20..24].try_into().unwrap());
+    (w, h)
+}
+
+/// A trajectory CSV (README format, written by the library's helpers) from a greedy "face the
+/// goal" driver, two episodes.
+fn write_trajectory(scenario: &str, path: &Path) {
+    let mut env = Env::new(Scenario::builtin(scenario).unwrap(), EnvParams::default());
+    let mut csv = format!("{TRAJECTORY_HEADER}\n");
+    for episode in 0..2u64 {
+        let mut obs = env.reset(episode);
+        csv.push_str(&trajectory_start_row(episode, &obs));
+        csv.push('\n');
+        for _ in 0..150u32 {
+            let theta = obs.state[IDX_GOAL_BEARING];
+            let action = (0..5)
+                .max_by(|&a, &b| yaw_reward(theta, a).total_cmp(&yaw_reward(theta, b)))
+                .unwrap();
+            let s = env.step(action);
+            csv.push_str(&trajectory_row(episode, &s));
+            csv.push('\n');
+            obs = s.obs.clone();
+            if s.terminated || s.truncated {
+                break;
+            }
+        }
+    }
+    std::fs::write(path, csv).unwrap();
+}
+
+#[test]
+fn render_writes_a_png_of_each_scenario() {
+    for name in ["static", "dynamic", "complex"] {
+        let out = tmp(&format!("{name}.png"));
+        let st = bin()
+            .args(["render", "--scenario", name, "-o"])
+            .arg(&out)
+            .args(["--size", "400"])
+            .status()
+            .unwrap();
+        assert!(st.success(), "{name}");
+        let (w, h) = png_size(&out);
+        assert_eq!(h, 400);
+        assert!(w > 400, "map plus legend panel: {w}");
+    }
+}
+
+#[test]
+fn render_draws_a_trajectory() {
+    let csv = tmp("traj.csv");
+    write_trajectory("static", &csv);
+    let plain = tmp("plain.png");
+    let with = tmp("with.png");
+    assert!(
+        bin()
+            .args(["render", "--scenario", "static", "-o"])
+            .arg(&plain)
+            .status()
+            .unwrap()
+            .success()
+    );
+    assert!(
+        bin()
+            .args(["render", "--scenario", "static", "-o"])
+            .arg(&with)
+            .arg("--trajectory")
+            .arg(&csv)
+            .status()
+            .unwrap()
+            .success()
+    );
+    assert_eq!(png_size(&with), png_size(&plain));
+    assert_ne!(
+        std::fs::read(&with).unwrap(),
+        std::fs::read(&plain).unwrap(),
+        "the path changes the picture"
+    );
+}
+
+#[test]
+fn render_reports_a_bad_trajectory_and_a_bad_scenario() {
+    let csv = tmp("bad.csv");
+    std::fs::write(&csv, "episode,step,x,y\n0,0,0,0\n").unwrap();
+    let out = bin()
+        .args(["render", "-o"])
+        .arg(tmp("never.png"))
+        .arg("--trajectory")
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("`yaw`"));
+    let out = bin()
+        .args(["render", "--scenario", "stattic", "-o"])
+        .arg(tmp("never.png"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown scenario `stattic`"));
+}
+
+#[test]
+fn bench_prints_a_table_per_scenario() {
+    let out = bin()
+        .args([
+            "bench",
+            "--steps",
+            "300",
+            "--envs",
+            "4",
+            "--max-threads",
+            "2",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    for name in ["static", "dynamic", "complex"] {
+        // One single-core row and two VecEnv rows (1 and 2 threads).
+        assert_eq!(
+            text.lines()
+                .filter(|l| l.starts_with(&format!("| {name} |")))
+                .count(),
+            3,
+            "{text}"
+        );
+    }
+    assert!(text.contains("env steps/s"));
+}
