@@ -1,1 +1,16 @@
-//! DQN-family trainer on libtorch (filled by the trainer issue).
+#![doc = include_str!("../README.md")]
+#![deny(missing_docs)]
+
+pub mod adam;
+pub mod algos;
+pub mod bench;
+pub mod checkpoint;
+pub mod config;
+pub mod eval;
+pub mod export;
+pub mod learner;
+pub mod nets;
+pub mod plot;
+pub mod replay;
+pub mod schedules;
+pub mod train;

@@ -1,0 +1,291 @@
+//! The command line: `train`, `export`, `eval`, `plot`, `bench`, parsed with clap and handed to
+//! the library; errors (anyhow, here only) are printed on one line.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
+
+use trainer_host::config::TrainConfig;
+use trainer_host::train::{ProgressMode, TrainOptions, read_run_config};
+
+/// Train, export, evaluate and plot DQN-family obstacle-avoidance policies for the TurtleBot3
+/// simulator (sim-host), in the format the robot runs (policy-core).
+#[derive(Parser, Debug)]
+#[command(name = "trainer-host", version, about, long_about = None, args_override_self = true)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Train an agent into a run directory (config.toml, metrics.csv, checkpoint.safetensors).
+    ///
+    /// Example: trainer-host train --scenario static --algo per-d2mqn --episodes 500 --seed 1
+    /// --out runs/a
+    Train(TrainArgs),
+    /// Export a run's latest checkpoint: int8 policy-core model plus float .safetensors beside it.
+    ///
+    /// Example: trainer-host export runs/a -o runs/a/policy.postcard
+    Export(ExportArgs),
+    /// Roll out an exported model greedily and print the paper's figures.
+    ///
+    /// Example: trainer-host eval --model runs/a/policy.postcard --scenario dynamic --episodes 100
+    Eval(EvalArgs),
+    /// Plot the per-episode reward of one or more runs into a PNG.
+    ///
+    /// Example: trainer-host plot runs/a runs/b -o curves.png
+    Plot(PlotArgs),
+    /// Time one gradient step (batch 64, replay of random transitions).
+    Bench(BenchArgs),
+}
+
+/// `train`.
+#[derive(clap::Args, Debug)]
+pub struct TrainArgs {
+    /// Run directory to create (or to continue with --resume).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Continue the run in --out from its last checkpoint (its config.toml, overridden by any
+    /// flag given here, e.g. --episodes to extend it).
+    #[arg(long)]
+    pub resume: bool,
+    /// Start from another run's trained weights (knowledge transfer, the paper's Fig. 12).
+    #[arg(long, value_name = "RUN", conflicts_with = "resume")]
+    pub init_from: Option<PathBuf>,
+    /// TOML file of configuration values (flags given here override it).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// No progress output.
+    #[arg(long, short)]
+    pub quiet: bool,
+    /// Training configuration (defaults: SPEC section 6, the paper's Table 2).
+    #[command(flatten)]
+    pub train: TrainConfig,
+}
+
+/// `export`.
+#[derive(clap::Args, Debug)]
+pub struct ExportArgs {
+    /// The run directory.
+    pub run: PathBuf,
+    /// The model file to write; the float weights go next to it as .safetensors.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Episodes of the trained policy in the run's scenario whose states calibrate the int8
+    /// activation scales.
+    #[arg(long, default_value_t = 10)]
+    pub calibration_episodes: u32,
+}
+
+/// `eval`.
+#[derive(clap::Args, Debug)]
+pub struct EvalArgs {
+    /// The exported model (policy-core format).
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Scenario: static, dynamic, complex or a scenario TOML.
+    #[arg(long, default_value = "static")]
+    pub scenario: String,
+    /// Episodes to run.
+    #[arg(long, default_value_t = 100)]
+    pub episodes: u32,
+    /// Use the f32 reference network (the .safetensors next to the model) instead of int8.
+    #[arg(long)]
+    pub float: bool,
+    /// Seed of the evaluation episodes.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Steps per episode (SPEC section 4).
+    #[arg(long, default_value_t = 500)]
+    pub max_steps: u32,
+    /// Trajectory CSV for `sim-host render --trajectory` (default: next to the model,
+    /// eval-SCENARIO.csv; "-" for none).
+    #[arg(long)]
+    pub trajectory: Option<PathBuf>,
+}
+
+/// `plot`.
+#[derive(clap::Args, Debug)]
+pub struct PlotArgs {
+    /// Run directories.
+    #[arg(required = true)]
+    pub runs: Vec<PathBuf>,
+    /// PNG to write.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Moving-average window, episodes.
+    #[arg(long, default_value_t = 20)]
+    pub window: usize,
+}
+
+/// `bench`.
+#[derive(clap::Args, Debug)]
+pub struct BenchArgs {
+    /// Algorithm whose update is timed.
+    #[arg(long, value_enum, default_value_t = trainer_host::config::Algo::PerD2mqn)]
+    pub algo: trainer_host::config::Algo,
+    /// Updates per repeat.
+    #[arg(long, default_value_t = 2000)]
+    pub updates: u32,
+    /// Repeats (the median is reported).
+    #[arg(long, default_value_t = 5)]
+    pub repeats: u32,
+    /// libtorch threads.
+    #[arg(long, default_value_t = 1)]
+    pub threads: u32,
+    /// Random transitions in the replay buffer.
+    #[arg(long, default_value_t = 50_000)]
+    pub fill: usize,
+}
+
+/// Parses the command line and runs it; errors are printed on one line.
+pub fn run() -> ExitCode {
+    let matches = Cli::command().get_matches();
+    let cli = match Cli::from_arg_matches(&matches) {
+        Ok(cli) => cli,
+        Err(e) => e.exit(),
+    };
+    let sub = matches.subcommand().map(|(_, m)| m.clone());
+    match dispatch(cli, sub) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            // Each cause once: a cause whose text the message already holds is left out.
+            let mut message = String::new();
+            for cause in e.chain().map(|c| c.to_string()) {
+                if !message.contains(&cause) {
+                    if !message.is_empty() {
+                        message.push_str(": ");
+                    }
+                    message.push_str(&cause);
+                }
+            }
+            eprintln!("error: {}", trainer_host::config::one_line(&message));
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn dispatch(cli: Cli, sub: Option<clap::ArgMatches>) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Train(args) => {
+            let matches = sub.expect("train has matches");
+            let base = if args.resume {
+                read_run_config(&args.out)?
+            } else if let Some(path) = &args.config {
+                let text = std::fs::read_to_string(path)
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+                TrainConfig::from_toml_str(&text, &path.display().to_string())?
+            } else {
+                TrainConfig::default()
+            };
+            let config = TrainConfig::merge_cli(&base, &args.train, &matches)?;
+            if args.resume && config.episodes < base.episodes {
+                anyhow::bail!(
+                    "--episodes {} is fewer than the run's {}",
+                    config.episodes,
+                    base.episodes
+                );
+            }
+            let options = TrainOptions {
+                out: args.out.clone(),
+                resume: args.resume,
+                init_from: args.init_from,
+                progress: if args.quiet {
+                    ProgressMode::Quiet
+                } else {
+                    ProgressMode::Auto
+                },
+            };
+            if args.resume && config != base {
+                // Record the extended configuration before training goes on.
+                trainer_host::checkpoint::write_atomically(
+                    &args.out.join(trainer_host::train::CONFIG_FILE),
+                    config.to_toml().as_bytes(),
+                )?;
+            }
+            let summary = trainer_host::train::train(&config, &options)?;
+            println!(
+                "train: {} episodes ({} new), {} steps, {:.1} s; run in {}",
+                summary.episodes,
+                summary.new_episodes,
+                summary.total_steps,
+                summary.wall_s,
+                args.out.display()
+            );
+        }
+        Command::Export(args) => {
+            let s =
+                trainer_host::export::export(&args.run, &args.output, args.calibration_episodes)?;
+            println!(
+                "export: {} ({} bytes, int8, {} calibration states) and {}",
+                s.model.display(),
+                s.model_bytes,
+                s.calibration_states,
+                s.safetensors.display()
+            );
+        }
+        Command::Eval(args) => {
+            let trajectory = match &args.trajectory {
+                Some(p) if p.as_os_str() == "-" => None,
+                Some(p) => Some(p.clone()),
+                None => {
+                    let stem: String = args
+                        .scenario
+                        .rsplit('/')
+                        .next()
+                        .unwrap_or("scenario")
+                        .trim_end_matches(".toml")
+                        .to_string();
+                    let suffix = if args.float { "-f32" } else { "" };
+                    Some(
+                        args.model
+                            .with_file_name(format!("eval-{stem}{suffix}.csv")),
+                    )
+                }
+            };
+            let report = trainer_host::eval::eval(&trainer_host::eval::EvalOptions {
+                model: args.model,
+                scenario: args.scenario,
+                episodes: args.episodes,
+                float: args.float,
+                seed: args.seed,
+                max_steps: args.max_steps,
+                trajectory: trajectory.clone(),
+            })?;
+            println!("{report}");
+            if let Some(t) = trajectory {
+                println!("trajectories: {}", t.display());
+            }
+        }
+        Command::Plot(args) => {
+            trainer_host::plot::plot(&args.runs, &args.output, args.window)?;
+            println!("plot: {}", args.output.display());
+        }
+        Command::Bench(args) => {
+            let r = trainer_host::bench::bench(
+                args.algo,
+                args.threads,
+                args.updates,
+                args.repeats,
+                args.fill,
+            );
+            println!(
+                "bench: algo {} batch {} threads {} updates {}x{}: {:.1} us/update (median), {:.1} \
+                 us/update (best), {:.1} cpu us/update",
+                r.algo,
+                r.batch_size,
+                r.threads,
+                args.repeats,
+                r.updates,
+                r.us_per_update,
+                r.best_us_per_update,
+                r.cpu_us_per_update
+            );
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,388 @@
+//! The one training configuration: every default of SPEC section 6 / the paper's Table 2, each
+//! field documented with its default and its source. Defaults, then a TOML file (`--config`), then
+//! command-line flags, each overriding the one before. The resolved configuration is written to
+//! every run directory as `config.toml`.
+
+use std::fmt;
+
+use clap::{ArgMatches, parser::ValueSource};
+use serde::{Deserialize, Serialize};
+
+/// The four algorithms of the paper (SPEC section 6).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Algo {
+    /// DQN: MLP, uniform replay, `r + g(1-d) max q'` (Mnih et al. 2015).
+    Dqn,
+    /// Duel DQN: dueling network, uniform replay, DQN target (Wang et al. 2016).
+    DuelDqn,
+    /// PMR-DQN: dueling network, prioritized replay, DQN target (Deguale et al. 2024).
+    PmrDqn,
+    /// PER-D2MQN: dueling network, prioritized replay, Munchausen target (the paper).
+    PerD2mqn,
+}
+
+impl Algo {
+    /// The name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::Dqn => "dqn",
+            Algo::DuelDqn => "duel-dqn",
+            Algo::PmrDqn => "pmr-dqn",
+            Algo::PerD2mqn => "per-d2mqn",
+        }
+    }
+}
+
+impl fmt::Display for Algo {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The TD loss.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum LossKind {
+    /// Importance-weighted squared TD error (the paper's Algorithm 1, line 18).
+    Mse,
+    /// Importance-weighted Huber loss with threshold `huber_delta` (optional, as in Dopamine).
+    Huber,
+}
+
+/// Everything that defines a training run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, clap::Args)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Scenario: `static`, `dynamic`, `complex` or a path to a scenario TOML.
+    /// Default `static`: paper Fig. 7 (a).
+    #[arg(long, default_value = "static")]
+    pub scenario: String,
+    /// Algorithm. Default `per-d2mqn`: the paper's method.
+    #[arg(long, value_enum, default_value_t = Algo::PerD2mqn)]
+    pub algo: Algo,
+    /// Training episodes. Default 500: paper Sec. 4 (all its curves and tables).
+    #[arg(long, default_value_t = 500)]
+    pub episodes: u32,
+    /// Seed of every random draw (network init, exploration, replay, environment).
+    /// Default 1.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Steps after which an episode is truncated (bootstrapped, not terminal).
+    /// Default 500: SPEC section 4 / ROBOTIS `turtlebot3_dqn`.
+    #[arg(long, default_value_t = 500)]
+    pub max_steps: u32,
+    /// Discount factor gamma. Default 0.99: paper Table 2.
+    #[arg(long, default_value_t = 0.99)]
+    pub gamma: f64,
+    /// Adam learning rate. Default 2.5e-4: paper Table 2.
+    #[arg(long, default_value_t = 2.5e-4)]
+    pub lr: f64,
+    /// Adam epsilon. Default 1e-8: PyTorch's `torch.optim.Adam` default (the paper names none).
+    #[arg(long, default_value_t = 1e-8)]
+    pub adam_eps: f64,
+    /// Minibatch size. Default 64: paper Table 2.
+    #[arg(long, default_value_t = 64)]
+    pub batch_size: usize,
+    /// Replay capacity (transitions). Default 1,000,000: paper Table 2.
+    #[arg(long, default_value_t = 1_000_000)]
+    pub buffer_size: usize,
+    /// Hard target-network copy every this many environment steps. Default 2000: paper Table 2.
+    #[arg(long, default_value_t = 2000)]
+    pub target_update: u64,
+    /// Transitions the buffer must hold before the first gradient step; then one step per
+    /// environment step. Default 64 (one batch): SPEC section 6.
+    #[arg(long, default_value_t = 64)]
+    pub learning_starts: usize,
+    /// Initial epsilon. Default 1.0: paper Table 2 / ROBOTIS.
+    #[arg(long, default_value_t = 1.0)]
+    pub epsilon_start: f64,
+    /// Epsilon is multiplied by this after every episode. Default 0.99: paper Table 2 / ROBOTIS.
+    #[arg(long, default_value_t = 0.99)]
+    pub epsilon_decay: f64,
+    /// Epsilon floor. Default 0.01: paper Table 2 / ROBOTIS.
+    #[arg(long, default_value_t = 0.01)]
+    pub epsilon_min: f64,
+    /// Prioritized replay exponent alpha. Default 0.6: Schaul et al. 2016 (proportional) / SPEC 6.
+    #[arg(long, default_value_t = 0.6)]
+    pub per_alpha: f64,
+    /// Initial importance-sampling exponent beta, annealed linearly to `per_beta_end` over the
+    /// run. Default 0.4: Schaul et al. 2016 / SPEC 6.
+    #[arg(long, default_value_t = 0.4)]
+    pub per_beta_start: f64,
+    /// Final beta. Default 1.0: Schaul et al. 2016 / SPEC 6.
+    #[arg(long, default_value_t = 1.0)]
+    pub per_beta_end: f64,
+    /// Added to |delta| for a priority. Default 1e-6: OpenAI baselines / SPEC 6.
+    #[arg(long, default_value_t = 1e-6)]
+    pub per_eps: f64,
+    /// Munchausen scaling alpha. Default 0.9: Vieillard et al. 2020 / SPEC 6.
+    #[arg(long, default_value_t = 0.9)]
+    pub m_alpha: f64,
+    /// Munchausen entropy temperature tau. Default 0.03: Vieillard et al. 2020 / SPEC 6.
+    #[arg(long, default_value_t = 0.03)]
+    pub m_tau: f64,
+    /// Lower clip of the Munchausen bonus `tau log pi`. Default -1: Vieillard et al. 2020 / SPEC 6.
+    #[arg(long, default_value_t = -1.0, allow_negative_numbers = true)]
+    pub m_clip: f64,
+    /// TD loss. Default `mse`: the paper's Algorithm 1, line 18.
+    #[arg(long, value_enum, default_value_t = LossKind::Mse)]
+    pub loss: LossKind,
+    /// Huber threshold (with `--loss huber`). Default 1.0: Dopamine / PyTorch `HuberLoss`.
+    #[arg(long, default_value_t = 1.0)]
+    pub huber_delta: f64,
+    /// Write a checkpoint every this many episodes (and always at the end). Default 25.
+    #[arg(long, default_value_t = 25)]
+    pub checkpoint_every: u32,
+    /// libtorch intra-op threads. Default 1: at this network size (batch 64, 11k parameters)
+    /// one thread is faster than two, because libtorch's OpenMP workers spin-wait between the
+    /// many tiny kernels of an update (see docs/PERFORMANCE.md).
+    #[arg(long, default_value_t = 1)]
+    pub threads: u32,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        use clap::Parser;
+        #[derive(Parser)]
+        struct Defaults {
+            #[command(flatten)]
+            config: TrainConfig,
+        }
+        Defaults::parse_from(["defaults"]).config
+    }
+}
+
+/// A configuration that cannot be used, or a config file that cannot be read.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ConfigError {
+    /// A value outside its allowed range.
+    #[error("config: {field} = {value} is out of range (allowed: {allowed})")]
+    OutOfRange {
+        /// The field.
+        field: &'static str,
+        /// The rejected value.
+        value: String,
+        /// What is allowed.
+        allowed: &'static str,
+    },
+    /// A TOML file that does not parse into a configuration.
+    #[error("config {path}: {message}")]
+    Parse {
+        /// The file.
+        path: String,
+        /// What was wrong, on one line.
+        message: String,
+    },
+}
+
+impl TrainConfig {
+    /// Checks every value against its allowed range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        fn check(
+            ok: bool,
+            field: &'static str,
+            value: impl fmt::Display,
+            allowed: &'static str,
+        ) -> Result<(), ConfigError> {
+            if ok {
+                Ok(())
+            } else {
+                Err(ConfigError::OutOfRange {
+                    field,
+                    value: value.to_string(),
+                    allowed,
+                })
+            }
+        }
+        let unit = |x: f64| (0.0..=1.0).contains(&x);
+        check(
+            !self.scenario.is_empty(),
+            "scenario",
+            "\"\"",
+            "a name or a path",
+        )?;
+        check(self.episodes >= 1, "episodes", self.episodes, ">= 1")?;
+        check(self.max_steps >= 1, "max_steps", self.max_steps, ">= 1")?;
+        check(unit(self.gamma), "gamma", self.gamma, "0..=1")?;
+        check(self.lr > 0.0 && self.lr < 1.0, "lr", self.lr, "0 < lr < 1")?;
+        check(self.adam_eps > 0.0, "adam_eps", self.adam_eps, "> 0")?;
+        check(
+            (1..=65_536).contains(&self.batch_size),
+            "batch_size",
+            self.batch_size,
+            "1..=65536",
+        )?;
+        check(
+            self.buffer_size >= self.batch_size && self.buffer_size <= 50_000_000,
+            "buffer_size",
+            self.buffer_size,
+            "batch_size..=50000000",
+        )?;
+        check(
+            self.target_update >= 1,
+            "target_update",
+            self.target_update,
+            ">= 1",
+        )?;
+        check(
+            self.learning_starts >= 1 && self.learning_starts <= self.buffer_size,
+            "learning_starts",
+            self.learning_starts,
+            "1..=buffer_size",
+        )?;
+        check(
+            unit(self.epsilon_start),
+            "epsilon_start",
+            self.epsilon_start,
+            "0..=1",
+        )?;
+        check(
+            unit(self.epsilon_decay),
+            "epsilon_decay",
+            self.epsilon_decay,
+            "0..=1",
+        )?;
+        check(
+            unit(self.epsilon_min),
+            "epsilon_min",
+            self.epsilon_min,
+            "0..=1",
+        )?;
+        check(
+            (0.0..=1.0).contains(&self.per_alpha),
+            "per_alpha",
+            self.per_alpha,
+            "0..=1",
+        )?;
+        check(
+            unit(self.per_beta_start),
+            "per_beta_start",
+            self.per_beta_start,
+            "0..=1",
+        )?;
+        check(
+            unit(self.per_beta_end),
+            "per_beta_end",
+            self.per_beta_end,
+            "0..=1",
+        )?;
+        check(self.per_eps > 0.0, "per_eps", self.per_eps, "> 0")?;
+        check(unit(self.m_alpha), "m_alpha", self.m_alpha, "0..=1")?;
+        check(self.m_tau > 0.0, "m_tau", self.m_tau, "> 0")?;
+        check(self.m_clip <= 0.0, "m_clip", self.m_clip, "<= 0")?;
+        check(
+            self.huber_delta > 0.0,
+            "huber_delta",
+            self.huber_delta,
+            "> 0",
+        )?;
+        check(
+            self.checkpoint_every >= 1,
+            "checkpoint_every",
+            self.checkpoint_every,
+            ">= 1",
+        )?;
+        check(
+            (1..=64).contains(&self.threads),
+            "threads",
+            self.threads,
+            "1..=64",
+        )?;
+        Ok(())
+    }
+
+    /// Parses a TOML configuration (missing fields take their defaults) and validates it.
+    pub fn from_toml_str(text: &str, path: &str) -> Result<Self, ConfigError> {
+        let config: Self = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            path: path.to_owned(),
+            message: one_line(&e.to_string()),
+        })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The configuration as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a TrainConfig always serialises")
+    }
+
+    /// `base` with every field that was given explicitly on the command line taken from `cli`
+    /// (flags beat the file, the file beats the defaults). `matches` are the matches of the
+    /// subcommand that flattened [`TrainConfig`].
+    pub fn merge_cli(base: &Self, cli: &Self, matches: &ArgMatches) -> Result<Self, ConfigError> {
+        let mut table = toml::Table::try_from(base).expect("config serialises to a table");
+        let cli_table = toml::Table::try_from(cli).expect("config serialises to a table");
+        for (key, value) in cli_table {
+            if matches.value_source(&key) == Some(ValueSource::CommandLine) {
+                table.insert(key, value);
+            }
+        }
+        let merged: Self = table
+            .try_into()
+            .map_err(|e: toml::de::Error| ConfigError::Parse {
+                path: "command line".into(),
+                message: one_line(&e.to_string()),
+            })?;
+        merged.validate()?;
+        Ok(merged)
+    }
+}
+
+/// The first non-empty line of a multi-line message, trimmed.
+pub fn one_line(message: &str) -> String {
+    let lines: Vec<&str> = message
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && *l != "|" && !l.starts_with("-->"))
+        .collect();
+    lines.join(" ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_table_2() {
+        let c = TrainConfig::default();
+        assert_eq!(c.algo, Algo::PerD2mqn);
+        assert_eq!(
+            (c.gamma, c.lr, c.batch_size, c.buffer_size),
+            (0.99, 2.5e-4, 64, 1_000_000)
+        );
+        assert_eq!(
+            (c.target_update, c.epsilon_decay, c.epsilon_min),
+            (2000, 0.99, 0.01)
+        );
+        assert_eq!((c.m_alpha, c.m_tau, c.m_clip), (0.9, 0.03, -1.0));
+        assert_eq!((c.per_alpha, c.per_beta_start, c.per_eps), (0.6, 0.4, 1e-6));
+        assert_eq!(c.threads, 1);
+        c.validate().unwrap();
+    }
+
+    #[test]
+    fn toml_round_trips_and_fills_defaults() {
+        let c = TrainConfig::from_toml_str("episodes = 7\nalgo = \"dqn\"\n", "t.toml").unwrap();
+        assert_eq!(c.episodes, 7);
+        assert_eq!(c.algo, Algo::Dqn);
+        assert_eq!(c.gamma, 0.99);
+        let again = TrainConfig::from_toml_str(&c.to_toml(), "again").unwrap();
+        assert_eq!(again, c);
+    }
+
+    #[test]
+    fn bad_values_get_one_line_errors() {
+        let e = TrainConfig::from_toml_str("gamma = 1.5\n", "t.toml").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "config: gamma = 1.5 is out of range (allowed: 0..=1)"
+        );
+        let e = TrainConfig::from_toml_str("gamma = \"high\"\n", "t.toml").unwrap_err();
+        assert!(!e.to_string().contains('\n'), "{e}");
+        assert!(e.to_string().starts_with("config t.toml:"), "{e}");
+        let e = TrainConfig::from_toml_str("gama = 0.9\n", "t.toml").unwrap_err();
+        assert!(e.to_string().contains("gama"), "{e}");
+    }
+}

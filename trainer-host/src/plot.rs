@@ -1,0 +1,147 @@
+//! Learning curves in the style of the paper's Figs. 8-12: per-episode reward as points and its
+//! moving average as a line, one colour per run, with a legend.
+
+use std::path::{Path, PathBuf};
+
+use plotters::prelude::*;
+
+use crate::train::{METRICS_FILE, TrainError};
+
+/// One run's episode rewards.
+#[derive(Clone, Debug)]
+pub struct Curve {
+    /// Legend label (the run directory's name).
+    pub label: String,
+    /// Reward of each episode, in order.
+    pub rewards: Vec<f64>,
+}
+
+/// Reads `RUN/metrics.csv`'s `train/reward` column.
+pub fn read_curve(run: &Path) -> Result<Curve, TrainError> {
+    let path = run.join(METRICS_FILE);
+    let bad = |reason: String| TrainError::Run {
+        path: path.display().to_string(),
+        reason,
+    };
+    let mut reader = csv::Reader::from_path(&path).map_err(|e| bad(e.to_string()))?;
+    let headers = reader.headers().map_err(|e| bad(e.to_string()))?.clone();
+    let col = headers
+        .iter()
+        .position(|h| h == "train/reward")
+        .ok_or_else(|| bad("no train/reward column".into()))?;
+    let mut rewards = Vec::new();
+    for record in reader.records() {
+        let record = record.map_err(|e| bad(crate::config::one_line(&e.to_string())))?;
+        let value: f64 = record
+            .get(col)
+            .and_then(|v| v.parse().ok())
+            .ok_or_else(|| bad(format!("row {}: bad reward", rewards.len() + 1)))?;
+        rewards.push(value);
+    }
+    let label = run
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| run.display().to_string());
+    Ok(Curve { label, rewards })
+}
+
+/// Trailing moving average over `window` episodes (shorter at the start).
+pub fn moving_average(values: &[f64], window: usize) -> Vec<f64> {
+    let window = window.max(1);
+    let mut out = Vec::with_capacity(values.len());
+    let mut sum = 0.0;
+    for (i, v) in values.iter().enumerate() {
+        sum += v;
+        if i >= window {
+            sum -= values[i - window];
+        }
+        out.push(sum / (i + 1).min(window) as f64);
+    }
+    out
+}
+
+/// Draws the curves of `runs` into the PNG `out`.
+pub fn plot(runs: &[PathBuf], out: &Path, window: usize) -> Result<(), TrainError> {
+    let curves = runs
+        .iter()
+        .map(|r| read_curve(r))
+        .collect::<Result<Vec<_>, _>>()?;
+    draw(&curves, out, window).map_err(|e| TrainError::Run {
+        path: out.display().to_string(),
+        reason: format!("plotting failed: {e}"),
+    })
+}
+
+fn draw(curves: &[Curve], out: &Path, window: usize) -> Result<(), Box<dyn std::error::Error>> {
+    let n = curves
+        .iter()
+        .map(|c| c.rewards.len())
+        .max()
+        .unwrap_or(0)
+        .max(1);
+    let (mut lo, mut hi) = curves
+        .iter()
+        .flat_map(|c| c.rewards.iter().copied())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    if !lo.is_finite() {
+        (lo, hi) = (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.05).max(1.0);
+    let root = BitMapBackend::new(out, (1200, 700)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Episode reward", ("sans-serif", 28))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(80)
+        .build_cartesian_2d(0f64..n as f64, (lo - pad)..(hi + pad))?;
+    chart
+        .configure_mesh()
+        .x_desc("episode")
+        .y_desc("episode reward")
+        .label_style(("sans-serif", 16))
+        .axis_desc_style(("sans-serif", 18))
+        .draw()?;
+    for (i, curve) in curves.iter().enumerate() {
+        let colour = Palette99::pick(i).to_rgba();
+        chart.draw_series(
+            curve
+                .rewards
+                .iter()
+                .enumerate()
+                .map(|(e, &r)| Circle::new((e as f64, r), 3, colour.mix(0.35).filled())),
+        )?;
+        let avg = moving_average(&curve.rewards, window);
+        chart
+            .draw_series(LineSeries::new(
+                avg.iter().enumerate().map(|(e, &r)| (e as f64, r)),
+                colour.stroke_width(3),
+            ))?
+            .label(format!("{} ({window}-episode mean)", curve.label))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 25, y)], colour.stroke_width(3))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font(("sans-serif", 16))
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn moving_average_is_trailing() {
+        let avg = moving_average(&[1.0, 3.0, 5.0, 7.0], 2);
+        assert_eq!(avg, vec![1.0, 2.0, 4.0, 6.0]);
+    }
+}

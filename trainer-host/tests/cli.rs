@@ -1,0 +1,447 @@
+//! The `trainer-host` command line end to end, with tiny budgets: every algorithm trains, exports,
+//! evaluates and plots; a killed run resumes into the run it would have been; a short run learns;
+//! the int8 export acts like its f32 network; bad input gets a one-line error.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+use policy_core::{FloatNetwork, Model, Normalisation};
+use rand::{RngExt, SeedableRng};
+
+const BIN: &str = env!("CARGO_BIN_EXE_trainer-host");
+
+fn easy_scenario() -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/easy.toml")
+        .display()
+        .to_string()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn run(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .output()
+        .expect("runs trainer-host")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = run(args);
+    assert!(
+        out.status.success(),
+        "trainer-host {args:?} failed:\n{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn fails(args: &[&str]) -> String {
+    let out = run(args);
+    assert!(!out.status.success(), "trainer-host {args:?} should fail");
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err:?}");
+    err
+}
+
+fn metrics_rows(run: &Path) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    assert!(text.ends_with('\n'), "metrics.csv ends in a torn line");
+    text.lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_owned).collect())
+        .collect()
+}
+
+/// Reads the `eval` line's figure after `key`.
+fn figure(report: &str, key: &str) -> f64 {
+    let rest = report
+        .split(key)
+        .nth(1)
+        .unwrap_or_else(|| panic!("no {key} in {report}"));
+    rest.split_whitespace()
+        .next()
+        .unwrap()
+        .trim_end_matches('%')
+        .parse()
+        .unwrap()
+}
+
+#[test]
+fn every_algorithm_trains_exports_evaluates_and_plots() {
+    let dir = scratch("smoke");
+    let mut runs = Vec::new();
+    for algo in ["dqn", "duel-dqn", "pmr-dqn", "per-d2mqn"] {
+        let out = dir.join(algo);
+        let out_s = out.display().to_string();
+        let stdout = ok(&[
+            "train",
+            "--scenario",
+            "static",
+            "--algo",
+            algo,
+            "--episodes",
+            "3",
+            "--seed",
+            "2",
+            "--buffer-size",
+            "5000",
+            "--max-steps",
+            "60",
+            "--out",
+            &out_s,
+        ]);
+        assert!(stdout.contains("3 episodes"), "{stdout}");
+        let rows = metrics_rows(&out);
+        assert_eq!(rows.len(), 3);
+        assert_eq!(rows[2][0], "2");
+        let config = std::fs::read_to_string(out.join("config.toml")).unwrap();
+        assert!(config.contains(&format!("algo = \"{algo}\"")), "{config}");
+        let model = out.join("policy.postcard").display().to_string();
+        ok(&[
+            "export",
+            &out_s,
+            "-o",
+            &model,
+            "--calibration-episodes",
+            "2",
+        ]);
+        let bytes = std::fs::read(&model).unwrap();
+        Model::from_bytes(&bytes).expect("policy-core loads the export");
+        assert!(out.join("policy.safetensors").exists());
+        for extra in [&[][..], &["--float"][..]] {
+            let mut args = vec!["eval", "--model", &model, "--scenario", "dynamic"];
+            args.extend_from_slice(&["--episodes", "2", "--max-steps", "40"]);
+            args.extend_from_slice(extra);
+            let report = ok(&args);
+            assert!(report.contains("success_rate"), "{report}");
+        }
+        let traj = std::fs::read_to_string(out.join("eval-dynamic.csv")).unwrap();
+        assert!(
+            traj.starts_with(&format!("{}\n0,0,", sim_host::render::TRAJECTORY_HEADER)),
+            "{traj:.80}"
+        );
+        runs.push(out_s);
+    }
+    // Knowledge transfer: start in (b) from the (a) run's weights.
+    let transfer = dir.join("transfer").display().to_string();
+    let from = dir.join("per-d2mqn").display().to_string();
+    ok(&[
+        "train",
+        "--scenario",
+        "dynamic",
+        "--episodes",
+        "2",
+        "--max-steps",
+        "40",
+        "--buffer-size",
+        "5000",
+        "--init-from",
+        &from,
+        "--out",
+        &transfer,
+        "-q",
+    ]);
+    assert_eq!(metrics_rows(Path::new(&transfer)).len(), 2);
+    // A DQN (plain head) cannot start from dueling weights.
+    let e = fails(&[
+        "train",
+        "--algo",
+        "dqn",
+        "--episodes",
+        "2",
+        "--init-from",
+        &from,
+        "--out",
+        &dir.join("mismatch").display().to_string(),
+    ]);
+    assert!(e.contains("does not fit dqn"), "{e}");
+
+    let png = dir.join("curves.png").display().to_string();
+    let mut args = vec!["plot"];
+    args.extend(runs.iter().map(String::as_str));
+    args.extend(["-o", &png]);
+    ok(&args);
+    let png_bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&png_bytes[1..4], b"PNG");
+}
+
+/// Kill a run with SIGKILL part-way, resume it: metrics.csv has each episode once, whole, and the
+/// resumed run is exactly the uninterrupted run (same seed, one thread, exact checkpoint).
+#[test]
+fn sigkill_then_resume_continues_the_same_run() {
+    let dir = scratch("resume");
+    let common = [
+        "--scenario",
+        "static",
+        "--algo",
+        "per-d2mqn",
+        "--episodes",
+        "24",
+        "--seed",
+        "5",
+        "--buffer-size",
+        "20000",
+        "--max-steps",
+        "60",
+        "--checkpoint-every",
+        "3",
+        "-q",
+    ];
+    let reference = dir.join("reference").display().to_string();
+    let mut args = vec!["train", "--out", &reference];
+    args.extend(common);
+    ok(&args);
+
+    let killed = dir.join("killed");
+    let killed_s = killed.display().to_string();
+    let mut args = vec!["train", "--out", &killed_s];
+    args.extend(common);
+    let mut child = Command::new(BIN).args(&args).spawn().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    loop {
+        let rows = std::fs::read_to_string(killed.join("metrics.csv"))
+            .map(|t| t.lines().count().saturating_sub(1))
+            .unwrap_or(0);
+        if rows >= 10 || Instant::now() > deadline {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap(); // SIGKILL
+    let status = child.wait().unwrap();
+    assert!(!status.success(), "the run finished before it was killed");
+    assert!(killed.join("checkpoint.safetensors").exists());
+
+    let mut args = vec!["train", "--out", &killed_s, "--resume", "-q"];
+    args.extend(["--episodes", "24"]);
+    ok(&args);
+    let got = metrics_rows(&killed);
+    let want = metrics_rows(Path::new(&reference));
+    assert_eq!(got.len(), 24);
+    for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+        assert_eq!(g[0], i.to_string(), "episode column");
+        // Everything but the wall time matches the uninterrupted run.
+        assert_eq!(g[..g.len() - 1], w[..w.len() - 1], "episode {i}");
+    }
+    // A finished run resumes to nothing new.
+    let stdout = ok(&["train", "--out", &killed_s, "--resume", "-q"]);
+    assert!(stdout.contains("(0 new)"), "{stdout}");
+}
+
+/// The learning run shared by the learning and int8-agreement tests.
+fn learned_model() -> &'static (PathBuf, String) {
+    static RUN: OnceLock<(PathBuf, String)> = OnceLock::new();
+    RUN.get_or_init(|| {
+        let dir = scratch("learn");
+        let out = dir.join("run").display().to_string();
+        ok(&[
+            // A short budget: faster epsilon decay, larger steps and target copies than the
+            // paper's 500-episode settings. Deterministic for its seed on one thread.
+            "train",
+            "--scenario",
+            &easy_scenario(),
+            "--algo",
+            "per-d2mqn",
+            "--episodes",
+            "30",
+            "--seed",
+            "3",
+            "--max-steps",
+            "150",
+            "--epsilon-decay",
+            "0.85",
+            "--lr",
+            "1e-3",
+            "--buffer-size",
+            "20000",
+            "--target-update",
+            "300",
+            "--out",
+            &out,
+            "-q",
+        ]);
+        let model = dir.join("policy.postcard");
+        let model_s = model.display().to_string();
+        ok(&["export", &out, "-o", &model_s]);
+        let report = ok(&[
+            "eval",
+            "--model",
+            &model_s,
+            "--scenario",
+            &easy_scenario(),
+            "--episodes",
+            "20",
+            "--max-steps",
+            "150",
+        ]);
+        (model, report)
+    })
+}
+
+/// Goals per episode of a uniformly random policy in the easy scenario, same episode count.
+fn random_policy_goals() -> f64 {
+    let scenario = sim_host::load_scenario(&easy_scenario()).unwrap();
+    let params = sim_host::EnvParams {
+        max_steps: 150,
+        ..sim_host::EnvParams::default()
+    };
+    let mut env = sim_host::Env::new(scenario, params);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let mut goals = 0;
+    for episode in 0..20 {
+        env.reset(1000 + episode);
+        loop {
+            let step = env.step(rng.random_range(0..5));
+            if step.terminated || step.truncated {
+                goals += step.info.goals;
+                break;
+            }
+        }
+    }
+    f64::from(goals) / 20.0
+}
+
+#[test]
+fn a_short_per_d2mqn_run_learns_to_reach_goals() {
+    let (_, report) = learned_model();
+    let learned = figure(report, "goals/episode");
+    let random = random_policy_goals();
+    assert!(
+        learned >= 1.0 && learned >= 3.0 * random + 0.5,
+        "greedy policy after 30 episodes: {learned:.2} goals/episode; random policy: \
+         {random:.2} ({report})"
+    );
+}
+
+/// The int8 export acts like its f32 network: on at least 99% of the eval states where the f32
+/// network has a clear preference (best Q ahead of the runner-up by 1% of |Q|), the actions are
+/// the same, and wherever they differ the int8 choice is worth (in f32 Q) within 1% of the best.
+/// The raw agreement over all states is in the message (near-ties, e.g. a0 vs a4 while the robot
+/// turns on the spot, differ by less than int8's resolution).
+#[test]
+fn int8_and_f32_actions_agree_on_eval_states() {
+    let (model_path, _) = learned_model();
+    let bytes = std::fs::read(model_path).unwrap();
+    let model = Model::from_bytes(&bytes).unwrap();
+    let (float, norm): (FloatNetwork, Normalisation) =
+        trainer_host::export::read_float_safetensors(&model_path.with_extension("safetensors"))
+            .unwrap();
+    // States that the f32 policy visits in the scenario it was trained in.
+    let (mut total, mut agree, mut clear, mut clear_agree) = (0, 0, 0, 0);
+    let mut worst_loss = 0.0f32;
+    let mut env = sim_host::Env::new(
+        sim_host::load_scenario(&easy_scenario()).unwrap(),
+        sim_host::EnvParams::default(),
+    );
+    for episode in 0..20 {
+        let mut obs = env.reset(500 + episode);
+        loop {
+            let f = float.infer(&norm, &obs.state);
+            let i = model.infer(&obs.state).action;
+            let mut sorted = f.q;
+            sorted.sort_by(|a, b| b.total_cmp(a));
+            let scale = sorted[0].abs().max(1.0);
+            total += 1;
+            agree += usize::from(i == f.action);
+            if sorted[0] - sorted[1] >= 0.01 * scale {
+                clear += 1;
+                clear_agree += usize::from(i == f.action);
+            }
+            worst_loss = worst_loss.max((f.q[f.action] - f.q[i]) / scale);
+            let step = env.step(f.action);
+            if step.terminated || step.truncated {
+                break;
+            }
+            obs = step.obs;
+        }
+    }
+    let share = clear_agree as f64 / clear.max(1) as f64;
+    let msg = format!(
+        "clear-preference states: {clear_agree}/{clear} agree ({share:.4}); all states: \
+         {agree}/{total}; worst relative Q loss of an int8 choice {worst_loss:.4}"
+    );
+    assert!(4 * clear >= total, "too few clear-preference states: {msg}");
+    assert!(share >= 0.99, "{msg}");
+    assert!(worst_loss <= 0.01, "{msg}");
+    eprintln!("{msg}");
+}
+
+#[test]
+fn bad_input_gets_a_one_line_error_and_loses_nothing() {
+    let dir = scratch("bad");
+    let out = dir.join("run").display().to_string();
+    let e = fails(&["train", "--scenario", "atlantis", "--out", &out]);
+    assert!(e.contains("atlantis"), "{e}");
+    let e = fails(&["train", "--gamma", "1.5", "--out", &out]);
+    assert!(e.contains("gamma = 1.5"), "{e}");
+    let cfg = dir.join("bad.toml");
+    std::fs::write(&cfg, "batch_size = 0\n").unwrap();
+    let e = fails(&[
+        "train",
+        "--config",
+        &cfg.display().to_string(),
+        "--out",
+        &out,
+    ]);
+    assert!(e.contains("batch_size = 0"), "{e}");
+    let e = fails(&[
+        "export",
+        &dir.join("missing").display().to_string(),
+        "-o",
+        "x.postcard",
+    ]);
+    assert!(e.contains("missing"), "{e}");
+
+    // A real run, then a corrupt checkpoint: refused, the run's other files untouched.
+    ok(&[
+        "train",
+        "--episodes",
+        "2",
+        "--max-steps",
+        "30",
+        "--buffer-size",
+        "1000",
+        "--out",
+        &out,
+        "-q",
+    ]);
+    let e = fails(&["train", "--episodes", "3", "--out", &out]);
+    assert!(e.contains("--resume"), "{e}");
+    let ckpt = Path::new(&out).join("checkpoint.safetensors");
+    let mut bytes = std::fs::read(&ckpt).unwrap();
+    let n = bytes.len();
+    bytes[n - 5] ^= 0xff;
+    std::fs::write(&ckpt, &bytes).unwrap();
+    let metrics_before = std::fs::read(Path::new(&out).join("metrics.csv")).unwrap();
+    let e = fails(&["train", "--out", &out, "--resume", "--episodes", "4"]);
+    assert!(e.contains("corrupt checkpoint"), "{e}");
+    let e = fails(&[
+        "export",
+        &out,
+        "-o",
+        &dir.join("p.postcard").display().to_string(),
+    ]);
+    assert!(e.contains("corrupt checkpoint"), "{e}");
+    assert_eq!(std::fs::read(&ckpt).unwrap(), bytes);
+    assert_eq!(
+        std::fs::read(Path::new(&out).join("metrics.csv")).unwrap(),
+        metrics_before
+    );
+    let e = fails(&[
+        "eval",
+        "--model",
+        &ckpt.display().to_string(),
+        "--episodes",
+        "1",
+    ]);
+    assert!(e.contains("not a policy-core model"), "{e}");
+}
