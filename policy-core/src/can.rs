@@ -350,7 +350,7 @@ pub struct ControllerFaults {
     pub scans_incomplete: u16,
     /// Scans abandoned because a segment arrived out of order or twice.
     pub segments_out_of_order: u16,
-    /// Safety stops sent.
+    /// Times the controller went into its safety stop (the stop is repeated every period).
     pub timeout_stops: u16,
 }
 
@@ -677,7 +677,7 @@ mod tests {
                         Pose {
                             x: -1.2345,
                             y: 0.6,
-                            yaw: -3.1415,
+                            yaw: -2.9876,
                         },
                         7,
                     )

@@ -1,7 +1,9 @@
 #![doc = include_str!("../README.md")]
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![deny(missing_docs)]
-#![forbid(unsafe_code)]
+// One `#[allow(unsafe_code)]`: the SMLAD kernel's inline assembly (`quant::dsp`), Arm DSP
+// targets only. Everything else stays safe.
+#![deny(unsafe_code)]
 
 pub mod action;
 pub mod can;

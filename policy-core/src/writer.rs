@@ -2,10 +2,32 @@
 //! codes and scales, and the writer of the model file that [`Model::from_bytes`] reads. The
 //! number formats are those of [`crate::quant`]; the layout is in [`crate::model`].
 //!
-//! Calibration: each activation scale is the largest magnitude its layer's input reaches over the
-//! calibration states, over 127 (the signed network input) or 255 (the post-ReLU hidden
-//! activations), so no calibration state saturates. Weight scales are per output channel,
-//! `max_i |w[o][i]| / 127`, raised where needed so the bias fits its i32.
+//! # The quantiser ([`quantise`])
+//! Data-driven, layer by layer, on the calibration states; the float function raw state -> Q is
+//! kept, only how it is rounded is chosen (Nagel et al. 2019; Frantar et al. 2023):
+//! 1. **Input re-centring**: every normalised input that the calibration never drives negative
+//!    is mapped from `[0, m]` to `[-m, m]` (`m` the largest input magnitude) by the stored
+//!    normalisation, so it uses all 255 input codes instead of 128; the first layer's weights and
+//!    biases absorb the change. So the file's normalisation is not the caller's; a state whose
+//!    re-centred input is negative at run time saturates at the bottom code (0 before
+//!    re-centring), where the old writer still represented small negative values.
+//! 2. **Cross-layer equalisation**: each hidden unit is scaled (ReLU commutes with a positive
+//!    scale, the next layer's column divides it back out) so that every unit's calibration maximum
+//!    is the layer's largest, and each uses all 256 codes of the layer's single activation scale.
+//! 3. **Activation scales**: the largest magnitude each layer's input reaches over the
+//!    calibration states, over 127 (the signed network input) or 255 (the post-ReLU hidden
+//!    activations), so no calibration state saturates.
+//! 4. **Sequential fitting**: each layer in turn is fitted to the outputs the int8 network
+//!    actually computes for the layers before it (bit-exact with [`crate::quant`]): a ridge
+//!    least-squares refit of its weights and bias onto the float pre-activations (a
+//!    generalised bias correction), per-output-channel weight scales `max_i |w[o][i]| / 127`
+//!    (raised where needed so the bias fits its i32), then GPTQ rounding: weights are rounded one
+//!    input at a time and each rounding error is compensated on the inputs not yet rounded and
+//!    on the bias, using the calibration inputs' second moments.
+//!
+//! On the trained PER-D2MQN model of `runs/default` this raises int8/f32 action agreement on
+//! held-out states from 73% to 94-95% (docs/PERFORMANCE.md, where the measurements and the
+//! format change that 99% needs are). About 0.3 s for 10,000 calibration states.
 //!
 //! ```
 //! use policy_core::net::{FloatNetwork, HeadKind, Normalisation};
@@ -36,7 +58,7 @@ use crate::model::{
     FORMAT_VERSION, MAGIC, Model, ModelError, WireBody, WireHead, WireLayer, crc32,
 };
 use crate::net::{FloatHead, FloatNetwork, Normalisation};
-use crate::quant::{BIAS_LIMIT, HIDDEN_ZERO_POINT, Q_MAX};
+use crate::quant::{BIAS_LIMIT, HIDDEN_ZERO_POINT, Q_MAX, quantise_input, requantise_relu};
 use crate::state::STATE_LEN;
 
 /// What the file says about the model besides its weights.
@@ -140,48 +162,404 @@ impl std::error::Error for WriteError {}
 /// 128 * 127 * 128 < 2^21), leaving room under [`BIAS_LIMIT`].
 const BIAS_WRITE_LIMIT: f32 = (BIAS_LIMIT / 2) as f32;
 
+/// Ridge term of the per-layer least-squares fits, relative to the mean input energy: keeps the
+/// fit near the float weights in directions the calibration states do not explore.
+const DAMPING: f64 = 0.01;
+
+/// Largest factor cross-layer equalisation scales a hidden unit by.
+const MAX_EQUALISATION: f64 = 1e4;
+
 /// `max / levels`, or 1.0 where that is not a normal f32 (a layer the calibration never drove).
 fn activation_scale(max: f32, levels: i32) -> f32 {
     let s = max / levels as f32;
     if s.is_normal() { s } else { 1.0 }
 }
 
-fn quantise_layer<const IN: usize, const OUT: usize>(
-    w: &[[f32; IN]; OUT],
-    b: &[f32; OUT],
+/// A dense layer in f64, weights row-major `(outputs, inputs)`: the quantiser's working copy.
+#[derive(Clone, Debug)]
+struct Dense {
+    outputs: usize,
+    inputs: usize,
+    w: Vec<f64>,
+    b: Vec<f64>,
+}
+
+impl Dense {
+    fn new<const IN: usize, const OUT: usize>(w: &[[f32; IN]; OUT], b: &[f32; OUT]) -> Self {
+        Self {
+            outputs: OUT,
+            inputs: IN,
+            w: w.iter().flatten().map(|&v| f64::from(v)).collect(),
+            b: b.iter().map(|&v| f64::from(v)).collect(),
+        }
+    }
+
+    /// Stacks the rows of `layers` (the head's value and advantage rows share their input).
+    fn stack(layers: &[Dense]) -> Self {
+        Self {
+            outputs: layers.iter().map(|l| l.outputs).sum(),
+            inputs: layers[0].inputs,
+            w: layers.iter().flat_map(|l| l.w.iter().copied()).collect(),
+            b: layers.iter().flat_map(|l| l.b.iter().copied()).collect(),
+        }
+    }
+
+    /// `w x + b` for every row of `x` (`n x inputs`, row-major), optionally through ReLU.
+    fn apply(&self, x: &[f64], relu: bool) -> Vec<f64> {
+        let mut out = Vec::with_capacity(x.len() / self.inputs * self.outputs);
+        for xs in x.chunks_exact(self.inputs) {
+            for (row, b) in self.w.chunks_exact(self.inputs).zip(&self.b) {
+                let v = b + row.iter().zip(xs).map(|(w, x)| w * x).sum::<f64>();
+                out.push(if relu { v.max(0.0) } else { v });
+            }
+        }
+        out
+    }
+}
+
+/// The float network's layers, as the quantiser transforms them (every transformation keeps the
+/// function of raw state -> Q exactly, up to float rounding).
+struct Layers {
+    hidden1: Dense,
+    hidden2: Dense,
+    /// Dueling: value then advantage rows; plain: the Q rows.
+    head: Dense,
+    dueling: bool,
+}
+
+impl Layers {
+    fn new(net: &FloatNetwork) -> Self {
+        let (head, dueling) = match &net.head {
+            FloatHead::Dueling { wv, bv, wa, ba } => (
+                Dense::stack(&[Dense::new(&[*wv], &[*bv]), Dense::new(wa, ba)]),
+                true,
+            ),
+            FloatHead::Plain { wq, bq } => (Dense::new(wq, bq), false),
+        };
+        Self {
+            hidden1: Dense::new(&net.w1, &net.b1),
+            hidden2: Dense::new(&net.w2, &net.b2),
+            head,
+            dueling,
+        }
+    }
+}
+
+/// Re-centres the network input so the symmetric input codes are all used: every input that is
+/// never negative over the calibration states is mapped from `[0, m]` to `[-m, m]` (`x' = 2 x - m`,
+/// `m` the largest input magnitude, which sets `s_in` as before), doubling its resolution; the
+/// first layer absorbs the change (`w' = w / 2`, `b' = b + sum w m / 2`). Inputs that go negative
+/// keep their normalisation. Returns the normalisation the file stores.
+fn recentre_inputs(
+    layers: &mut Layers,
+    norm: &Normalisation,
+    calibration: &[[f32; STATE_LEN]],
+) -> Normalisation {
+    let mut min = [f32::INFINITY; STATE_LEN];
+    let mut m = 0.0f32;
+    for state in calibration {
+        for (i, x) in norm.apply(state).iter().enumerate() {
+            min[i] = min[i].min(*x);
+            m = m.max(x.abs());
+        }
+    }
+    let mut out = *norm;
+    if !m.is_normal() {
+        return out;
+    }
+    let l1 = &mut layers.hidden1;
+    for (i, &lowest) in min.iter().enumerate() {
+        if lowest < 0.0 {
+            continue;
+        }
+        out.scale[i] = 2.0 * norm.scale[i];
+        out.offset[i] = 2.0 * norm.offset[i] - m;
+        if !(out.scale[i].is_finite() && out.offset[i].is_finite()) {
+            out.scale[i] = norm.scale[i];
+            out.offset[i] = norm.offset[i];
+            continue;
+        }
+        // x' = 2 x + c exactly as stored: x = (x' - c) / 2.
+        let c = f64::from(out.offset[i]) - 2.0 * f64::from(norm.offset[i]);
+        for o in 0..l1.outputs {
+            let w = &mut l1.w[o * l1.inputs + i];
+            l1.b[o] -= *w * c / 2.0;
+            *w /= 2.0;
+        }
+    }
+    out
+}
+
+/// Cross-layer equalisation (Nagel et al. 2019): ReLU commutes with a positive scale, so hidden
+/// unit `k` of `first` can be multiplied by `c_k` (its row and bias) and divided back out of
+/// column `k` of `next`. `c_k = top / max_k` brings every unit's calibration maximum up to the
+/// largest one's, so that each unit uses all 256 codes of the layer's single activation scale
+/// (the first layer's per-output-channel weight scales follow the rows; the next layer's weights
+/// are quantised after, by [`quantise_dense`]).
+fn equalise(first: &mut Dense, next: &mut Dense, x: &[f64]) {
+    let h = first.apply(x, true);
+    let mut max = vec![0.0f64; first.outputs];
+    for row in h.chunks_exact(first.outputs) {
+        for (m, v) in max.iter_mut().zip(row) {
+            *m = m.max(*v);
+        }
+    }
+    let top = max.iter().fold(0.0f64, |a, &b| a.max(b));
+    for (k, &m) in max.iter().enumerate() {
+        if !(m > 0.0 && top > 0.0) {
+            continue;
+        }
+        // Capped: a unit that barely turns on is not worth overflowing its row for.
+        let c = (top / m).min(MAX_EQUALISATION);
+        for w in &mut first.w[k * first.inputs..(k + 1) * first.inputs] {
+            *w *= c;
+        }
+        first.b[k] *= c;
+        for o in 0..next.outputs {
+            next.w[o * next.inputs + k] /= c;
+        }
+    }
+}
+
+/// Lower Cholesky factor of the symmetric positive definite `a` (`n x n`), or `None`.
+fn cholesky(a: &[f64], n: usize) -> Option<Vec<f64>> {
+    let mut l = vec![0.0; n * n];
+    for j in 0..n {
+        let mut d = a[j * n + j];
+        for k in 0..j {
+            d -= l[j * n + k] * l[j * n + k];
+        }
+        if d.is_nan() || d <= 0.0 {
+            return None;
+        }
+        let d = d.sqrt();
+        l[j * n + j] = d;
+        for i in j + 1..n {
+            let mut s = a[i * n + j];
+            for k in 0..j {
+                s -= l[i * n + k] * l[j * n + k];
+            }
+            l[i * n + j] = s / d;
+        }
+    }
+    Some(l)
+}
+
+/// Inverse of the symmetric positive definite `a`, from its Cholesky factor.
+fn inverse_spd(a: &[f64], n: usize) -> Option<Vec<f64>> {
+    let l = cholesky(a, n)?;
+    // L^-1 by forward substitution, then A^-1 = L^-T L^-1.
+    let mut li = vec![0.0; n * n];
+    for c in 0..n {
+        for i in c..n {
+            let mut s = if i == c { 1.0 } else { 0.0 };
+            for k in c..i {
+                s -= l[i * n + k] * li[k * n + c];
+            }
+            li[i * n + c] = s / l[i * n + i];
+        }
+    }
+    let mut inv = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..=i {
+            let s: f64 = (i..n).map(|k| li[k * n + i] * li[k * n + j]).sum();
+            inv[i * n + j] = s;
+            inv[j * n + i] = s;
+        }
+    }
+    Some(inv)
+}
+
+/// What the fits of one layer need from its calibration inputs: the damped second moments of the
+/// int8 inputs `H` (inverted), their cross moments with the float inputs `C`, the rounding order
+/// and the GPTQ factor (see [`quantise_dense`]).
+struct Factors {
+    hinv: Option<Vec<f64>>,
+    c: Vec<f64>,
+    order: Vec<usize>,
+    u: Option<Vec<f64>>,
+}
+
+impl Factors {
+    /// From `xf`, `xq` (`samples x inputs`).
+    fn new(xf: &[f64], xq: &[f64], inputs: usize) -> Self {
+        let n = inputs + 1;
+        let mut h = vec![0.0; n * n];
+        let mut c = vec![0.0; n * n]; // sum xf_aug xq_aug^T
+        let aug = |x: &[f64], i: usize| if i < inputs { x[i] } else { 1.0 };
+        for (f, q) in xf.chunks_exact(inputs).zip(xq.chunks_exact(inputs)) {
+            for i in 0..n {
+                let (fi, qi) = (aug(f, i), aug(q, i));
+                if fi == 0.0 && qi == 0.0 {
+                    continue;
+                }
+                for j in 0..n {
+                    let qj = aug(q, j);
+                    h[i * n + j] += qi * qj;
+                    c[i * n + j] += fi * qj;
+                }
+            }
+        }
+        let samples = (xq.len() / inputs).max(1) as f64;
+        for v in h.iter_mut().chain(c.iter_mut()) {
+            *v /= samples;
+        }
+        let mean_diag = (0..n).map(|i| h[i * n + i]).sum::<f64>() / n as f64;
+        let lambda = DAMPING * if mean_diag > 0.0 { mean_diag } else { 1.0 };
+        let mut hd = h.clone();
+        for i in 0..n {
+            hd[i * n + i] += lambda;
+            c[i * n + i] += lambda;
+        }
+        let hinv = inverse_spd(&hd, n);
+        // Rounding order: most energetic input first, the bias last.
+        let mut order: Vec<usize> = (0..inputs).collect();
+        order.sort_by(|&a, &b| h[b * n + b].total_cmp(&h[a * n + a]));
+        order.push(inputs);
+        // Upper Cholesky factor U of the inverse Hessian in that order (H^-1 = U^T U).
+        let u = hinv.as_ref().and_then(|hinv| {
+            let p: Vec<f64> = (0..n * n)
+                .map(|k| hinv[order[k / n] * n + order[k % n]])
+                .collect();
+            cholesky(&p, n)
+        });
+        Self { hinv, c, order, u }
+    }
+}
+
+/// Quantises one layer against calibration data (the sequential, data-driven quantiser).
+///
+/// `xf`: the layer's float inputs on the calibration states; `xq`: the same inputs as the int8
+/// network computes them (already-quantised earlier layers), both `n x inputs`. The target is the
+/// float layer's pre-activation `w xf + b`:
+/// 1. least squares: the float weights and bias that best map `xq` onto that target (ridge towards
+///    the float weights), which corrects the error the earlier layers' quantisation left in `xq`
+///    (bias correction is its constant column);
+/// 2. per-output-channel scales `max |w| / 127`;
+/// 3. error-compensating rounding (GPTQ, Frantar et al. 2023): the weights are rounded one input
+///    at a time, most energetic input first, and each rounding error is compensated on the inputs
+///    not yet rounded and finally on the bias, so that the row's output error over the
+///    calibration inputs is kept small, rather than each weight's error.
+fn quantise_dense(
+    layer: &Dense,
+    xf: &[f64],
+    xq: &[f64],
     s_in: f32,
     in_zero_point: i32,
 ) -> QuantisedLayer {
-    let mut layer = QuantisedLayer {
-        outputs: OUT,
-        inputs: IN,
-        weights: Vec::with_capacity(OUT * IN),
-        scales: Vec::with_capacity(OUT),
-        bias: Vec::with_capacity(OUT),
+    let (inputs, outputs) = (layer.inputs, layer.outputs);
+    let n = inputs + 1; // the constant input of the bias last
+    let f = Factors::new(xf, xq, inputs);
+    let mut quantised = QuantisedLayer {
+        outputs,
+        inputs,
+        weights: Vec::with_capacity(outputs * inputs),
+        scales: Vec::with_capacity(outputs),
+        bias: Vec::with_capacity(outputs),
     };
-    for (row, &bias) in w.iter().zip(b) {
-        let max = row.iter().fold(0.0f32, |m, v| m.max(v.abs()));
-        let mut scale = (max / Q_MAX as f32).max(bias.abs() / (s_in * BIAS_WRITE_LIMIT));
+    for o in 0..outputs {
+        let (hinv, c, order, u) = (&f.hinv, &f.c, &f.order, &f.u);
+        let mut row: Vec<f64> = layer.w[o * inputs..(o + 1) * inputs].to_vec();
+        row.push(layer.b[o]);
+        // 1. least squares: row' = row (C + l I) (H + l I)^-1.
+        if let Some(hinv) = hinv {
+            let m: Vec<f64> = (0..n)
+                .map(|j| (0..n).map(|i| row[i] * c[i * n + j]).sum())
+                .collect();
+            row = (0..n)
+                .map(|j| (0..n).map(|i| m[i] * hinv[i * n + j]).sum())
+                .collect();
+        }
+        // 2. the channel's scale.
+        let max = row[..inputs].iter().fold(0.0f64, |m, v| m.max(v.abs())) as f32;
+        let mut scale =
+            (max / Q_MAX as f32).max(row[inputs].abs() as f32 / (s_in * BIAS_WRITE_LIMIT));
         if !scale.is_normal() {
             scale = 1.0; // an all-zero row with a zero bias: any scale will do
         }
-        let codes: Vec<i8> = row
-            .iter()
-            .map(|v| (v / scale).round().clamp(-(Q_MAX as f32), Q_MAX as f32) as i8)
-            .collect();
+        // 3. error-compensating rounding.
+        let (codes, bias) = round_row(&row, f64::from(scale), order, u.as_deref());
+        let bias = bias as f32;
         let code_sum: i32 = codes.iter().map(|&q| i32::from(q)).sum();
         let bias_code = (bias / (scale * s_in))
             .round()
             .clamp(-BIAS_WRITE_LIMIT, BIAS_WRITE_LIMIT) as i32;
-        layer.weights.extend_from_slice(&codes);
-        layer.scales.push(scale);
-        layer.bias.push(bias_code - in_zero_point * code_sum);
+        quantised.weights.extend_from_slice(&codes);
+        quantised.scales.push(scale);
+        quantised.bias.push(bias_code - in_zero_point * code_sum);
     }
-    layer
+    quantised
+}
+
+/// GPTQ rounding of `row` (weights, then the bias; the least-squares target) on the grid
+/// `step`: the weights are rounded in `order`, each rounding error being spread over the weights
+/// not yet rounded and the bias through `u`, the upper Cholesky factor of the inverse (damped)
+/// input Hessian in that order (`None`: plain rounding). Returns the codes and the bias.
+fn round_row(row: &[f64], step: f64, order: &[usize], u: Option<&[f64]>) -> (Vec<i8>, f64) {
+    let n = row.len();
+    let inputs = n - 1;
+    let qmax = f64::from(Q_MAX);
+    let mut codes = vec![0i8; inputs];
+    let mut w: Vec<f64> = order.iter().map(|&i| row[i]).collect();
+    for j in 0..inputs {
+        let q = (w[j] / step).round().clamp(-qmax, qmax);
+        codes[order[j]] = q as i8;
+        if let Some(u) = u {
+            let e = (w[j] - q * step) / u[j * n + j];
+            for k in j + 1..n {
+                w[k] -= e * u[k * n + j];
+            }
+        }
+    }
+    (codes, w[inputs])
+}
+
+/// The int8 network's hidden activations after `layer` on input codes `x` (`n x inputs`), as
+/// [`crate::quant`] computes them; returns the codes.
+fn run_relu(layer: &QuantisedLayer, x: &[i8], s_in: f32, s_out: f32) -> Vec<i8> {
+    let ratio = s_in / s_out;
+    let mut out = Vec::with_capacity(x.len() / layer.inputs * layer.outputs);
+    for xs in x.chunks_exact(layer.inputs) {
+        for (o, row) in layer.weights.chunks_exact(layer.inputs).enumerate() {
+            let wx: i32 = row
+                .iter()
+                .zip(xs)
+                .map(|(&w, &x)| i32::from(w) * i32::from(x))
+                .sum();
+            out.push(requantise_relu(
+                wx.wrapping_add(layer.bias[o]),
+                layer.scales[o] * ratio,
+            ));
+        }
+    }
+    out
+}
+
+fn split_layer(layer: &QuantisedLayer, rows: usize) -> (QuantisedLayer, QuantisedLayer) {
+    let at = rows * layer.inputs;
+    let part = |w: &[i8], s: &[f32], b: &[i32]| QuantisedLayer {
+        outputs: s.len(),
+        inputs: layer.inputs,
+        weights: w.to_vec(),
+        scales: s.to_vec(),
+        bias: b.to_vec(),
+    };
+    (
+        part(
+            &layer.weights[..at],
+            &layer.scales[..rows],
+            &layer.bias[..rows],
+        ),
+        part(
+            &layer.weights[at..],
+            &layer.scales[rows..],
+            &layer.bias[rows..],
+        ),
+    )
 }
 
 /// Quantises `net` with activation scales calibrated on `calibration` (raw states; `norm` is
-/// applied to them as the runtime will).
+/// applied to them as the runtime will). See the module documentation for the method.
 pub fn quantise(
     net: &FloatNetwork,
     norm: &Normalisation,
@@ -196,36 +574,70 @@ pub fn quantise(
     if !norm.is_finite() {
         return Err(WriteError::NonFiniteNormalisation);
     }
-    let mut max = [0.0f32; 3];
     for state in calibration {
         let a = net.activations(norm, state);
         let mut all = a.input.iter().chain(&a.hidden1).chain(&a.hidden2);
         if !all.all(|v| v.is_finite()) {
             return Err(WriteError::NonFiniteCalibration);
         }
-        max[0] = a.input.iter().fold(max[0], |m, v| m.max(v.abs()));
-        max[1] = a.hidden1.iter().fold(max[1], |m, &v| m.max(v));
-        max[2] = a.hidden2.iter().fold(max[2], |m, &v| m.max(v));
     }
+    let mut layers = Layers::new(net);
+    let normalisation = recentre_inputs(&mut layers, norm, calibration);
+    // Float activations of the (transformed) network.
+    let inputs: Vec<f32> = calibration
+        .iter()
+        .flat_map(|s| normalisation.apply(s))
+        .collect();
+    let x0: Vec<f64> = inputs.iter().map(|&v| f64::from(v)).collect();
+    equalise(&mut layers.hidden1, &mut layers.hidden2, &x0);
+    let h1 = layers.hidden1.apply(&x0, true);
+    equalise(&mut layers.hidden2, &mut layers.head, &h1);
+    let h1 = layers.hidden1.apply(&x0, true);
+    let h2 = layers.hidden2.apply(&h1, true);
+    let max = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs())) as f32;
     let s = [
-        activation_scale(max[0], Q_MAX),
-        activation_scale(max[1], 255),
-        activation_scale(max[2], 255),
+        activation_scale(max(&x0), Q_MAX),
+        activation_scale(max(&h1), 255),
+        activation_scale(max(&h2), 255),
     ];
-    let head = match &net.head {
-        FloatHead::Dueling { wv, bv, wa, ba } => QuantisedHead::Dueling {
-            value: quantise_layer(&[*wv], &[*bv], s[2], HIDDEN_ZERO_POINT),
-            advantage: quantise_layer(wa, ba, s[2], HIDDEN_ZERO_POINT),
-        },
-        FloatHead::Plain { wq, bq } => QuantisedHead::Plain {
-            q: quantise_layer(wq, bq, s[2], HIDDEN_ZERO_POINT),
-        },
+    // Layer by layer, each fitted to the int8 outputs of the layers before it.
+    let inv_s0 = 1.0 / s[0];
+    let c0: Vec<i8> = inputs.iter().map(|&x| quantise_input(x, inv_s0)).collect();
+    let hidden_values = |codes: &[i8], s: f32| -> Vec<f64> {
+        codes
+            .iter()
+            .map(|&q| f64::from(s) * f64::from(i32::from(q) - HIDDEN_ZERO_POINT))
+            .collect()
+    };
+    let xq0: Vec<f64> = c0.iter().map(|&q| f64::from(s[0]) * f64::from(q)).collect();
+    let hidden1 = quantise_dense(&layers.hidden1, &x0, &xq0, s[0], 0);
+    let c1 = run_relu(&hidden1, &c0, s[0], s[1]);
+    let hidden2 = quantise_dense(
+        &layers.hidden2,
+        &h1,
+        &hidden_values(&c1, s[1]),
+        s[1],
+        HIDDEN_ZERO_POINT,
+    );
+    let c2 = run_relu(&hidden2, &c1, s[1], s[2]);
+    let head = quantise_dense(
+        &layers.head,
+        &h2,
+        &hidden_values(&c2, s[2]),
+        s[2],
+        HIDDEN_ZERO_POINT,
+    );
+    let head = if layers.dueling {
+        let (value, advantage) = split_layer(&head, 1);
+        QuantisedHead::Dueling { value, advantage }
+    } else {
+        QuantisedHead::Plain { q: head }
     };
     Ok(QuantisedNetwork {
-        normalisation: *norm,
+        normalisation,
         activation_scales: s,
-        hidden1: quantise_layer(&net.w1, &net.b1, s[0], 0),
-        hidden2: quantise_layer(&net.w2, &net.b2, s[1], HIDDEN_ZERO_POINT),
+        hidden1,
+        hidden2,
         head,
     })
 }

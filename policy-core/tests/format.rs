@@ -73,6 +73,28 @@ fn golden_calibration() -> Vec<[f32; STATE_LEN]> {
         .collect()
 }
 
+/// The normalisation the golden file stores: the writer maps every input that the calibration
+/// never drives negative from `[0, m]` to `[-m, m]` (`m` the largest normalised input magnitude)
+/// and keeps the others. In the golden calibration only `d_o` (index 26) goes negative.
+fn golden_norm() -> Normalisation {
+    let base = norm();
+    let cal = golden_calibration();
+    let m = cal
+        .iter()
+        .flat_map(|s| base.apply(s))
+        .fold(0.0f32, |m, x| m.max(x.abs()));
+    let mut out = base;
+    for i in 0..STATE_LEN {
+        if cal.iter().all(|s| base.apply(s)[i] >= 0.0) {
+            out.scale[i] = 2.0 * base.scale[i];
+            out.offset[i] = 2.0 * base.offset[i] - m;
+        }
+    }
+    assert_eq!(out.offset[26], 0.0);
+    assert_eq!(out.scale[0], 2.0 / 3.5);
+    out
+}
+
 fn golden_bytes() -> Vec<u8> {
     write_model(
         &formula_net(HeadKind::Dueling),
@@ -117,10 +139,14 @@ fn golden_header_and_metadata_bytes() {
     for w in [-1.5f32, -0.75, 0.0, 0.75, 1.5] {
         expect.extend_from_slice(&w.to_le_bytes());
     }
-    for v in Normalisation::default_for_lds01().scale {
+    // The stored normalisation is the trainer's, re-centred by the writer (see `golden_norm`).
+    let stored = golden_norm();
+    for v in stored.scale {
         expect.extend_from_slice(&v.to_le_bytes());
     }
-    expect.extend_from_slice(&[0; 4 * STATE_LEN]); // offsets
+    for v in stored.offset {
+        expect.extend_from_slice(&v.to_le_bytes());
+    }
     assert_eq!(&GOLDEN[..expect.len()], &expect[..]);
     // Activation scales, then hidden1: outputs 64, inputs 28, weights as a 1792-byte string.
     let at = expect.len() + 12;
@@ -136,7 +162,7 @@ fn golden_file_loads_and_matches_its_f32_network() {
     assert_eq!(model.provenance(), "golden");
     assert_eq!(model.control_period(), 0.2);
     assert_eq!(*model.action_table(), ActionTable::PAPER);
-    assert_eq!(*model.normalisation(), norm());
+    assert_eq!(*model.normalisation(), golden_norm());
     assert_eq!(model.head_kind(), HeadKind::Dueling);
     let net = formula_net(HeadKind::Dueling);
     for s in golden_calibration() {
