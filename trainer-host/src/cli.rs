@@ -1,5 +1,5 @@
-//! The command line: `train`, `export`, `eval`, `plot`, `bench`, parsed with clap and handed to
-//! the library; errors (anyhow, here only) are printed on one line.
+//! The command line: `train`, `export`, `eval`, `plot`, `bench`, `compare`, parsed with clap and
+//! handed to the library; errors (anyhow, here only) are printed on one line.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -41,6 +41,12 @@ pub enum Command {
     Plot(PlotArgs),
     /// Time one gradient step (batch 64, replay of random transitions).
     Bench(BenchArgs),
+    /// Run the paper's matrix (algorithms x scenarios x seeds: train, export, eval), resumably,
+    /// and write report.md with the paper's tables and figures.
+    ///
+    /// Example: trainer-host compare --algos dqn,per-d2mqn --scenarios static --seeds 1,2
+    /// --out runs/compare
+    Compare(trainer_host::compare::CompareArgs),
 }
 
 /// `train`.
@@ -284,6 +290,18 @@ fn dispatch(cli: Cli, sub: Option<clap::ArgMatches>) -> anyhow::Result<()> {
                 r.us_per_update,
                 r.best_us_per_update,
                 r.cpu_us_per_update
+            );
+        }
+        Command::Compare(args) => {
+            let command = std::env::args().collect::<Vec<_>>().join(" ");
+            let s = trainer_host::compare::compare(&args, &command)?;
+            println!(
+                "compare: {}/{} runs finished ({} by this call) in {:.0} s; {}",
+                s.finished,
+                s.total,
+                s.done_now,
+                s.wall_s,
+                s.report.display()
             );
         }
     }

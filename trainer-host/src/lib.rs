@@ -5,6 +5,8 @@ pub mod adam;
 pub mod algos;
 pub mod bench;
 pub mod checkpoint;
+pub mod compare;
+pub mod compare_report;
 pub mod config;
 pub mod eval;
 pub mod export;
