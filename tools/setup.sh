@@ -22,6 +22,10 @@ done
 
 # Debian packages: one apt-get call for whatever is missing.
 debian_packages=(pkg-config libfontconfig1-dev fonts-dejavu-core)
+# The bus tests (tools/vcan/): a qemu guest with SocketCAN where the host kernel has none.
+debian_packages+=(qemu-system-x86 busybox-static kmod)
+# The Cortex-M7 firmware under QEMU (tools/qemu/): mps2-an500, and gcc for the TCG plugin.
+debian_packages+=(qemu-system-arm gcc)
 missing=()
 for pkg in "${debian_packages[@]}"; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q 'install ok installed' || missing+=("$pkg")

@@ -20,4 +20,10 @@ tools/check-nostd.sh
 step "cargo test"
 cargo test --workspace
 
+step "Cortex-M7 firmware under QEMU"
+tools/qemu/run-m7.sh
+
+step "CAN bus tests (vcan0, in a qemu guest where the kernel has no SocketCAN)"
+tools/vcan/run-bus-tests.sh
+
 printf '\nall checks passed\n' >&2

@@ -7,6 +7,7 @@ pub mod env;
 pub mod goals;
 pub mod render;
 pub mod reward;
+pub mod robot;
 pub mod scenario;
 pub mod vec_env;
 pub mod world;

@@ -23,6 +23,11 @@ enum Command {
     Render(RenderArgs),
     /// Print env steps/s per scenario on one core and VecEnv scaling with threads.
     Bench(BenchArgs),
+    /// Be the robot on a CAN bus (issue 5): publish LIDAR segments, odometry and goal every control
+    /// period, apply the wheel commands that answer them, print goals and collisions.
+    ///
+    /// Example: sim-host robot --iface vcan0 --scenario static --seed 1 --clock lock-step
+    Robot(sim_host::robot::RobotConfig),
 }
 
 /// Arguments of `sim-host render`.
@@ -73,6 +78,7 @@ fn run() -> anyhow::Result<ExitCode> {
     match Cli::parse().command {
         Command::Render(a) => render(a),
         Command::Bench(a) => bench(a),
+        Command::Robot(a) => robot(a),
     }
 }
 
@@ -129,5 +135,15 @@ fn bench(a: BenchArgs) -> anyhow::Result<ExitCode> {
         }
     }
     println!("{}", table(&rows));
+    Ok(ExitCode::SUCCESS)
+}
+
+fn robot(config: sim_host::robot::RobotConfig) -> anyhow::Result<ExitCode> {
+    let report = sim_host::robot::run(&config, &mut std::io::stdout().lock())
+        .with_context(|| format!("robot on {}", config.iface))?;
+    println!("{}", report.summary());
+    if let Some(latency) = report.latency_summary() {
+        println!("{latency}");
+    }
     Ok(ExitCode::SUCCESS)
 }

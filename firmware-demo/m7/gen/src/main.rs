@@ -1,0 +1,280 @@
+//! Writes what the Cortex-M7 firmware embeds (see ../README.md):
+//! - `model.tb3q`: the model, copied from `--model PATH` (an exported policy) or, without it,
+//!   written by policy-core's writer from fixed seeded weights;
+//! - `frames.tb3v`: a bus session (goals, odometry, LIDAR segments, with incomplete and mixed scans,
+//!   a pose from another scan, a malformed frame and a gap long enough for the safety stop) and
+//!   every frame the host controller sent in answer, from the same replay code the firmware runs;
+//! - `states.tb3s`: the raw inputs of each scan the controller used and the action policy-core
+//!   chose for it.
+//!
+//! Usage: `firmware-demo-m7-gen --out DIR [--model PATH]`.
+
+use std::error::Error;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use firmware_demo_m7::memcan::BusFrame;
+use firmware_demo_m7::replay::replay;
+use firmware_demo_m7::vectors::{FrameRecord, StateRecord, frames_header, states_header};
+use policy_core::can::{Frame, Goal, LidarSegment, Odometry, WheelCommandFrame};
+use policy_core::net::{FloatHead, HIDDEN1, HIDDEN2};
+use policy_core::writer::{ModelMeta, write_model};
+use policy_core::{
+    ActionTable, FloatNetwork, HeadKind, LidarLimits, Model, N_ACTIONS, N_RAYS, Normalisation,
+    Pose, STATE_LEN, assemble_state,
+};
+
+/// Scans in the session. Default 96: enough for every action and fault kind, small enough that
+/// the replay takes well under a second in QEMU.
+const SCANS: u32 = 96;
+/// Seed of the weights and of the session.
+const SEED: u64 = 0x7B3_0006;
+/// Control period (s), SPEC section 1.
+const PERIOD_US: u32 = 200_000;
+
+/// splitmix64: a fixed, dependency-free generator (the vectors must not change with a crate).
+struct Rng(u64);
+
+impl Rng {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [lo, hi).
+    fn uniform(&mut self, lo: f32, hi: f32) -> f32 {
+        let u = (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32;
+        lo + (hi - lo) * u
+    }
+}
+
+/// PyTorch's default `nn.Linear` init, U(-1/sqrt(in), 1/sqrt(in)), for weights and biases.
+fn seeded_network(rng: &mut Rng) -> FloatNetwork {
+    let mut net = FloatNetwork::zeroed(HeadKind::Dueling);
+    let mut fill = |v: &mut [f32], fan_in: usize| {
+        let b = 1.0 / (fan_in as f32).sqrt();
+        v.iter_mut().for_each(|x| *x = rng.uniform(-b, b));
+    };
+    net.w1.iter_mut().for_each(|r| fill(r, STATE_LEN));
+    fill(&mut net.b1, STATE_LEN);
+    net.w2.iter_mut().for_each(|r| fill(r, HIDDEN1));
+    fill(&mut net.b2, HIDDEN1);
+    if let FloatHead::Dueling { wv, bv, wa, ba } = &mut net.head {
+        fill(wv, HIDDEN2);
+        fill(core::slice::from_mut(bv), HIDDEN2);
+        wa.iter_mut().for_each(|r| fill(r, HIDDEN2));
+        fill(ba, HIDDEN2);
+    }
+    net
+}
+
+fn random_ranges(rng: &mut Rng) -> [f32; N_RAYS] {
+    core::array::from_fn(|_| match rng.next_u64() % 16 {
+        0 => f32::INFINITY, // no return: 0 on the bus
+        1 => rng.uniform(0.0, 0.12),
+        2 => rng.uniform(3.5, 6.0),
+        _ => rng.uniform(0.12, 3.5),
+    })
+}
+
+fn random_states(rng: &mut Rng, n: usize) -> Vec<[f32; STATE_LEN]> {
+    (0..n)
+        .map(|_| {
+            let pose = Pose {
+                x: rng.uniform(-2.3, 2.3),
+                y: rng.uniform(-2.3, 2.3),
+                yaw: rng.uniform(-3.2, 3.2),
+            };
+            let goal = (rng.uniform(-2.3, 2.3), rng.uniform(-2.3, 2.3));
+            assemble_state(&random_ranges(rng), pose, goal, &LidarLimits::LDS01)
+        })
+        .collect()
+}
+
+fn frame(t_us: u32, f: &Frame) -> Result<FrameRecord, Box<dyn Error>> {
+    let frame = BusFrame::from_raw(f.id().into(), false, false, &f.encode())
+        .ok_or("frame does not fit a classic CAN frame")?;
+    Ok(FrameRecord { t_us, frame })
+}
+
+/// The bus session and, per scan the controller should use, its decoded inputs.
+fn session(rng: &mut Rng) -> Result<(Vec<FrameRecord>, Vec<StateRecord>), Box<dyn Error>> {
+    let mut rx = Vec::new();
+    let mut used = Vec::new();
+    let mut t = 1_000u32;
+    let mut goal = Goal::from_xy(0.6, 0.0, 0)?;
+    for scan in 0..SCANS {
+        let seq = scan as u8;
+        if scan % 12 == 0 {
+            goal = Goal::from_xy(
+                rng.uniform(-2.3, 2.3),
+                rng.uniform(-2.3, 2.3),
+                (scan / 12) as u8,
+            )?;
+            rx.push(frame(t, &Frame::Goal(goal))?);
+        }
+        let pose = Pose {
+            x: rng.uniform(-2.3, 2.3),
+            y: rng.uniform(-2.3, 2.3),
+            yaw: rng.uniform(-3.2, 3.2),
+        };
+        // Scan 40 comes with the pose of another scan: a stop, not a policy action.
+        let odo_seq = if scan == 40 { seq.wrapping_add(1) } else { seq };
+        let odometry = Odometry::from_pose(pose, odo_seq)?;
+        rx.push(frame(t + 500, &Frame::Odometry(odometry))?);
+        let segments = LidarSegment::split_scan(seq, &random_ranges(rng));
+        for (k, s) in segments.iter().enumerate() {
+            let t_seg = t + 1_000 + 1_000 * k as u32;
+            match (scan, k) {
+                (20, 5) => continue, // incomplete scan
+                (30, 3) => {
+                    // mixed sequence numbers
+                    let mut other = *s;
+                    other.seq = seq.wrapping_add(7);
+                    rx.push(frame(t_seg, &Frame::LidarSegment(other))?);
+                    continue;
+                }
+                (50, 2) => {
+                    // malformed: short frame
+                    let f = Frame::LidarSegment(*s);
+                    let bytes = f.encode();
+                    let bad = BusFrame::from_raw(f.id().into(), false, false, &bytes[..5])
+                        .ok_or("short frame")?;
+                    rx.push(FrameRecord {
+                        t_us: t_seg,
+                        frame: bad,
+                    });
+                }
+                _ => {}
+            }
+            rx.push(frame(t_seg, &Frame::LidarSegment(*s))?);
+        }
+        if !matches!(scan, 20 | 30 | 40) {
+            let mut ranges = [0.0f32; N_RAYS];
+            for s in &segments {
+                for (k, r) in s.ranges_m().iter().enumerate() {
+                    ranges[s.first_ray() + k] = *r;
+                }
+            }
+            used.push(StateRecord {
+                ranges,
+                pose: odometry.pose(),
+                goal: goal.xy(),
+                action: 0,
+            });
+        }
+        // Scan 60 is followed by a silence of 4 periods: the safety stop fires.
+        t += if scan == 60 { 5 * PERIOD_US } else { PERIOD_US };
+    }
+    Ok((rx, used))
+}
+
+fn run() -> Result<(), Box<dyn Error>> {
+    let mut args = std::env::args().skip(1);
+    let (mut out, mut model_path) = (None, None);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--out" => out = args.next().map(PathBuf::from),
+            "--model" => model_path = args.next().map(PathBuf::from),
+            _ => {
+                return Err(
+                    format!("unknown argument {a}; usage: --out DIR [--model PATH]").into(),
+                );
+            }
+        }
+    }
+    let out = out.ok_or("--out DIR is required")?;
+    std::fs::create_dir_all(&out)?;
+    let mut rng = Rng(SEED);
+
+    let model_bytes = match &model_path {
+        Some(p) => std::fs::read(p)?,
+        None => {
+            let net = seeded_network(&mut rng);
+            let calibration = random_states(&mut rng, 2000);
+            let meta = ModelMeta {
+                actions: ActionTable::PAPER,
+                control_period: 0.2,
+                provenance: "firmware-demo-m7-gen seeded weights (splitmix64 0x7B30006)",
+            };
+            write_model(&net, &Normalisation::default(), &calibration, &meta)
+                .map_err(|e| format!("writer: {e}"))?
+        }
+    };
+    let model = Model::from_bytes(&model_bytes).map_err(|e| format!("model: {e}"))?;
+
+    let (rx, mut used) = session(&mut rng)?;
+    // The host run of the same replay the firmware does.
+    let mut tx = Vec::new();
+    let stats = replay(model, rx.iter().copied(), |f| tx.push(f));
+    // Independent of the loop: policy-core's own choice for every scan the controller used.
+    for s in &mut used {
+        let state = assemble_state(&s.ranges, s.pose, s.goal, &LidarLimits::LDS01);
+        s.action = model.infer(&state).action as u8;
+    }
+    let commands: Vec<WheelCommandFrame> = tx
+        .iter()
+        .filter_map(|r| {
+            use embedded_can::Frame as _;
+            match Frame::decode(r.frame.raw_id() as u16, r.frame.data()) {
+                Ok(Frame::WheelCommand(c)) => Some(c),
+                _ => None,
+            }
+        })
+        .collect();
+    let acted: Vec<u8> = commands
+        .iter()
+        .map(|c| c.action)
+        .filter(|&a| usize::from(a) < N_ACTIONS)
+        .collect();
+    let expected: Vec<u8> = used.iter().map(|s| s.action).collect();
+    if acted != expected {
+        return Err(format!(
+            "the host controller's actions differ from policy-core's: {acted:?} vs {expected:?}"
+        )
+        .into());
+    }
+    let stops = commands
+        .iter()
+        .filter(|c| usize::from(c.action) >= N_ACTIONS)
+        .count();
+    let mut histogram = [0usize; N_ACTIONS];
+    expected
+        .iter()
+        .for_each(|&a| histogram[usize::from(a)] += 1);
+
+    let mut frames = frames_header(rx.len().try_into()?, tx.len().try_into()?).to_vec();
+    rx.iter().chain(&tx).for_each(|r| frames.extend(r.encode()));
+    let mut states = states_header(used.len().try_into()?).to_vec();
+    used.iter().for_each(|s| states.extend(s.encode()));
+    std::fs::write(out.join("model.tb3q"), &model_bytes)?;
+    std::fs::write(out.join("frames.tb3v"), &frames)?;
+    std::fs::write(out.join("states.tb3s"), &states)?;
+    println!(
+        "m7 vectors: model {} ({} bytes, {}), {} frames in, {} out ({} replies, {} stops), \
+         {} states, actions {histogram:?}",
+        model_path
+            .as_ref()
+            .map_or("seeded".into(), |p| p.display().to_string()),
+        model_bytes.len(),
+        model.provenance(),
+        stats.received,
+        stats.sent,
+        stats.replies,
+        stops,
+        used.len(),
+    );
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("firmware-demo-m7-gen: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

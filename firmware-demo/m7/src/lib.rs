@@ -1,0 +1,28 @@
+#![doc = include_str!("../README.md")]
+//!
+//! The library holds what is not bare-metal glue, so that the host generator (`gen/`) runs the
+//! very same replay: the vector formats ([`vectors`]), the in-memory bus ([`memcan`]), the replay
+//! ([`replay`]) and [`full_inference`].
+#![no_std]
+#![deny(missing_docs)]
+#![forbid(unsafe_code)]
+
+pub mod memcan;
+pub mod replay;
+pub mod vectors;
+
+use policy_core::{Inference, LidarLimits, Model, N_RAYS, Pose, assemble_state};
+
+/// One full inference, as the controller runs it for every scan: state assembly from raw ranges,
+/// pose and goal (SPEC section 2), normalisation, the int8 network and argmax. Never inlined, so
+/// the firmware's instruction counter (tools/qemu/insn-count.c) can find its address range.
+#[inline(never)]
+pub fn full_inference(
+    model: &Model<'_>,
+    ranges: &[f32; N_RAYS],
+    pose: Pose,
+    goal: (f32, f32),
+) -> Inference {
+    let state = assemble_state(ranges, pose, goal, &LidarLimits::LDS01);
+    model.infer(&state)
+}

@@ -1,0 +1,164 @@
+"""Closed loop over vcan0: `sim-host robot` (the TurtleBot3 in scenario (a)) and `firmware-demo`
+(the policy), compared with the non-bus evaluation `trainer-host eval` of the same model, seed and
+episodes.
+
+The bus adds no failures: the success rate (episodes without a collision) is the same, and the
+goals per episode are the same within the run-to-run spread (3 standard errors of the difference
+of the two means, at least 0.5 goals). They need not be equal: the bus carries ranges in whole
+mm (the LDS-01's resolution, SPEC section 8) and wheel speeds in 0.25 mrad/s, the model's int8
+input step is 1/127 of the range, and a closed loop of 500 steps turns the rare input that rounds
+the other way into a different path (measured in-process over 10 episodes of a trained model: 75
+goals without the bus quantisation, 80 with mm ranges alone, 78 with the wheel speeds alone, 71
+with both, no collision in any; pose and goal quantisation alone changed nothing). Both figures
+are printed. The model is $TURTLENAV_MODEL, else runs/default/policy.postcard when trained, else
+the committed trained model models/per-d2mqn-static.postcard.
+"""
+import csv
+import io
+import math
+import os
+import pathlib
+import re
+import subprocess
+import time
+
+import pytest
+
+from conftest import IFACE, PROFILE, ROOT, SIM_HOST, TARGET, Firmware
+
+EPISODES = int(os.environ.get("TURTLENAV_BUS_EPISODES", "10"))
+SEED = 1
+TRAINER = pathlib.Path(os.environ.get("TURTLENAV_TRAINER_HOST", TARGET / PROFILE / "trainer-host"))
+FIGURES = re.compile(r"success_rate (?P<success>[\d.]+)% goals/episode (?P<goals>[\d.]+) "
+                     r"steps/goal (?P<steps>[\d.]+|NaN)")
+
+
+@pytest.fixture(scope="module")
+def model():
+    if os.environ.get("TURTLENAV_MODEL"):
+        return (pathlib.Path(os.environ["TURTLENAV_MODEL"]),
+                os.environ.get("TURTLENAV_MODEL_KIND", "given"))
+    trained = ROOT / "runs" / "default" / "policy.postcard"
+    if trained.exists():
+        return trained, "trained (runs/default)"
+    return ROOT / "models" / "per-d2mqn-static.postcard", "trained (committed, models/README.md)"
+
+
+def goals_per_episode(trajectory_csv):
+    """Goals reached in each episode of a trajectory CSV (header names the columns): the
+    `goal_reached` column where there is one, else the goal changes (a new goal follows each)."""
+    goals, last = {}, {}
+    for row in csv.DictReader(io.StringIO(trajectory_csv)):
+        episode = int(row["episode"])
+        goals.setdefault(episode, 0)
+        if "goal_reached" in row:
+            goals[episode] += int(row["goal_reached"])
+        else:
+            goal = (row["goal_x"], row["goal_y"])
+            goals[episode] += episode in last and last[episode] != goal
+            last[episode] = goal
+    return [goals[e] for e in sorted(goals)]
+
+
+def non_bus_eval(model_path, tmp_path):
+    """`trainer-host eval` summary line and per-episode goals: from the files run-bus-tests.sh
+    wrote on the host (libtorch is slow to load in the emulated guest), else by running it here."""
+    report = os.environ.get("TURTLENAV_EVAL_REPORT")
+    trajectory = os.environ.get("TURTLENAV_EVAL_TRAJECTORY")
+    if not (report and trajectory and pathlib.Path(report).exists()):
+        if not TRAINER.exists():
+            pytest.fail(f"{TRAINER} not built and no TURTLENAV_EVAL_REPORT")
+        report, trajectory = tmp_path / "eval.txt", tmp_path / "eval.csv"
+        with open(report, "w") as out:
+            subprocess.run(
+                [str(TRAINER), "eval", "--model", str(model_path), "--scenario", "static",
+                 "--seed", str(SEED), "--episodes", str(EPISODES), "--trajectory", str(trajectory)],
+                check=True, stdout=out)
+    text = pathlib.Path(report).read_text()
+    line = next(l for l in text.splitlines() if l.startswith("eval/int8"))
+    assert f"episodes {EPISODES} " in line, line
+    return line, FIGURES.search(line).groupdict(), goals_per_episode(pathlib.Path(trajectory).read_text())
+
+
+def spread_bound(a, b):
+    """3 standard errors of the difference of the means of samples a and b, at least 0.5."""
+    def var(x):
+        m = sum(x) / len(x)
+        return sum((v - m) ** 2 for v in x) / max(1, len(x) - 1)
+    return max(0.5, 3 * math.sqrt(var(a) / len(a) + var(b) / len(b)))
+
+
+def test_closed_loop_matches_non_bus_eval(model, tmp_path):
+    model_path, kind = model
+    eval_line, expected, eval_goals = non_bus_eval(model_path, tmp_path)
+    fw = Firmware(model_path, tmp_path)
+    trajectory = tmp_path / "bus-trajectory.csv"
+    try:
+        robot = subprocess.run(
+            [str(SIM_HOST), "robot", "--iface", IFACE, "--scenario", "static", "--seed", str(SEED),
+             "--episodes", str(EPISODES), "--clock", "lock-step", "--trajectory", str(trajectory)],
+            capture_output=True, text=True, timeout=600)
+    finally:
+        rc = fw.stop()
+    assert robot.returncode == 0, robot.stderr
+    assert rc == 0, fw.log()
+    bus_line = next(l for l in robot.stdout.splitlines() if l.startswith("robot/bus"))
+    got = FIGURES.search(bus_line).groupdict()
+    latency = next((l for l in robot.stdout.splitlines() if l.startswith("robot/latency")), "")
+    print(f"model: {model_path} ({kind})")
+    print(f"non-bus: {eval_line}")
+    print(f"bus:     {bus_line}")
+    print(latency)
+    assert "missed_commands 0" in bus_line
+    assert got["success"] == expected["success"], "the bus changed the success rate"
+    bus_goals = [int(m) for m in re.findall(r"^robot/episode: \d+ steps \d+ goals (\d+)", robot.stdout, re.M)]
+    assert len(bus_goals) == len(eval_goals) == EPISODES
+    assert sum(bus_goals) / EPISODES == pytest.approx(float(got["goals"]), abs=0.01)
+    assert sum(eval_goals) / EPISODES == pytest.approx(float(expected["goals"]), abs=0.01)
+    print(f"goals per episode, non-bus {eval_goals}, bus {bus_goals}")
+    assert sum(bus_goals) > 0, "no goal reached"
+    bound = spread_bound(bus_goals, eval_goals)
+    diff = (sum(bus_goals) - sum(eval_goals)) / EPISODES
+    assert abs(diff) <= bound, (diff, bound)
+    # The firmware used every scan: no fault on a clean bus.
+    log = fw.log()
+    assert "dropped 0 " in log and "malformed frames 0" in log, log
+    assert len(trajectory.read_text().splitlines()) > EPISODES
+
+
+def run_robot(tmp_path, model_path, *args, timeout=120):
+    fw = Firmware(model_path, tmp_path)
+    try:
+        robot = subprocess.run([str(SIM_HOST), "robot", "--iface", IFACE, *args],
+                               capture_output=True, text=True, timeout=timeout)
+    finally:
+        rc = fw.stop()
+    assert rc == 0, fw.log()
+    assert robot.returncode == 0, robot.stderr
+    return robot.stdout
+
+
+def test_real_time_clock_paces_at_the_control_period(model, tmp_path):
+    model_path, _ = model
+    t0 = time.monotonic()
+    out = run_robot(tmp_path, model_path, "--scenario", "static", "--max-steps", "10",
+                    "--clock", "real-time")
+    elapsed = time.monotonic() - t0
+    assert "robot/episode: 0 steps 10 " in out, out
+    assert "missed_commands 0" in out, out
+    # 10 periods of 0.2 s of wall time at least (the robot waits out every period).
+    assert elapsed >= 10 * 0.2, elapsed
+
+
+def test_readme_demo_runs(model, tmp_path):
+    """The README's `tools/vcan/demo.sh`, its bus part (the host part builds and renders)."""
+    model_path, _ = model
+    out = ROOT / "target" / "vcan-demo"
+    out.mkdir(parents=True, exist_ok=True)
+    done = subprocess.run([str(ROOT / "tools/vcan/demo.sh"), "--inside", "--model", str(model_path),
+                           "--clock", "lock-step", "--episodes", "1"],
+                          capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    assert "robot/bus: episodes 1" in done.stdout
+    assert len((out / "trajectory.csv").read_text().splitlines()) > 2
+    assert "#" in (out / "bus.log").read_text()

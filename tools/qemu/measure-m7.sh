@@ -1,0 +1,75 @@
+#!/usr/bin/env bash
+# Cortex-M7 figures for docs/PERFORMANCE.md (issue 6): exact instructions per full inference
+# (state assembly + network + argmax: `firmware_demo_m7::full_inference`, callees included) with
+# the SMLAD and the portable int8 kernel, counted by a QEMU TCG plugin (insn-count.c); section
+# sizes of the firmware ELF; stack high-water marks (painted stack, reported by the firmware).
+# Runs tools/qemu/run-m7.sh first (vectors, checks). Prints a Markdown table.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+m7=firmware-demo/m7
+elf=$m7/target/thumbv7em-none-eabihf/release/firmware-demo-m7
+work=$m7/target/measure
+mkdir -p "$work"
+log() { printf '[measure-m7] %s\n' "$*" >&2; }
+
+command -v gcc >/dev/null || { log "gcc is needed for the plugin (tools/setup.sh installs it)"; exit 1; }
+gcc -O2 -Wall -Wextra -Werror -shared -fPIC -fvisibility=hidden \
+  -o "$work/insn-count.so" tools/qemu/insn-count.c
+
+tools/qemu/run-m7.sh
+
+# "LO-HI" (hex) of a function symbol, from nm's address and size.
+range_of() {
+  local addr size
+  read -r addr size < <(nm -S -C "$1" | awk -v n="$2" '$4 == n { print $1, $2 }')
+  [[ -n "$addr" ]] || { log "no symbol $2 in $1"; exit 1; }
+  printf '%x-%x' $((16#$addr)) $((16#$addr + 16#$size))
+}
+
+# Builds with cargo flags "$2..", runs under the plugin; output in $work/$1.txt, ELF in $work/$1.elf.
+measure() {
+  local name=$1
+  shift
+  (cd "$m7" && cargo build --release --quiet "$@")
+  cp "$elf" "$work/$name.elf"
+  local fn caller
+  fn=$(range_of "$work/$name.elf" firmware_demo_m7::full_inference)
+  caller=$(range_of "$work/$name.elf" firmware_demo_m7::check_states)
+  timeout 120 qemu-system-arm -machine mps2-an500 -cpu cortex-m7 -nographic -monitor none \
+    -serial none -semihosting-config enable=on,target=native \
+    -plugin "$work/insn-count.so,fn=$fn,caller=$caller" -d plugin \
+    -kernel "$work/$name.elf" >"$work/$name.txt" 2>&1 || {
+    cat "$work/$name.txt" >&2
+    log "FAIL: $name firmware"
+    exit 1
+  }
+}
+measure portable --features portable-kernel
+measure smlad # last, so the ELF left in target/ is the default build
+
+field() { sed -n "s/.*$2 \([0-9.]*\).*/\1/p" "$work/$1.txt" | head -1; }
+section() { size -A "$work/smlad.elf" | awk -v s="$1" '$1 == s { print $2 }'; }
+
+macs=10752
+echo
+echo "| kernel | instructions per full inference (min / mean / max over $(field smlad calls) states) | per multiply-add (mean / $macs) |"
+echo "|---|---|---|"
+for k in smlad portable; do
+  mean=$(field $k mean)
+  echo "| $k | $(field $k min) / $mean / $(field $k max) | $(awk -v m="$mean" -v n=$macs 'BEGIN { printf "%.2f", m / n }') |"
+done
+echo
+model_bytes=$(stat -c %s "$m7/vectors/model.tb3q")
+echo "| section (SMLAD build) | bytes |"
+echo "|---|---|"
+for s in .vector_table .text .rodata .data .bss; do
+  echo "| \`$s\` | $(section $s) |"
+done
+echo "| model file (in \`.rodata\`) | $model_bytes |"
+for f in 'policy_core::model::Model::infer' 'policy_core::state::assemble_state'; do
+  read -r sz < <(nm -S -C "$work/smlad.elf" | awk -v n="$f" '$4 == n { print $2 }')
+  echo "| \`$f\` code | $((16#$sz)) |"
+done
+echo
+grep -h 'm7: stack\|Model struct\|m7: kernel' "$work/smlad.txt" | sed 's/^/    smlad:    /'
+grep -h 'm7: stack' "$work/portable.txt" | sed 's/^/    portable: /'

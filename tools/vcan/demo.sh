@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# The bus demo: `firmware-demo` (the policy) and `sim-host robot` (the TurtleBot3 in a scenario)
+# talking over vcan0, directly where the kernel has vcan, otherwise in the qemu guest of
+# tools/vcan/guest.sh. Writes the trajectory, the candump log and a picture to target/vcan-demo/.
+#
+#   tools/vcan/demo.sh [--model PATH] [--scenario NAME] [--seed S] [--episodes N]
+#                      [--clock real-time|lock-step]
+#
+# Defaults: the model of runs/default/policy.postcard if a training run exported one, else the
+# demo model of `firmware-demo --write-demo-model`; scenario static, seed 1, 1 episode, real time.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+
+model="" scenario=static seed=1 episodes=1 clock=real-time inside=0
+while (($#)); do
+  case $1 in
+    --model) model=$2; shift 2 ;;
+    --scenario) scenario=$2; shift 2 ;;
+    --seed) seed=$2; shift 2 ;;
+    --episodes) episodes=$2; shift 2 ;;
+    --clock) clock=$2; shift 2 ;;
+    --inside) inside=1; shift ;; # already on a bus with vcan0 (used by the guest run)
+    *) echo "unknown argument $1" >&2; exit 2 ;;
+  esac
+done
+out=target/vcan-demo
+bin=target/${TURTLENAV_PROFILE:-debug} # where the binaries are (cargo's profile directory)
+
+if ((inside)); then
+  "$bin/firmware-demo" --iface vcan0 --model "$model" --candump "$out/bus.log" &
+  firmware=$!
+  trap 'kill -INT $firmware 2>/dev/null || true' EXIT
+  # Start the robot once the controller listens (its first safety stop is the sign).
+  sleep 1
+  "$bin/sim-host" robot --iface vcan0 --scenario "$scenario" --seed "$seed" \
+    --episodes "$episodes" --clock "$clock" --trajectory "$out/trajectory.csv"
+  kill -INT "$firmware"
+  wait "$firmware"
+  trap - EXIT
+  exit 0
+fi
+
+mkdir -p "$out"
+cargo build -q -p firmware-demo -p sim-host --bins
+if [[ -z $model ]]; then
+  if [[ -f runs/default/policy.postcard ]]; then
+    model=runs/default/policy.postcard
+  else
+    model=$out/demo.postcard
+    "$bin/firmware-demo" --write-demo-model "$model"
+  fi
+fi
+args=(--inside --model "$model" --scenario "$scenario" --seed "$seed" --episodes "$episodes" --clock "$clock")
+if ip link show vcan0 >/dev/null 2>&1 || { ip link add dev vcan0 type vcan 2>/dev/null && ip link set up vcan0; }; then
+  "$0" "${args[@]}"
+else
+  tools/vcan/guest.sh --timeout 900 -- tools/vcan/demo.sh "${args[@]}"
+fi
+"$bin/sim-host" render --scenario "$scenario" --trajectory "$out/trajectory.csv" -o "$out/world.png"
+echo "demo: $out/trajectory.csv, $out/bus.log (candump -L), $out/world.png"
