@@ -7,14 +7,12 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use plotters::prelude::*;
-
 use crate::compare::{
     CompareArgs, CompareError, EpisodeRow, RunResult, RunSpec, read_metrics, read_result,
     scenario_stem,
 };
 use crate::config::{Algo, TrainConfig};
-use crate::plot::moving_average;
+use crate::plot::{ChartStyle, Curve, draw_curves, moving_average};
 
 /// One cell of the paper's Tables 3, 4 and 5 (SPEC section 7): success rate over the 500
 /// training episodes (%), mean steps and mean seconds per goal reached (None: the paper gives
@@ -260,76 +258,17 @@ fn mean_curve(curves: &[Vec<f64>]) -> Vec<f64> {
         .collect()
 }
 
-/// A line of a figure: its label, the values per episode and whether to draw them as points too.
-struct Line {
-    label: String,
-    values: Vec<f64>,
-}
-
 /// Moving averages of `lines` (raw values as faint points), one colour each, with a legend.
-fn draw_lines(out: &Path, title: &str, lines: &[Line], window: usize) -> Result<(), CompareError> {
-    let draw = || -> Result<(), Box<dyn std::error::Error>> {
-        let n = lines
-            .iter()
-            .map(|l| l.values.len())
-            .max()
-            .unwrap_or(0)
-            .max(1);
-        let (mut lo, mut hi) = lines
-            .iter()
-            .flat_map(|l| l.values.iter().copied())
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-                (a.min(v), b.max(v))
-            });
-        if !lo.is_finite() {
-            (lo, hi) = (0.0, 1.0);
-        }
-        let pad = ((hi - lo) * 0.05).max(1.0);
-        let root = BitMapBackend::new(out, (1200, 700)).into_drawing_area();
-        root.fill(&WHITE)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 26))
-            .margin(15)
-            .x_label_area_size(45)
-            .y_label_area_size(80)
-            .build_cartesian_2d(0f64..n as f64, (lo - pad)..(hi + pad))?;
-        chart
-            .configure_mesh()
-            .x_desc("episode")
-            .y_desc("episode reward (sum over the episode)")
-            .label_style(("sans-serif", 16))
-            .axis_desc_style(("sans-serif", 18))
-            .draw()?;
-        for (i, line) in lines.iter().enumerate() {
-            let colour = Palette99::pick(i).to_rgba();
-            chart.draw_series(
-                line.values
-                    .iter()
-                    .enumerate()
-                    .map(|(e, &r)| Circle::new((e as f64, r), 2, colour.mix(0.2).filled())),
-            )?;
-            let avg = moving_average(&line.values, window);
-            chart
-                .draw_series(LineSeries::new(
-                    avg.iter().enumerate().map(|(e, &r)| (e as f64, r)),
-                    colour.stroke_width(3),
-                ))?
-                .label(format!("{} ({window}-episode mean)", line.label))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 25, y)], colour.stroke_width(3))
-                });
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperLeft)
-            .label_font(("sans-serif", 16))
-            .draw()?;
-        root.present()?;
-        Ok(())
+fn draw_lines(out: &Path, title: &str, lines: &[Curve], window: usize) -> Result<(), CompareError> {
+    let style = ChartStyle {
+        title,
+        title_size: 26,
+        y_desc: "episode reward (sum over the episode)",
+        point_radius: 2,
+        point_alpha: 0.2,
     };
-    draw().map_err(|e| file_err(out, format!("plotting failed: {e}")))
+    draw_curves(lines, out, window, &style)
+        .map_err(|e| file_err(out, format!("plotting failed: {e}")))
 }
 
 /// What each scenario's moving obstacles do, from its scenario file.
@@ -862,7 +801,7 @@ pub fn write_report(
             })?;
             figures.push(name);
         }
-        let lines: Vec<Line> = args
+        let lines: Vec<Curve> = args
             .algos
             .iter()
             .filter_map(|&algo| {
@@ -871,9 +810,9 @@ pub fn write_report(
                     .filter(|f| f.spec.algo == algo)
                     .map(|f| f.rows.iter().map(|e| e.reward).collect())
                     .collect();
-                (!curves.is_empty()).then(|| Line {
+                (!curves.is_empty()).then(|| Curve {
                     label: format!("{algo}, mean of {} seed(s)", curves.len()),
-                    values: mean_curve(&curves),
+                    rewards: mean_curve(&curves),
                 })
             })
             .collect();
@@ -970,14 +909,14 @@ pub fn write_report(
                     stat(&with, &|s| 100.0 * s.success_rate, 1),
                     stat(&without, &|s| 100.0 * s.success_rate, 1),
                 );
-                let mut lines = vec![Line {
+                let mut lines = vec![Curve {
                     label: format!("{algo} in {stem}, from {}", scenario_stem(from)),
-                    values: cw,
+                    rewards: cw,
                 }];
                 if !without.is_empty() {
-                    lines.push(Line {
+                    lines.push(Curve {
                         label: format!("{algo} in {stem}, from scratch"),
-                        values: cs,
+                        rewards: cs,
                     });
                 }
                 let name = format!("fig-transfer-{}-to-{stem}-{algo}.png", scenario_stem(from));

@@ -72,7 +72,42 @@ pub fn plot(runs: &[PathBuf], out: &Path, window: usize) -> Result<(), TrainErro
     })
 }
 
+/// How a reward chart looks: the `plot` command's and `compare`'s figures differ only in these.
+#[derive(Clone, Copy, Debug)]
+pub struct ChartStyle<'a> {
+    /// Caption above the chart.
+    pub title: &'a str,
+    /// Font size of the caption.
+    pub title_size: u32,
+    /// Label of the y axis.
+    pub y_desc: &'a str,
+    /// Radius of the per-episode points (pixels).
+    pub point_radius: i32,
+    /// Opacity of the per-episode points (0 to 1).
+    pub point_alpha: f64,
+}
+
+/// The `plot` command's style.
+pub const PLOT_STYLE: ChartStyle<'static> = ChartStyle {
+    title: "Episode reward",
+    title_size: 28,
+    y_desc: "episode reward",
+    point_radius: 3,
+    point_alpha: 0.35,
+};
+
 fn draw(curves: &[Curve], out: &Path, window: usize) -> Result<(), Box<dyn std::error::Error>> {
+    draw_curves(curves, out, window, &PLOT_STYLE)
+}
+
+/// Draws each curve's values as points and their `window`-episode moving average as a line, one
+/// colour per curve, with a legend, into the PNG `out`.
+pub fn draw_curves(
+    curves: &[Curve],
+    out: &Path,
+    window: usize,
+    style: &ChartStyle,
+) -> Result<(), Box<dyn std::error::Error>> {
     let n = curves
         .iter()
         .map(|c| c.rewards.len())
@@ -92,7 +127,7 @@ fn draw(curves: &[Curve], out: &Path, window: usize) -> Result<(), Box<dyn std::
     let root = BitMapBackend::new(out, (1200, 700)).into_drawing_area();
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
-        .caption("Episode reward", ("sans-serif", 28))
+        .caption(style.title, ("sans-serif", style.title_size))
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(80)
@@ -100,19 +135,19 @@ fn draw(curves: &[Curve], out: &Path, window: usize) -> Result<(), Box<dyn std::
     chart
         .configure_mesh()
         .x_desc("episode")
-        .y_desc("episode reward")
+        .y_desc(style.y_desc)
         .label_style(("sans-serif", 16))
         .axis_desc_style(("sans-serif", 18))
         .draw()?;
     for (i, curve) in curves.iter().enumerate() {
         let colour = Palette99::pick(i).to_rgba();
-        chart.draw_series(
-            curve
-                .rewards
-                .iter()
-                .enumerate()
-                .map(|(e, &r)| Circle::new((e as f64, r), 3, colour.mix(0.35).filled())),
-        )?;
+        chart.draw_series(curve.rewards.iter().enumerate().map(|(e, &r)| {
+            Circle::new(
+                (e as f64, r),
+                style.point_radius,
+                colour.mix(style.point_alpha).filled(),
+            )
+        }))?;
         let avg = moving_average(&curve.rewards, window);
         chart
             .draw_series(LineSeries::new(

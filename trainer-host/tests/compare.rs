@@ -3,43 +3,12 @@
 //! from the source run's weights; a compare whose runs were left finished / half done (or that
 //! was killed with SIGKILL) resumes without redoing the finished runs.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::path::Path;
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const BIN: &str = env!("CARGO_BIN_EXE_trainer-host");
-
-fn easy_scenario() -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data/easy.toml")
-        .display()
-        .to_string()
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn run(args: &[&str]) -> Output {
-    Command::new(BIN)
-        .args(args)
-        .output()
-        .expect("runs trainer-host")
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = run(args);
-    assert!(
-        out.status.success(),
-        "trainer-host {args:?} failed:\n{}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
+mod common;
+use common::{BIN, easy_scenario, ok, scratch};
 
 /// The tiny-budget compare flags shared by the tests.
 fn tiny<'a>(out: &'a str, scenario: &'a str, algos: &'a str, episodes: &'a str) -> Vec<&'a str> {

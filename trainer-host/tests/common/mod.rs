@@ -1,0 +1,43 @@
+//! Helpers shared by the CLI test files: the binary, scratch folders, the easy scenario.
+#![allow(dead_code)] // each test file uses its own subset
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+pub const BIN: &str = env!("CARGO_BIN_EXE_trainer-host");
+
+/// The easy scenario file of the learning tests (no obstacles, near goals).
+pub fn easy_scenario() -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/easy.toml")
+        .display()
+        .to_string()
+}
+
+/// An empty folder for one test under cargo's test temp dir.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Runs trainer-host with `args`.
+pub fn run(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .output()
+        .expect("runs trainer-host")
+}
+
+/// Runs trainer-host with `args`, asserts success and returns its stdout.
+pub fn ok(args: &[&str]) -> String {
+    let out = run(args);
+    assert!(
+        out.status.success(),
+        "trainer-host {args:?} failed:\n{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
