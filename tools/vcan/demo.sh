@@ -7,7 +7,7 @@
 #                      [--clock real-time|lock-step]
 #
 # Defaults: the model of runs/default/policy.postcard if a training run exported one, else the
-# demo model of `firmware-demo --write-demo-model`; scenario static, seed 1, 1 episode, real time.
+# committed trained models/per-d2mqn-static.postcard; scenario static, seed 1, 1 episode, real time.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
@@ -46,8 +46,7 @@ if [[ -z $model ]]; then
   if [[ -f runs/default/policy.postcard ]]; then
     model=runs/default/policy.postcard
   else
-    model=$out/demo.postcard
-    "$bin/firmware-demo" --write-demo-model "$model"
+    model=models/per-d2mqn-static.postcard # the committed trained model (models/README.md)
   fi
 fi
 args=(--inside --model "$model" --scenario "$scenario" --seed "$seed" --episodes "$episodes" --clock "$clock")
