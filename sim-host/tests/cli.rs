@@ -13,7 +13,9 @@ fn bin() -> Command {
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("sim-host-cli-{}", std::process::id()));
+    // Under cargo's per-target temp dir, so runs do not litter the system's /tmp.
+    let dir =
+        Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("sim-host-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     dir.join(name)
 }
