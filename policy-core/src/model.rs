@@ -1,7 +1,7 @@
 //! The model file (`SPEC.md` section 8): reading it without copying the weights, and running the
 //! int8 network it holds.
 //!
-//! # Layout (version 1)
+//! # Layout (version 2)
 //! ```text
 //! offset  size  field
 //! 0       4     magic  b"TB3Q"                         (MAGIC)
@@ -12,27 +12,35 @@
 //! ```
 //! The body, in postcard's encoding (varints for integers, f32 as 4 little-endian bytes, byte
 //! strings as a varint length and the bytes), in this order: provenance (str), control period (f32,
-//! s), [`ActionTable`], [`Normalisation`], activation scales `[s_in, s_h1, s_h2]` (f32 each), layer
-//! `hidden1` (64x28), layer `hidden2` (128x64), then the head: variant 0 `Dueling` with layers
-//! `value` (1x128) and `advantage` (5x128), or variant 1 `Plain` with layer `q` (5x128). A layer is:
-//! outputs (varint), inputs (varint), weights (byte string, `outputs * inputs` i8 codes, row-major
-//! `(out, in)`), scales (byte string, one f32 LE per output), biases (byte string, one i32 LE per
-//! output). The number formats are those of [`crate::quant`].
+//! s), [`ActionTable`], [`Normalisation`], input scale `s_in` (f32), head kind (varint: 0 dueling,
+//! 1 plain), then the layers `hidden1` (64x28), `hidden2` (128x64) and `head` (6x128: dueling row 0
+//! is V and rows 1-5 are A; plain rows 0-4 are Q and row 5 is padding). A layer is: outputs
+//! (varint), inputs (varint), bytes per weight (u8: 1 int8, 2 12-bit codes as i16), padding (byte
+//! string of 0-3 zero bytes, so that the next field's bytes start at a file offset that is a
+//! multiple of 4), packed (byte string, the row-pair layout of [`crate::quant`]). The number
+//! formats are those of [`crate::quant`].
+//!
+//! Version 1 (int8 activations and weights, separate value and advantage layers) is no longer read:
+//! its 8-bit activations flipped the greedy action on 5% of a trained model's states.
 //!
 //! [`Model::from_bytes`] checks, in this order: magic, version, length, checksum, body, then every
-//! shape, length, scale and bias, so inference afterwards cannot fail.
+//! shape, width, alignment, length, weight code, bias, multiplier and scale, so inference afterwards
+//! cannot fail and cannot overflow.
 
 use core::fmt;
 
 use crate::action::{ActionTable, N_ACTIONS};
 use crate::net::{HIDDEN1, HIDDEN2, HeadKind, Inference, Normalisation, dueling_q};
-use crate::quant::{BIAS_LIMIT, QuantLayer, SCALE_PRODUCT_MAX, quantise_input};
+use crate::quant::{BIAS_LIMIT, Codes, PackedLayer, SCALE_MAX, WeightWidth, quantise_input};
 use crate::state::STATE_LEN;
 
 /// First four bytes of every model file.
 pub const MAGIC: [u8; 4] = *b"TB3Q";
 /// The format version this crate reads and writes.
-pub const FORMAT_VERSION: u16 = 1;
+pub const FORMAT_VERSION: u16 = 2;
+/// Rows of the head layer: the dueling value and five advantages, or five Q values and a padding
+/// row.
+pub const HEAD_ROWS: usize = 6;
 /// Bytes before the body: magic, version, body length.
 pub const HEADER_LEN: usize = 10;
 /// Bytes after the body: the CRC-32.
@@ -45,12 +53,8 @@ pub enum LayerId {
     Hidden1,
     /// Second hidden layer, 128x64.
     Hidden2,
-    /// Dueling value head, 1x128.
-    Value,
-    /// Dueling advantage head, 5x128.
-    Advantage,
-    /// Plain Q head, 5x128.
-    Q,
+    /// The head, 6x128 (dueling: value and advantages; plain: Q values and a padding row).
+    Head,
 }
 
 impl LayerId {
@@ -59,8 +63,7 @@ impl LayerId {
         let (outputs, inputs) = match self {
             Self::Hidden1 => (HIDDEN1, STATE_LEN),
             Self::Hidden2 => (HIDDEN2, HIDDEN1),
-            Self::Value => (1, HIDDEN2),
-            Self::Advantage | Self::Q => (N_ACTIONS, HIDDEN2),
+            Self::Head => (HEAD_ROWS, HIDDEN2),
         };
         Shape {
             outputs: outputs as u32,
@@ -73,9 +76,7 @@ impl LayerId {
         match self {
             Self::Hidden1 => "hidden1",
             Self::Hidden2 => "hidden2",
-            Self::Value => "value",
-            Self::Advantage => "advantage",
-            Self::Q => "q",
+            Self::Head => "head",
         }
     }
 }
@@ -134,22 +135,37 @@ pub enum ModelError {
         /// Shape the file declares.
         found: Shape,
     },
-    /// A layer's weights, scales or biases do not have the length its shape implies.
+    /// A layer's packed bytes do not have the length its shape and weight width imply.
     TensorLengthMismatch {
         /// The layer.
         layer: LayerId,
     },
-    /// A weight scale is not finite and positive, or combined with the activation scales it
-    /// leaves the range that keeps inference finite.
+    /// A layer's bytes per weight is neither 1 (int8) nor 2 (12-bit codes).
+    InvalidWeightWidth {
+        /// The layer.
+        layer: LayerId,
+        /// Bytes per weight found.
+        found: u8,
+    },
+    /// A layer's packed bytes do not start at a multiple of 4 in the file, or its padding is not
+    /// 0-3 zero bytes.
+    Misaligned {
+        /// The layer.
+        layer: LayerId,
+    },
+    /// A weight code is beyond its width's range (int8 -128, or a 12-bit code past +-2047).
+    WeightOutOfRange {
+        /// The layer.
+        layer: LayerId,
+    },
+    /// A requantisation multiplier is not positive, or a head scale is not finite, positive and
+    /// at most [`SCALE_MAX`].
     InvalidScale {
         /// The layer.
         layer: LayerId,
     },
-    /// An activation scale is not a finite, positive, normal f32.
-    InvalidActivationScale {
-        /// 0: network input, 1: after hidden1, 2: after hidden2.
-        index: u8,
-    },
+    /// The input scale is not a finite, positive, normal f32.
+    InvalidInputScale,
     /// A bias is beyond [`BIAS_LIMIT`] in magnitude (it could overflow the accumulator).
     BiasOutOfRange {
         /// The layer.
@@ -185,10 +201,18 @@ impl fmt::Display for ModelError {
                 found,
             } => write!(f, "layer {layer} has shape {found}, expected {expected}"),
             TensorLengthMismatch { layer } => {
-                write!(f, "layer {layer}: tensor length does not match its shape")
+                write!(f, "layer {layer}: packed length does not match its shape")
             }
-            InvalidScale { layer } => write!(f, "layer {layer}: weight scale out of range"),
-            InvalidActivationScale { index } => write!(f, "activation scale {index} out of range"),
+            InvalidWeightWidth { layer, found } => write!(
+                f,
+                "layer {layer}: {found} bytes per weight is not supported (1 or 2)"
+            ),
+            Misaligned { layer } => {
+                write!(f, "layer {layer}: packed weights are not 4-byte aligned")
+            }
+            WeightOutOfRange { layer } => write!(f, "layer {layer}: weight code out of range"),
+            InvalidScale { layer } => write!(f, "layer {layer}: scale or multiplier out of range"),
+            InvalidInputScale => f.write_str("input scale out of range"),
             BiasOutOfRange { layer } => write!(f, "layer {layer}: bias out of range"),
             InvalidNormalisation => f.write_str("input normalisation is not finite"),
             InvalidActionTable => f.write_str("action table is not finite"),
@@ -230,32 +254,23 @@ fn ser_bytes<S: serde::Serializer>(bytes: &&[u8], s: S) -> Result<S::Ok, S::Erro
     s.serialize_bytes(bytes)
 }
 
-/// One dense layer as stored (see the module docs).
+/// One packed layer as stored (see the module docs).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub(crate) struct WireLayer<'a> {
     pub outputs: u32,
     pub inputs: u32,
+    pub weight_bytes: u8,
     #[serde(borrow, serialize_with = "ser_bytes")]
-    pub weights: &'a [u8],
+    pub padding: &'a [u8],
     #[serde(borrow, serialize_with = "ser_bytes")]
-    pub scales: &'a [u8],
-    #[serde(borrow, serialize_with = "ser_bytes")]
-    pub bias: &'a [u8],
+    pub packed: &'a [u8],
 }
 
-/// The head as stored.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub(crate) enum WireHead<'a> {
-    Dueling {
-        #[serde(borrow)]
-        value: WireLayer<'a>,
-        #[serde(borrow)]
-        advantage: WireLayer<'a>,
-    },
-    Plain {
-        #[serde(borrow)]
-        q: WireLayer<'a>,
-    },
+/// The head kind as stored.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub(crate) enum WireHeadKind {
+    Dueling,
+    Plain,
 }
 
 /// The body as stored.
@@ -266,35 +281,32 @@ pub(crate) struct WireBody<'a> {
     pub control_period: f32,
     pub actions: ActionTable,
     pub normalisation: Normalisation,
-    pub activation_scales: [f32; 3],
+    pub input_scale: f32,
+    pub head_kind: WireHeadKind,
     #[serde(borrow)]
     pub hidden1: WireLayer<'a>,
     #[serde(borrow)]
     pub hidden2: WireLayer<'a>,
     #[serde(borrow)]
-    pub head: WireHead<'a>,
+    pub head: WireLayer<'a>,
 }
 
-/// Splits `bytes` into exactly `OUT` chunks of `N` bytes.
-fn chunks<const N: usize, const OUT: usize>(
-    bytes: &[u8],
-    layer: LayerId,
-) -> Result<&[[u8; N]; OUT], ModelError> {
-    let (rows, rest) = bytes.as_chunks::<N>();
-    if !rest.is_empty() {
-        return Err(ModelError::TensorLengthMismatch { layer });
-    }
-    rows.try_into()
-        .map_err(|_| ModelError::TensorLengthMismatch { layer })
+/// Where a layer's values must lie: hidden layers carry requantisation multipliers, the head
+/// dequantisation scales.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Post {
+    Multiplier,
+    HeadScale,
 }
 
-/// Validates one stored layer against the network's shape and the activation scales around it.
+/// Validates one stored layer: shape, width, alignment (`base` is the file's first byte),
+/// length, then every weight code, bias and post word.
 fn layer<'a, const IN: usize, const OUT: usize>(
     wire: &WireLayer<'a>,
     id: LayerId,
-    s_in: f32,
-    s_out: Option<f32>,
-) -> Result<QuantLayer<'a, IN, OUT>, ModelError> {
+    base: *const u8,
+    post: Post,
+) -> Result<PackedLayer<'a, IN, OUT>, ModelError> {
     let expected = id.shape();
     let found = Shape {
         outputs: wire.outputs,
@@ -307,61 +319,53 @@ fn layer<'a, const IN: usize, const OUT: usize>(
             found,
         });
     }
-    let layer = QuantLayer {
-        weights: chunks::<IN, OUT>(wire.weights, id)?,
-        scales: chunks::<4, OUT>(wire.scales, id)?,
-        bias: chunks::<4, OUT>(wire.bias, id)?,
-    };
-    let ratio = s_out.map(|s_out| s_in / s_out);
+    let width =
+        WeightWidth::from_bytes(wire.weight_bytes).ok_or(ModelError::InvalidWeightWidth {
+            layer: id,
+            found: wire.weight_bytes,
+        })?;
+    let offset = (wire.packed.as_ptr() as usize).wrapping_sub(base as usize);
+    if wire.padding.len() > 3 || wire.padding.iter().any(|&b| b != 0) || offset % 4 != 0 {
+        return Err(ModelError::Misaligned { layer: id });
+    }
+    let packed = PackedLayer::<IN, OUT>::new(width, wire.packed)
+        .ok_or(ModelError::TensorLengthMismatch { layer: id })?;
+    let code_max = width.code_max();
     for o in 0..OUT {
-        let scale = layer.scale(o);
-        let product = scale * s_in;
-        let ok = scale.is_finite()
-            && scale > 0.0
-            && product > 0.0
-            && product <= SCALE_PRODUCT_MAX
-            && ratio.is_none_or(|r| {
-                let m = scale * r;
-                m.is_finite() && m > 0.0
-            });
+        if (0..IN).any(|i| packed.weight(o, i).abs() > code_max) {
+            return Err(ModelError::WeightOutOfRange { layer: id });
+        }
+        if packed.bias(o).unsigned_abs() > BIAS_LIMIT as u32 {
+            return Err(ModelError::BiasOutOfRange { layer: id });
+        }
+        let ok = match post {
+            Post::Multiplier => i32::from_le_bytes(packed.post(o)) > 0,
+            Post::HeadScale => {
+                let s = f32::from_le_bytes(packed.post(o));
+                s.is_finite() && s > 0.0 && s <= SCALE_MAX
+            }
+        };
         if !ok {
             return Err(ModelError::InvalidScale { layer: id });
         }
     }
-    if layer
-        .bias
-        .iter()
-        .any(|b| i32::from_le_bytes(*b).unsigned_abs() > BIAS_LIMIT as u32)
-    {
-        return Err(ModelError::BiasOutOfRange { layer: id });
-    }
-    Ok(layer)
+    Ok(packed)
 }
 
-#[derive(Clone, Copy, Debug)]
-enum QuantHead<'a> {
-    Dueling {
-        value: QuantLayer<'a, HIDDEN2, 1>,
-        advantage: QuantLayer<'a, HIDDEN2, N_ACTIONS>,
-    },
-    Plain {
-        q: QuantLayer<'a, HIDDEN2, N_ACTIONS>,
-    },
-}
-
-/// A validated int8 model borrowing its weights from the file's bytes (a `&'static` flash slice
-/// on the robot). Under 400 bytes (the normalisation and references): the weights stay where they
-/// are.
+/// A validated model borrowing its weights from the file's bytes (a `&'static` flash slice on the
+/// robot). Under 400 bytes (the normalisation and references): the weights stay where they are.
 #[derive(Clone, Copy, Debug)]
 pub struct Model<'a> {
     provenance: &'a str,
     control_period: f32,
     actions: ActionTable,
     normalisation: Normalisation,
-    activation_scales: [f32; 3],
-    hidden1: QuantLayer<'a, STATE_LEN, HIDDEN1>,
-    hidden2: QuantLayer<'a, HIDDEN1, HIDDEN2>,
-    head: QuantHead<'a>,
+    input_scale: f32,
+    head_kind: HeadKind,
+    hidden1: PackedLayer<'a, STATE_LEN, HIDDEN1>,
+    hidden2: PackedLayer<'a, HIDDEN1, HIDDEN2>,
+    head: PackedLayer<'a, HIDDEN2, HEAD_ROWS>,
+    head_scales: [f32; HEAD_ROWS],
 }
 
 /// Splits off the body of a framed file, checking magic, version, length and checksum.
@@ -421,10 +425,10 @@ impl<'a> Model<'a> {
         if !rest.is_empty() {
             return Err(ModelError::BodyMalformed);
         }
-        Self::from_wire(&wire)
+        Self::from_wire(&wire, bytes.as_ptr())
     }
 
-    fn from_wire(wire: &WireBody<'a>) -> Result<Self, ModelError> {
+    fn from_wire(wire: &WireBody<'a>, base: *const u8) -> Result<Self, ModelError> {
         if !(wire.control_period.is_finite() && wire.control_period > 0.0) {
             return Err(ModelError::InvalidControlPeriod);
         }
@@ -435,32 +439,29 @@ impl<'a> Model<'a> {
         if !wire.normalisation.is_finite() {
             return Err(ModelError::InvalidNormalisation);
         }
-        for (index, s) in (0u8..).zip(wire.activation_scales) {
-            if !(s.is_normal() && s > 0.0) {
-                return Err(ModelError::InvalidActivationScale { index });
-            }
+        let s = wire.input_scale;
+        // 1 / s must be finite too: s normal and not tiny.
+        if !(s.is_normal() && s > 0.0 && (1.0 / s).is_finite()) {
+            return Err(ModelError::InvalidInputScale);
         }
-        let [s0, s1, s2] = wire.activation_scales;
-        let hidden1 = layer(&wire.hidden1, LayerId::Hidden1, s0, Some(s1))?;
-        let hidden2 = layer(&wire.hidden2, LayerId::Hidden2, s1, Some(s2))?;
-        let head = match &wire.head {
-            WireHead::Dueling { value, advantage } => QuantHead::Dueling {
-                value: layer(value, LayerId::Value, s2, None)?,
-                advantage: layer(advantage, LayerId::Advantage, s2, None)?,
-            },
-            WireHead::Plain { q } => QuantHead::Plain {
-                q: layer(q, LayerId::Q, s2, None)?,
-            },
-        };
+        let hidden1 = layer(&wire.hidden1, LayerId::Hidden1, base, Post::Multiplier)?;
+        let hidden2 = layer(&wire.hidden2, LayerId::Hidden2, base, Post::Multiplier)?;
+        let head = layer(&wire.head, LayerId::Head, base, Post::HeadScale)?;
+        let head_scales = core::array::from_fn(|o| f32::from_le_bytes(head.post(o)));
         Ok(Self {
             provenance: wire.provenance,
             control_period: wire.control_period,
             actions: wire.actions,
             normalisation: wire.normalisation,
-            activation_scales: wire.activation_scales,
+            input_scale: s,
+            head_kind: match wire.head_kind {
+                WireHeadKind::Dueling => HeadKind::Dueling,
+                WireHeadKind::Plain => HeadKind::Plain,
+            },
             hidden1,
             hidden2,
             head,
+            head_scales,
         })
     }
 
@@ -469,27 +470,48 @@ impl<'a> Model<'a> {
     /// non-finite inputs are quantised as 0 (NaN) or saturate (infinities).
     pub fn infer(&self, state: &[f32; STATE_LEN]) -> Inference {
         let x = self.normalisation.apply(state);
-        let [s0, s1, s2] = self.activation_scales;
-        let inv_s0 = 1.0 / s0;
-        let input: [i8; STATE_LEN] = core::array::from_fn(|i| quantise_input(x[i], inv_s0));
-        let h1 = self.hidden1.forward_relu(&input, s0, s1);
-        let h2 = self.hidden2.forward_relu(&h1, s1, s2);
-        let q = match &self.head {
-            QuantHead::Dueling { value, advantage } => {
-                let [v] = value.forward_linear(&h2, s2);
-                dueling_q(v, &advantage.forward_linear(&h2, s2))
+        let inv_s = 1.0 / self.input_scale;
+        let input = Codes(core::array::from_fn(|i| quantise_input(x[i], inv_s)));
+        let h1 = self.hidden1.forward_relu(&input);
+        let h2 = self.hidden2.forward_relu(&h1);
+        let acc = self.head.accumulate(&h2);
+        let out: [f32; HEAD_ROWS] = core::array::from_fn(|o| acc[o] as f32 * self.head_scales[o]);
+        let q = match self.head_kind {
+            HeadKind::Dueling => {
+                let advantage: [f32; N_ACTIONS] = core::array::from_fn(|k| out[k + 1]);
+                dueling_q(out[0], &advantage)
             }
-            QuantHead::Plain { q } => q.forward_linear(&h2, s2),
+            HeadKind::Plain => core::array::from_fn(|k| out[k]),
         };
         Inference::from_q(q)
     }
 
+    /// Whether every layer runs on the `SMLAD` kernel (see [`PackedLayer::uses_dsp_kernel`]):
+    /// the firmware checks it, so a model placed at a misaligned address is caught, not slow.
+    pub fn uses_dsp_kernel(&self) -> bool {
+        self.hidden1.uses_dsp_kernel()
+            && self.hidden2.uses_dsp_kernel()
+            && self.head.uses_dsp_kernel()
+    }
+
+    /// The first hidden layer, as stored.
+    pub fn hidden1(&self) -> &PackedLayer<'a, STATE_LEN, HIDDEN1> {
+        &self.hidden1
+    }
+
+    /// The second hidden layer, as stored.
+    pub fn hidden2(&self) -> &PackedLayer<'a, HIDDEN1, HIDDEN2> {
+        &self.hidden2
+    }
+
+    /// The head layer, as stored.
+    pub fn head(&self) -> &PackedLayer<'a, HIDDEN2, HEAD_ROWS> {
+        &self.head
+    }
+
     /// Which head the network has.
     pub fn head_kind(&self) -> HeadKind {
-        match self.head {
-            QuantHead::Dueling { .. } => HeadKind::Dueling,
-            QuantHead::Plain { .. } => HeadKind::Plain,
-        }
+        self.head_kind
     }
 
     /// The run that made the model (free text written by the trainer).
@@ -512,9 +534,9 @@ impl<'a> Model<'a> {
         &self.normalisation
     }
 
-    /// Activation scales `[s_in, s_h1, s_h2]` (see [`crate::quant`]).
-    pub fn activation_scales(&self) -> [f32; 3] {
-        self.activation_scales
+    /// The input scale `s_in` (see [`crate::quant`]).
+    pub fn input_scale(&self) -> f32 {
+        self.input_scale
     }
 }
 
@@ -549,7 +571,7 @@ mod tests {
         );
         assert_eq!(
             ModelError::UnsupportedVersion { found: 7 }.to_string(),
-            "model format version 7 is not supported (this runtime reads version 1)"
+            "model format version 7 is not supported (this runtime reads version 2)"
         );
     }
 }

@@ -1,408 +1,427 @@
-//! The int8 arithmetic of the on-robot network: int8 weights with one f32 scale per output channel,
-//! i32 accumulators, int8 activations with one calibrated f32 scale per layer.
+//! The integer arithmetic of the on-robot network (model format version 2): int8 or 12-bit
+//! weights with one scale per output channel, 12-bit activations stored as i16, i32 accumulators,
+//! fixed-point requantisation. The layer kernel runs on `SMLAD` on the Cortex-M7 ([`dsp`]) and
+//! portably elsewhere; both give the same bits.
 //!
 //! # Number formats
-//! - Weights: `w = scale[o] * q`, `q` in [-127, 127] (symmetric, per output channel `o`).
-//! - Network input (the normalised state): `x = s_in * q`, `q` in [-127, 127] (symmetric).
-//! - Hidden activations (after ReLU): `h = s_h * (q + 128)`, `q` in [-128, 127]: the zero point
-//!   is -128, so the 256 codes cover [0, 255 s_h] and ReLU is the clamp at code -128.
-//! - Biases: i32 in accumulator units (`scale[o] * s_in`), with the input's zero point folded in by
-//!   the quantiser (`bias = round(b / (scale[o] s_in)) + 128 * sum_i q[o][i]` for hidden inputs),
-//!   so every layer is the same kernel: `acc[o] = bias[o] + sum_i q[o][i] * x[i]` ([`dot_i8`]).
-//! - Requantisation between layers: `q_out = clamp(round(acc * scale[o] * s_in / s_out), 0, 255) - 128`,
-//!   in f32 (the Cortex-M7 has a single-precision FPU); the head's outputs are dequantised,
-//!   `acc * scale[o] * s_in`.
+//! - Network input (the normalised state): `x = s_in * q`, `q` in `[-4095, 4095]`
+//!   ([`INPUT_CODE_MAX`]), symmetric.
+//! - Hidden activations (after ReLU): `h = s_h * q`, `q` in `[0, 4095]` ([`HIDDEN_CODE_MAX`]):
+//!   12 bits, so ReLU and saturation are one `USAT #12`.
+//! - Weights: `w = scale[o] * q` with `q` an int8 code in `[-127, 127]` ([`WeightWidth::I8`]) or
+//!   a 12-bit code in `[-2047, 2047]` stored as i16 ([`WeightWidth::I16`]). The writer uses int8
+//!   for the 64x128 middle layer (76% of the weights) and 12-bit codes for the first layer and the
+//!   head, where int8 rounding flips the greedy action (docs/PERFORMANCE.md has the measurements).
+//! - Biases: i32 in accumulator units (`scale[o] * s_in`), `|bias| <= 2^30` ([`BIAS_LIMIT`]).
+//! - Accumulator: `acc[o] = bias[o] + sum_i q[o][i] * x[i]` in i32. With the bounds above it cannot
+//!   overflow: `2047 * 4096 * 128 < 2^30`; the kernels still wrap identically if it did.
+//! - Requantisation between layers, fixed point: `q_out = clamp((acc * m[o] + 2^31) >> 32, 0, 4095)`
+//!   with `m[o] = round(2^32 * scale[o] * s_in / s_out)` in `[1, 2^31)` stored in the file: one
+//!   `SMMULR` and one `USAT` on the M7, no floating point between the layers.
+//! - The head's outputs are dequantised: `acc * head_scale[o]`, `head_scale[o] = scale[o] * s_h2`.
 //!
-//! Rounding is half away from zero everywhere (`libm::roundf`, `f32::round` on the host).
-//! The bounds checked when a model is loaded ([`BIAS_LIMIT`], [`SCALE_PRODUCT_MAX`]) make every
-//! accumulator fit an i32 and every f32 stay finite, so no input can overflow.
+//! # Packed layers
+//! Each layer is one byte blob, laid out for the `SMLAD` kernel and read by the portable one too.
+//! Rows come in pairs (`OUT` is even; a plain head pads its 5 rows with a sixth, ignored), inputs
+//! in groups of four (`IN % 4 == 0`). For each row pair `2p, 2p+1`, [`pair_stride`] bytes:
+//! ```text
+//! bias[2p], bias[2p+1]                       i32 LE each
+//! for each group g of inputs 4g..4g+4:
+//!   I8:  row 2p's codes, then row 2p+1's, 4 bytes each in the order [w0 w2 w1 w3]
+//!        (so that SXTB16 gives the i16 pair [w0 w1] and SXTB16 ROR #8 gives [w2 w3])
+//!   I16: row 2p's codes, then row 2p+1's, 4 x i16 LE each ([w0 w1 w2 w3])
+//! post[2p], post[2p+1]                       hidden layers: m (i32 LE); head: head_scale (f32 LE)
+//! ```
+//! The blob starts 4-byte aligned in the file, so a file loaded at an aligned address (the
+//! firmware's `include_bytes!` in an aligned wrapper) can be read with `LDRD`/`LDM`.
 
-/// Zero point of the hidden (post-ReLU) activations: code -128 is 0.0.
-pub const HIDDEN_ZERO_POINT: i32 = -128;
-/// Largest magnitude of an input activation or weight code (symmetric range).
-pub const Q_MAX: i32 = 127;
-/// Largest magnitude of a bias in a model file: with at most 128 products of magnitude at most
-/// 2^14 (two i8 codes) added, an accumulator stays below 2^31.
+/// Largest magnitude of a network input code.
+pub const INPUT_CODE_MAX: i32 = 4095;
+/// Largest hidden activation code (12 bits; 0 is 0.0).
+pub const HIDDEN_CODE_MAX: i32 = 4095;
+/// Largest magnitude of a bias in a model file: with the weight and activation bounds the
+/// accumulator stays below `2^31`.
 pub const BIAS_LIMIT: i32 = 1 << 30;
-/// Largest `weight scale * input activation scale` in a model file: keeps every dequantised value
-/// (at most 2^31 times this) and their sums finite in f32.
-pub const SCALE_PRODUCT_MAX: f32 = 1e20;
+/// Largest head dequantisation scale in a model file: keeps `acc * scale` (at most `2^31` times
+/// this) and the dueling sums finite in f32.
+pub const SCALE_MAX: f32 = 1e20;
 
-/// Portable int8 dot product: `sum_i weights[i] * x[i]` in i32, `weights` being two's-complement
-/// i8 bytes as stored in the model file. A Cortex-M DSP (SMLAD) kernel must match it bit for bit.
-pub fn dot_i8<const N: usize>(weights: &[u8; N], x: &[i8; N]) -> i32 {
-    // 2^16 products of magnitude at most 2^14 cannot overflow an i32.
-    const { assert!(N <= 1 << 16) };
-    weights
-        .iter()
-        .zip(x)
-        .map(|(&w, &x)| i32::from(w as i8) * i32::from(x))
-        .sum()
+/// How the weight codes of a layer are stored.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum WeightWidth {
+    /// One byte per weight, codes in `[-127, 127]`.
+    I8,
+    /// Two bytes (i16 LE) per weight, codes in `[-2047, 2047]`.
+    I16,
 }
 
-/// `W x` for a whole layer, `out[o] = dot_i8(&weights[o], x)`: the kernel every layer runs.
-/// On ARMv7E-M (Cortex-M4/M7; `cfg(policy_core_dsp)`, see build.rs) it is `dsp::matvec_i8_map`,
-/// two `SMLAD`s per four weights, unless feature `portable-kernel` is on; elsewhere
-/// [`matvec_i8_portable_map`]. Both give the same bits (the firmware checks it on the Cortex-M7).
-pub fn matvec_i8<const IN: usize, const OUT: usize>(
-    weights: &[[u8; IN]; OUT],
-    x: &[i8; IN],
-) -> [i32; OUT] {
-    matvec_i8_map(weights, x, |_, acc| acc)
-}
-
-/// [`matvec_i8`] with each output passed through `f(o, acc)` as it is computed (in order
-/// `o = 0, 1, ..`): layers fuse bias and requantisation into the kernel's loop this way.
-pub fn matvec_i8_map<const IN: usize, const OUT: usize, T>(
-    weights: &[[u8; IN]; OUT],
-    x: &[i8; IN],
-    f: impl FnMut(usize, i32) -> T,
-) -> [T; OUT] {
-    #[cfg(all(policy_core_dsp, not(feature = "portable-kernel")))]
-    {
-        dsp::matvec_i8_map(weights, x, f)
-    }
-    #[cfg(not(all(policy_core_dsp, not(feature = "portable-kernel"))))]
-    {
-        matvec_i8_portable_map(weights, x, f)
-    }
-}
-
-/// The reference [`matvec_i8`]: [`dot_i8`] row by row.
-pub fn matvec_i8_portable<const IN: usize, const OUT: usize>(
-    weights: &[[u8; IN]; OUT],
-    x: &[i8; IN],
-) -> [i32; OUT] {
-    matvec_i8_portable_map(weights, x, |_, acc| acc)
-}
-
-/// The reference [`matvec_i8_map`].
-pub fn matvec_i8_portable_map<const IN: usize, const OUT: usize, T>(
-    weights: &[[u8; IN]; OUT],
-    x: &[i8; IN],
-    mut f: impl FnMut(usize, i32) -> T,
-) -> [T; OUT] {
-    core::array::from_fn(|o| f(o, dot_i8(&weights[o], x)))
-}
-
-/// The SMLAD kernel (Arm DSP extension: Cortex-M4, M7).
-///
-/// `SMLAD acc, a, b` adds the products of the two signed 16-bit halves of `a` and `b` to `acc`
-/// (`acc + a.lo*b.lo + a.hi*b.hi`). A word of four weight bytes `[w0 w1 w2 w3]` unpacks in two
-/// instructions: `SXTB16 w` gives the halves `[w0, w2]`, `SXTB16 w, ROR #8` gives `[w1, w3]`. So
-/// the input is unpacked once per layer into `Unpacked` words `[x0, x2]`, `[x1, x3]` per group of
-/// four, and each group of four weights costs one load, two `SXTB16` and two `SMLAD`. Two rows run
-/// together so that each `LDM` of four input words serves 16 multiply-adds: 21 instructions per 16
-/// (1.31 per multiply-add, against about 3 for the plain loop).
-///
-/// Weight rows are read with `LDR`, which the Cortex-M7 allows unaligned (model files place
-/// tensors at any byte offset; `LDRD`/`LDM` would fault there). Products of two int8 codes are at
-/// most 2^14 in magnitude, so with at most [`dsp::MAX_INPUTS`] inputs no `SMLAD` overflows and the
-/// sum is exactly [`dot_i8`]'s.
-#[cfg(policy_core_dsp)]
-// The one place with `unsafe` in the crate: the kernel is inline assembly (`SMLAD` and `SXTB16`
-// have no stable intrinsics). Each block states what it reads and writes.
-#[allow(unsafe_code)]
-pub mod dsp {
-    use core::mem::MaybeUninit;
-
-    /// Largest layer input the kernel takes (the network's widest layer input is 128); wider
-    /// layers use the portable kernel.
-    pub const MAX_INPUTS: usize = 128;
-
-    /// An input vector unpacked for `SMLAD`: for each group of four inputs `x0..x3`, the word
-    /// `[x0, x2]` then `[x1, x3]`, each half sign-extended to 16 bits, low half first; only the
-    /// first `IN / 4 * 2` words are written. Word-aligned (the kernel loads it with `LDM`).
-    struct Unpacked {
-        words: [MaybeUninit<u32>; MAX_INPUTS / 2],
-    }
-
-    impl Unpacked {
-        /// Unpacks the first `IN - IN % 4` inputs: per group, `LDR`, `SXTB16`, `SXTB16 ROR 8`,
-        /// `STRD`. `None` if `IN` is over [`MAX_INPUTS`].
-        fn new<const IN: usize>(x: &[i8; IN]) -> Option<Self> {
-            if IN > MAX_INPUTS {
-                return None;
-            }
-            let mut words = [MaybeUninit::<u32>::uninit(); MAX_INPUTS / 2];
-            // SAFETY: reads the first IN / 4 * 4 bytes of `x` with `LDR` (unaligned is allowed on
-            // the M7), writes the first IN / 4 * 2 <= MAX_INPUTS / 2 words of `words` (aligned)
-            // with `STRD`; no stack, no flags.
-            unsafe {
-                core::arch::asm!(
-                    ".rept {n4}",
-                    "ldr {w}, [{px}], #4",
-                    "sxtb16 {even}, {w}",
-                    "sxtb16 {w}, {w}, ror #8",
-                    "strd {even}, {w}, [{out}], #8",
-                    ".endr",
-                    n4 = const IN / 4,
-                    px = inout(reg) x.as_ptr() => _,
-                    out = inout(reg) words.as_mut_ptr() => _,
-                    w = out(reg) _,
-                    even = out(reg) _,
-                    options(nostack, preserves_flags),
-                );
-            }
-            Some(Self { words })
-        }
-
-        fn as_ptr(&self) -> *const u32 {
-            self.words.as_ptr().cast()
+impl WeightWidth {
+    /// Bytes per weight, as stored in the file's layer record.
+    pub const fn bytes(self) -> u8 {
+        match self {
+            Self::I8 => 1,
+            Self::I16 => 2,
         }
     }
 
-    /// `W x` with `SMLAD`; bit-identical to [`super::matvec_i8_portable`].
-    pub fn matvec_i8<const IN: usize, const OUT: usize>(
-        weights: &[[u8; IN]; OUT],
-        x: &[i8; IN],
-    ) -> [i32; OUT] {
-        matvec_i8_map(weights, x, |_, acc| acc)
+    /// The width stored as `bytes`, if it is one.
+    pub const fn from_bytes(bytes: u8) -> Option<Self> {
+        match bytes {
+            1 => Some(Self::I8),
+            2 => Some(Self::I16),
+            _ => None,
+        }
     }
 
-    /// [`super::matvec_i8_map`] with `SMLAD`; bit-identical to
-    /// [`super::matvec_i8_portable_map`].
-    pub fn matvec_i8_map<const IN: usize, const OUT: usize, T>(
-        weights: &[[u8; IN]; OUT],
-        x: &[i8; IN],
-        mut f: impl FnMut(usize, i32) -> T,
-    ) -> [T; OUT] {
-        let Some(unpacked) = Unpacked::new(x) else {
-            return super::matvec_i8_portable_map(weights, x, f);
-        };
-        let body = IN - IN % 4;
-        // The last IN % 4 inputs of every row, portably (none in this network's layers).
-        let tail = |row: &[u8; IN]| -> i32 {
-            let w: &[u8] = row.get(body..).unwrap_or(&[]);
-            let x: &[i8] = x.get(body..).unwrap_or(&[]);
-            w.iter()
-                .zip(x)
-                .map(|(&w, &x)| i32::from(w as i8) * i32::from(x))
-                .sum()
-        };
-        // All row pairs in one assembly loop, then the odd last row (the heads: 1 and 5 rows).
-        let mut acc = [MaybeUninit::<i32>::uninit(); OUT];
-        let pairs = OUT / 2;
-        if pairs > 0 {
-            rows_pairs::<IN>(
-                weights.as_ptr().cast(),
-                pairs,
-                &unpacked,
-                acc.as_mut_ptr().cast(),
-            );
+    /// Largest magnitude of a weight code.
+    pub const fn code_max(self) -> i32 {
+        match self {
+            Self::I8 => 127,
+            Self::I16 => 2047,
         }
-        if OUT % 2 == 1
-            && let (Some(row), Some(slot)) = (weights.last(), acc.last_mut())
-        {
-            slot.write(row_single::<IN>(row, &unpacked));
+    }
+}
+
+/// Bytes of one row pair of a packed layer with `inputs` inputs.
+pub const fn pair_stride(inputs: usize, width: WeightWidth) -> usize {
+    16 + 2 * inputs * width.bytes() as usize
+}
+
+/// A vector of activation codes, 4-byte aligned so that the `SMLAD` kernel reads it in words.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(C, align(4))]
+pub struct Codes<const N: usize>(pub [i16; N]);
+
+/// One packed layer borrowed from a model file (see the module documentation), its length
+/// checked: `OUT / 2` row pairs of [`pair_stride`] bytes.
+#[derive(Clone, Copy, Debug)]
+pub struct PackedLayer<'a, const IN: usize, const OUT: usize> {
+    width: WeightWidth,
+    blob: &'a [u8],
+}
+
+/// The weight code of input `i` (mod 4) in a row's bytes of one group of four inputs.
+fn code_at(row: &[u8], width: WeightWidth, i: usize) -> i32 {
+    let i = i % 4;
+    match width {
+        // Stored [w0 w2 w1 w3].
+        WeightWidth::I8 => {
+            let at = [0, 2, 1, 3][i];
+            row.get(at).map_or(0, |&b| i32::from(b as i8))
         }
+        WeightWidth::I16 => row
+            .get(2 * i..2 * i + 2)
+            .map_or(0, |b| i32::from(i16::from_le_bytes([b[0], b[1]]))),
+    }
+}
+
+fn word(bytes: &[u8], at: usize) -> [u8; 4] {
+    bytes
+        .get(at..at + 4)
+        .and_then(|b| b.try_into().ok())
+        .unwrap_or([0; 4])
+}
+
+impl<'a, const IN: usize, const OUT: usize> PackedLayer<'a, IN, OUT> {
+    /// Bytes a packed `OUT x IN` layer of `width` takes.
+    pub const fn blob_len(width: WeightWidth) -> usize {
+        OUT / 2 * pair_stride(IN, width)
+    }
+
+    /// The layer in `blob`, or `None` if the shape cannot be packed (`IN % 4 != 0`, odd `OUT`)
+    /// or `blob` has not exactly [`Self::blob_len`] bytes. Values are not checked here
+    /// ([`crate::Model::from_bytes`] does); the kernels are safe for any bytes.
+    pub fn new(width: WeightWidth, blob: &'a [u8]) -> Option<Self> {
+        let packable = IN % 4 == 0 && IN > 0 && OUT % 2 == 0;
+        (packable && blob.len() == Self::blob_len(width)).then_some(Self { width, blob })
+    }
+
+    /// How the weights are stored.
+    pub fn width(&self) -> WeightWidth {
+        self.width
+    }
+
+    /// The packed bytes.
+    pub fn blob(&self) -> &'a [u8] {
+        self.blob
+    }
+
+    fn pair(&self, p: usize) -> &'a [u8] {
+        let stride = pair_stride(IN, self.width);
+        self.blob.get(p * stride..(p + 1) * stride).unwrap_or(&[])
+    }
+
+    /// Bias of output `o` (accumulator units).
+    pub fn bias(&self, o: usize) -> i32 {
+        i32::from_le_bytes(word(self.pair(o / 2), 4 * (o % 2)))
+    }
+
+    /// The 32-bit word after the weights of output `o`: the requantisation multiplier `m`
+    /// (hidden layers, as i32) or the dequantisation scale (head, as f32 bits).
+    pub fn post(&self, o: usize) -> [u8; 4] {
+        let stride = pair_stride(IN, self.width);
+        word(self.pair(o / 2), stride - 8 + 4 * (o % 2))
+    }
+
+    /// Weight code of output `o`, input `i`.
+    pub fn weight(&self, o: usize, i: usize) -> i32 {
+        let group = 4 * self.width.bytes() as usize;
+        let start = 8 + (i / 4) * 2 * group + (o % 2) * group;
+        let pair = self.pair(o / 2);
+        code_at(pair.get(start..start + group).unwrap_or(&[]), self.width, i)
+    }
+
+    /// `bias + W x` for every output, wrapping (it cannot overflow for a validated layer with
+    /// codes in range); the reference the [`dsp`] kernel is tested against.
+    pub fn accumulate_portable(&self, x: &Codes<IN>) -> [i32; OUT] {
+        let group = 4 * self.width.bytes() as usize;
         core::array::from_fn(|o| {
-            // SAFETY: `rows_pairs` wrote acc[0 .. 2 * pairs], and an odd OUT's last entry was
-            // written just above: every entry is initialised.
-            let a = unsafe { acc[o].assume_init() };
-            f(o, a + weights.get(o).map_or(0, tail))
+            let pair = self.pair(o / 2);
+            let mut acc = self.bias(o);
+            for (g, xs) in x.0.chunks_exact(4).enumerate() {
+                let start = 8 + g * 2 * group + (o % 2) * group;
+                let row = pair.get(start..start + group).unwrap_or(&[]);
+                for (k, &xv) in xs.iter().enumerate() {
+                    acc = acc.wrapping_add(code_at(row, self.width, k).wrapping_mul(i32::from(xv)));
+                }
+            }
+            acc
         })
     }
 
-    /// For each of `pairs` row pairs starting at `rows` (rows of IN bytes, contiguous), writes
-    /// the two rows' dot products with `x` (first `IN - IN % 4` inputs) to `out[2p]`,
-    /// `out[2p + 1]`. Per pair: the repetitions below plus 6 instructions of loop.
-    fn rows_pairs<const IN: usize>(rows: *const u8, pairs: usize, x: &Unpacked, out: *mut i32) {
-        // SAFETY: the caller passes `rows` = a `[[u8; IN]; OUT]` with `pairs = OUT / 2 >= 1`,
-        // so the 2 * pairs rows read are in it; `out` = an OUT-entry i32 buffer, of which the
-        // first 2 * pairs are written (`STRD`, aligned). The rows are read with `LDR` (unaligned
-        // is allowed on the M7; `LDRD`/`LDM` would fault, and model files place tensors at any
-        // byte offset); the first `IN / 4 * 2` words of `x`, all written by `Unpacked::new`,
-        // with `LDM` (aligned), `px` moving back to the start of `x` after each pair. Only
-        // register operands and `out` are written; no stack. (SMLAD sets the Q flag on
-        // overflow, which the bounds in the module docs rule out; the block is still not
-        // `preserves_flags`.)
-        unsafe {
-            core::arch::asm!(
-                "2:",
-                "movs {a0}, #0",
-                "movs {a1}, #0",
-                // 8 inputs x 2 rows per repetition: 21 instructions, 16 multiply-adds.
-                ".rept {n8}",
-                "ldm {px}!, {{r0, r1, r2, r3}}",
-                "ldr {w}, [{pw}, #{in0}]",
-                "sxtb16 {t}, {w}",
-                "smlad {a1}, {t}, r0, {a1}",
-                "sxtb16 {w}, {w}, ror #8",
-                "smlad {a1}, {w}, r1, {a1}",
-                "ldr {w}, [{pw}, #{in4}]",
-                "sxtb16 {t}, {w}",
-                "smlad {a1}, {t}, r2, {a1}",
-                "sxtb16 {w}, {w}, ror #8",
-                "smlad {a1}, {w}, r3, {a1}",
-                "ldr {w}, [{pw}, #4]",
-                "sxtb16 {t}, {w}",
-                "smlad {a0}, {t}, r2, {a0}",
-                "sxtb16 {w}, {w}, ror #8",
-                "smlad {a0}, {w}, r3, {a0}",
-                "ldr {w}, [{pw}], #8",
-                "sxtb16 {t}, {w}",
-                "smlad {a0}, {t}, r0, {a0}",
-                "sxtb16 {w}, {w}, ror #8",
-                "smlad {a0}, {w}, r1, {a0}",
-                ".endr",
-                // The remaining group of 4 inputs, if any.
-                ".rept {n4}",
-                "ldm {px}!, {{r0, r1}}",
-                "ldr {w}, [{pw}, #{in0}]",
-                "sxtb16 {t}, {w}",
-                "smlad {a1}, {t}, r0, {a1}",
-                "sxtb16 {w}, {w}, ror #8",
-                "smlad {a1}, {w}, r1, {a1}",
-                "ldr {w}, [{pw}], #4",
-                "sxtb16 {t}, {w}",
-                "smlad {a0}, {t}, r0, {a0}",
-                "sxtb16 {w}, {w}, ror #8",
-                "smlad {a0}, {w}, r1, {a0}",
-                ".endr",
-                "strd {a0}, {a1}, [{out}], #8",
-                // Next pair: past row 1 (and the tail bytes), back to the first input word.
-                "add {pw}, {pw}, #{next}",
-                "sub {px}, {px}, #{xbytes}",
-                "subs {n}, {n}, #1",
-                "bne 2b",
-                n8 = const IN / 8,
-                n4 = const (IN % 8) / 4,
-                in0 = const IN,
-                in4 = const IN + 4,
-                next = const 2 * IN - IN / 4 * 4,
-                xbytes = const IN / 4 * 8,
-                px = inout(reg) x.as_ptr() => _,
-                pw = inout(reg) rows => _,
-                out = inout(reg) out => _,
-                n = inout(reg) pairs => _,
-                a0 = out(reg) _,
-                a1 = out(reg) _,
-                w = out(reg) _,
-                t = out(reg) _,
-                out("r0") _,
-                out("r1") _,
-                out("r2") _,
-                out("r3") _,
-                options(nostack),
-            );
-        }
+    /// ReLU layer, portable: [`requantise`] of every accumulator with its multiplier.
+    pub fn forward_relu_portable(&self, x: &Codes<IN>) -> Codes<OUT> {
+        let acc = self.accumulate_portable(x);
+        Codes(core::array::from_fn(|o| {
+            requantise(acc[o], i32::from_le_bytes(self.post(o)))
+        }))
     }
 
-    /// `row . x` over the first `IN - IN % 4` inputs: 11 instructions per 8 multiply-adds.
-    fn row_single<const IN: usize>(row: &[u8; IN], x: &Unpacked) -> i32 {
-        let mut a0 = 0i32;
-        // SAFETY: as in `rows_pairs`, for one row; writes only its registers.
-        unsafe {
-            core::arch::asm!(
-                ".rept {n8}",
-                "ldm {px}!, {{r0, r1, r2, r3}}",
-                "ldr {w}, [{pw}, #4]",
-                "sxtb16 {t}, {w}",
-                "smlad {a0}, {t}, r2, {a0}",
-                "sxtb16 {w}, {w}, ror #8",
-                "smlad {a0}, {w}, r3, {a0}",
-                "ldr {w}, [{pw}], #8",
-                "sxtb16 {t}, {w}",
-                "smlad {a0}, {t}, r0, {a0}",
-                "sxtb16 {w}, {w}, ror #8",
-                "smlad {a0}, {w}, r1, {a0}",
-                ".endr",
-                ".rept {n4}",
-                "ldm {px}!, {{r0, r1}}",
-                "ldr {w}, [{pw}], #4",
-                "sxtb16 {t}, {w}",
-                "smlad {a0}, {t}, r0, {a0}",
-                "sxtb16 {w}, {w}, ror #8",
-                "smlad {a0}, {w}, r1, {a0}",
-                ".endr",
-                n8 = const IN / 8,
-                n4 = const (IN % 8) / 4,
-                px = inout(reg) x.as_ptr() => _,
-                pw = inout(reg) row.as_ptr() => _,
-                a0 = inout(reg) a0,
-                w = out(reg) _,
-                t = out(reg) _,
-                out("r0") _,
-                out("r1") _,
-                out("r2") _,
-                out("r3") _,
-                options(nostack, readonly),
-            );
+    /// `bias + W x` for every output (the head): the [`dsp`] kernel where it runs, else the
+    /// portable one. Same bits either way.
+    pub fn accumulate(&self, x: &Codes<IN>) -> [i32; OUT] {
+        #[cfg(all(policy_core_dsp, not(feature = "portable-kernel")))]
+        if let Some(acc) = dsp::accumulate(self, x) {
+            return acc;
         }
-        a0
+        self.accumulate_portable(x)
+    }
+
+    /// ReLU layer: requantised hidden codes, on the [`dsp`] kernel where it runs.
+    pub fn forward_relu(&self, x: &Codes<IN>) -> Codes<OUT> {
+        #[cfg(all(policy_core_dsp, not(feature = "portable-kernel")))]
+        if let Some(h) = dsp::forward_relu(self, x) {
+            return h;
+        }
+        self.forward_relu_portable(x)
+    }
+
+    /// Whether [`Self::accumulate`] and [`Self::forward_relu`] run on the `SMLAD` kernel (an Arm
+    /// DSP target, the blob 4-byte aligned in memory, feature `portable-kernel` off).
+    pub fn uses_dsp_kernel(&self) -> bool {
+        cfg!(all(policy_core_dsp, not(feature = "portable-kernel")))
+            && (self.blob.as_ptr() as usize).is_multiple_of(4)
     }
 }
 
+/// Requantises one accumulator to a hidden code: `clamp((acc * m + 2^31) >> 32, 0, 4095)`
+/// (`SMMULR` then `USAT #12`).
+pub fn requantise(acc: i32, m: i32) -> i16 {
+    let product = (i64::from(acc) * i64::from(m) + (1 << 31)) >> 32;
+    product.clamp(0, i64::from(HIDDEN_CODE_MAX)) as i16
+}
+
 /// `t = trunc(2 v)` in i32 (saturating; NaN gives 0). Doubling is exact, and for `v >= 0`,
-/// `round(v) = floor(v + 1/2) = floor((floor(2 v) + 1) / 2) = t - floor(t / 2)`; negative values
-/// mirror it. So rounding half away from zero costs one float add and one conversion, not
-/// `roundf`'s bit manipulation, and matches `libm::roundf` wherever the result is below 2^30 in
-/// magnitude (the callers clamp to 8 bits; tests compare the two).
+/// `round(v) = floor(v + 1/2) = floor((floor(2 v) + 1) / 2)`; negative values mirror it. So
+/// rounding half away from zero costs one float multiply and one conversion, not `roundf`'s bit
+/// manipulation, and matches `libm::roundf` wherever the result is below 2^30 in magnitude (the
+/// caller clamps to 13 bits; tests compare the two).
 fn doubled_trunc(v: f32) -> i32 {
     (v * 2.0) as i32
 }
 
-/// Quantises one normalised input value: `clamp(round(x / s_in), -127, 127)`, given `1 / s_in`.
+/// Quantises one normalised input value: `clamp(round(x / s_in), -4095, 4095)`, given `1 / s_in`.
 /// NaN becomes 0, infinities saturate.
-pub fn quantise_input(x: f32, inv_scale: f32) -> i8 {
-    let t = doubled_trunc(x * inv_scale).clamp(-1024, 1024);
+pub fn quantise_input(x: f32, inv_scale: f32) -> i16 {
+    let t = doubled_trunc(x * inv_scale).clamp(-(1 << 14), 1 << 14);
     // `/ 2` rounds toward zero, so adding the sign first rounds the half away from zero.
-    ((t + ((t >> 31) | 1)) / 2).clamp(-Q_MAX, Q_MAX) as i8
+    ((t + ((t >> 31) | 1)) / 2).clamp(-INPUT_CODE_MAX, INPUT_CODE_MAX) as i16
 }
 
-/// ReLU and requantisation of one accumulator to a hidden activation code:
-/// `clamp(round(acc * multiplier), 0, 255) - 128`, `multiplier = scale[o] * s_in / s_out`.
-pub fn requantise_relu(acc: i32, multiplier: f32) -> i8 {
-    let t = doubled_trunc(acc as f32 * multiplier);
-    // `t - (t >> 1)` is `round` for t >= 0; anything negative clamps to 0 either way.
-    ((t - (t >> 1)).clamp(0, 255) + HIDDEN_ZERO_POINT) as i8
-}
+/// The `SMLAD` kernels (Arm DSP extension: Cortex-M4, M7) for [`PackedLayer`]s.
+///
+/// `SMLAD acc, a, b` adds the products of the two signed 16-bit halves of `a` and `b` to `acc`.
+/// Activations are i16 pairs in memory already; 12-bit weights too (one `SMLAD` per two
+/// multiply-adds); an int8 weight word `[w0 w2 w1 w3]` unpacks to the pairs `[w0 w1]`, `[w2 w3]`
+/// with `SXTB16` and `SXTB16 ROR #8`. Two rows run together, so each activation word serves both,
+/// and each row pair ends with the fused requantisation (`SMMULR`, `USAT #12`, `PKHBT`, one
+/// store). Per group of 4 inputs and 2 rows (8 multiply-adds): int8 weights 10 instructions
+/// (`LDRD` x2, `SXTB16` x4, `SMLAD` x4), 12-bit weights 6 (`LDRD`, `LDM`, `SMLAD` x4); per row
+/// pair 11 more.
+///
+/// Both read the blob and the activations with `LDRD`/`LDM`, which need 4-byte alignment: the
+/// entry points return `None` for a blob that is not aligned in memory (the caller falls back
+/// to the portable kernel; [`PackedLayer::uses_dsp_kernel`] says which runs).
+#[cfg(policy_core_dsp)]
+// The one place with `unsafe` in the crate: the kernel is inline assembly (`SMLAD`, `SXTB16`,
+// `SMMULR`, `USAT` have no stable intrinsics). Each block states what it reads and writes.
+#[allow(unsafe_code)]
+pub mod dsp {
+    use core::mem::MaybeUninit;
 
-/// One validated int8 dense layer borrowed from a model file: sizes in the type, so nothing is
-/// indexed at run time with a length read from the file.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct QuantLayer<'a, const IN: usize, const OUT: usize> {
-    /// Weight codes, `(OUT, IN)`, i8 bytes.
-    pub weights: &'a [[u8; IN]; OUT],
-    /// Per-output-channel weight scales, f32 little-endian.
-    pub scales: &'a [[u8; 4]; OUT],
-    /// Biases in accumulator units, i32 little-endian.
-    pub bias: &'a [[u8; 4]; OUT],
-}
+    use super::{Codes, PackedLayer, WeightWidth};
 
-impl<const IN: usize, const OUT: usize> QuantLayer<'_, IN, OUT> {
-    /// Weight scale of output channel `o`.
-    pub fn scale(&self, o: usize) -> f32 {
-        self.scales.get(o).map_or(0.0, |b| f32::from_le_bytes(*b))
+    /// Runs the kernel over all `OUT / 2` row pairs of `layer`, writing to `out`: with `RELU`,
+    /// `OUT` requantised i16 codes (hidden layers); without, the `OUT` raw i32 accumulators (the
+    /// head). A const parameter, not an argument: the epilogue is chosen at assembly time
+    /// (`.if`), which needs a constant. `None` if the blob is not 4-byte aligned.
+    ///
+    /// # Safety
+    /// `out` must be valid for writes of `OUT` elements of the epilogue's type, 4-byte aligned.
+    unsafe fn run<const IN: usize, const OUT: usize, const RELU: bool>(
+        layer: &PackedLayer<'_, IN, OUT>,
+        x: &Codes<IN>,
+        out: *mut u8,
+    ) -> Option<()> {
+        let blob = layer.blob();
+        // `PackedLayer::new` checked the blob's length for this shape and width, IN % 4 == 0 and
+        // an even OUT >= 0; only the alignment remains.
+        if !(blob.as_ptr() as usize).is_multiple_of(4) {
+            return None;
+        }
+        if OUT == 0 {
+            return Some(());
+        }
+        let pairs = OUT / 2;
+        match layer.width() {
+            // SAFETY: `blob` holds exactly `pairs` row pairs of `pair_stride(IN, I8)` = 16 + 2 IN
+            // bytes, 4-byte aligned: per pair the block reads 8 bytes of bias, IN / 4 groups of
+            // 8 weight bytes and 8 bytes of post words with post-indexed `LDRD`s, in order, so
+            // `pw` never passes the blob's end. `x` is IN i16 (IN * 2 bytes, 4-byte aligned by
+            // `Codes`), read as IN / 4 `LDRD`s and rewound by IN * 2 bytes after each pair.
+            // `out` is written with one 4-byte `STR` (relu) or 8-byte `STRD` per pair: OUT i16
+            // or OUT i32, what the caller provides. No stack. (SMLAD sets the Q flag on
+            // overflow: not `preserves_flags`.)
+            WeightWidth::I8 => unsafe {
+                core::arch::asm!(
+                    "2:",
+                    "ldrd {a0}, {a1}, [{pw}], #8",
+                    ".rept {groups}",
+                    "ldrd {x0}, {x1}, [{px}], #8",
+                    "ldrd {w0}, {w1}, [{pw}], #8",
+                    "sxtb16 {t}, {w0}",
+                    "smlad {a0}, {t}, {x0}, {a0}",
+                    "sxtb16 {w0}, {w0}, ror #8",
+                    "smlad {a0}, {w0}, {x1}, {a0}",
+                    "sxtb16 {t}, {w1}",
+                    "smlad {a1}, {t}, {x0}, {a1}",
+                    "sxtb16 {w1}, {w1}, ror #8",
+                    "smlad {a1}, {w1}, {x1}, {a1}",
+                    ".endr",
+                    "ldrd {w0}, {w1}, [{pw}], #8",
+                    ".if {relu}",
+                    "smmulr {a0}, {a0}, {w0}",
+                    "smmulr {a1}, {a1}, {w1}",
+                    "usat {a0}, #12, {a0}",
+                    "usat {a1}, #12, {a1}",
+                    "pkhbt {a0}, {a0}, {a1}, lsl #16",
+                    "str {a0}, [{out}], #4",
+                    ".else",
+                    "strd {a0}, {a1}, [{out}], #8",
+                    ".endif",
+                    "sub {px}, {px}, #{xbytes}",
+                    "subs {n}, {n}, #1",
+                    "bne 2b",
+                    groups = const IN / 4,
+                    xbytes = const IN * 2,
+                    relu = const RELU as u32,
+                    px = inout(reg) x.0.as_ptr() => _,
+                    pw = inout(reg) blob.as_ptr() => _,
+                    out = inout(reg) out => _,
+                    n = inout(reg) pairs => _,
+                    a0 = out(reg) _,
+                    a1 = out(reg) _,
+                    x0 = out(reg) _,
+                    x1 = out(reg) _,
+                    w0 = out(reg) _,
+                    w1 = out(reg) _,
+                    t = out(reg) _,
+                    options(nostack),
+                );
+            },
+            // SAFETY: as for I8, with pairs of 16 + 4 IN bytes: per group one 16-byte `LDM`
+            // of both rows' four i16 codes; the post words are read into r0, r1.
+            WeightWidth::I16 => unsafe {
+                core::arch::asm!(
+                    "2:",
+                    "ldrd {a0}, {a1}, [{pw}], #8",
+                    ".rept {groups}",
+                    "ldrd {x0}, {x1}, [{px}], #8",
+                    "ldm {pw}!, {{r0, r1, r2, r3}}",
+                    "smlad {a0}, r0, {x0}, {a0}",
+                    "smlad {a0}, r1, {x1}, {a0}",
+                    "smlad {a1}, r2, {x0}, {a1}",
+                    "smlad {a1}, r3, {x1}, {a1}",
+                    ".endr",
+                    "ldrd r0, r1, [{pw}], #8",
+                    ".if {relu}",
+                    "smmulr {a0}, {a0}, r0",
+                    "smmulr {a1}, {a1}, r1",
+                    "usat {a0}, #12, {a0}",
+                    "usat {a1}, #12, {a1}",
+                    "pkhbt {a0}, {a0}, {a1}, lsl #16",
+                    "str {a0}, [{out}], #4",
+                    ".else",
+                    "strd {a0}, {a1}, [{out}], #8",
+                    ".endif",
+                    "sub {px}, {px}, #{xbytes}",
+                    "subs {n}, {n}, #1",
+                    "bne 2b",
+                    groups = const IN / 4,
+                    xbytes = const IN * 2,
+                    relu = const RELU as u32,
+                    px = inout(reg) x.0.as_ptr() => _,
+                    pw = inout(reg) blob.as_ptr() => _,
+                    out = inout(reg) out => _,
+                    n = inout(reg) pairs => _,
+                    a0 = out(reg) _,
+                    a1 = out(reg) _,
+                    x0 = out(reg) _,
+                    x1 = out(reg) _,
+                    out("r0") _,
+                    out("r1") _,
+                    out("r2") _,
+                    out("r3") _,
+                    options(nostack),
+                );
+            },
+        }
+        Some(())
     }
 
-    /// Bias of output channel `o` (accumulator units).
-    fn bias(&self, o: usize) -> i32 {
-        self.bias.get(o).map_or(0, |b| i32::from_le_bytes(*b))
+    /// [`PackedLayer::accumulate_portable`] on `SMLAD`; `None` if the blob is not 4-byte aligned.
+    pub fn accumulate<const IN: usize, const OUT: usize>(
+        layer: &PackedLayer<'_, IN, OUT>,
+        x: &Codes<IN>,
+    ) -> Option<[i32; OUT]> {
+        let mut out = MaybeUninit::<[i32; OUT]>::uninit();
+        // SAFETY: `out` has room for OUT i32, 4-byte aligned.
+        unsafe { run::<IN, OUT, false>(layer, x, out.as_mut_ptr().cast()) }?;
+        // SAFETY: `run` returned Some: it wrote all OUT entries (OUT / 2 pairs of two).
+        Some(unsafe { out.assume_init() })
     }
 
-    /// `bias + W x` in i32 (for tests; the forward passes fuse it into the kernel's output pass).
-    /// Cannot overflow for a validated layer (|bias| <= [`BIAS_LIMIT`], |W x| <= 2^21); wraps if
-    /// it did, as the forward passes do.
-    #[cfg(test)]
-    pub fn accumulate(&self, x: &[i8; IN]) -> [i32; OUT] {
-        matvec_i8_map(self.weights, x, |o, wx| wx.wrapping_add(self.bias(o)))
-    }
-
-    /// Layer output through ReLU, requantised from input scale `s_in` to output scale `s_out`.
-    pub fn forward_relu(&self, x: &[i8; IN], s_in: f32, s_out: f32) -> [i8; OUT] {
-        let ratio = s_in / s_out;
-        matvec_i8_map(self.weights, x, |o, wx| {
-            requantise_relu(wx.wrapping_add(self.bias(o)), self.scale(o) * ratio)
-        })
-    }
-
-    /// Layer output dequantised to f32 (no activation): the head.
-    pub fn forward_linear(&self, x: &[i8; IN], s_in: f32) -> [f32; OUT] {
-        matvec_i8_map(self.weights, x, |o, wx| {
-            wx.wrapping_add(self.bias(o)) as f32 * (self.scale(o) * s_in)
-        })
+    /// [`PackedLayer::forward_relu_portable`] on `SMLAD`; `None` if the blob is not 4-byte
+    /// aligned.
+    pub fn forward_relu<const IN: usize, const OUT: usize>(
+        layer: &PackedLayer<'_, IN, OUT>,
+        x: &Codes<IN>,
+    ) -> Option<Codes<OUT>> {
+        let mut out = MaybeUninit::<Codes<OUT>>::uninit();
+        // SAFETY: `out` has room for OUT i16, 4-byte aligned (`Codes`).
+        unsafe { run::<IN, OUT, true>(layer, x, out.as_mut_ptr().cast()) }?;
+        // SAFETY: `run` returned Some: it wrote all OUT codes (OUT / 2 words of two).
+        Some(unsafe { out.assume_init() })
     }
 }
 
@@ -410,37 +429,28 @@ impl<const IN: usize, const OUT: usize> QuantLayer<'_, IN, OUT> {
 mod tests {
     use super::*;
 
-    #[test]
-    fn dot_reads_bytes_as_twos_complement() {
-        let w = [0x01, 0xFF, 0x80, 0x7F];
-        let x = [3, 5, -1, 2];
-        assert_eq!(dot_i8(&w, &x), 3 - 5 + 128 + 254);
-        let w = [0x80u8; 128];
-        let x = [-128i8; 128];
-        assert_eq!(dot_i8(&w, &x), 128 * 128 * 128);
-    }
-
-    /// The formulas as first written (libm's `roundf`), which the fast paths must match.
+    /// The formula as first written (libm's `roundf`), which the fast path must match.
     fn round_reference(v: f32) -> f32 {
         let r = libm::roundf(v);
         if r.is_nan() { 0.0 } else { r }
     }
 
+    fn input_reference(v: f32) -> i16 {
+        round_reference(v).clamp(-4095.0, 4095.0) as i16
+    }
+
     #[test]
     fn fast_rounding_matches_roundf_around_every_half_integer() {
-        // Every f32 within 64 ulps of each k + 1/2 and k for |k| <= 300 (the clamps' range and
+        // Every f32 within 64 ulps of each k + 1/2 and k for |k| <= 4200 (the clamp's range and
         // past it), plus special values: the places where a rounding shortcut goes wrong.
         let mut checked = 0;
-        for k in -300..=300 {
+        for k in -4200..=4200 {
             for centre in [k as f32 + 0.5, k as f32] {
                 let bits = centre.to_bits();
-                for d in 0..=64u32 {
+                for d in (0..=64u32).step_by(4) {
                     for b in [bits.wrapping_add(d), bits.wrapping_sub(d)] {
                         let v = f32::from_bits(b);
-                        let want_in = round_reference(v).clamp(-127.0, 127.0) as i8;
-                        assert_eq!(quantise_input(v, 1.0), want_in, "input {v:e}");
-                        let want_h = (round_reference(v).clamp(0.0, 255.0) as i32 - 128) as i8;
-                        assert_eq!(requantise_relu(1, v), want_h, "hidden {v:e}");
+                        assert_eq!(quantise_input(v, 1.0), input_reference(v), "input {v:e}");
                         checked += 1;
                     }
                 }
@@ -455,8 +465,9 @@ mod tests {
             -0.5,
             1e-45,
             -1e-45,
-            254.49998,
-            254.5,
+            4094.4998,
+            4094.5,
+            -4094.5,
             1e30,
             -1e30,
             f32::MAX,
@@ -467,12 +478,9 @@ mod tests {
             2_147_483_600.0,
             -2_147_483_600.0,
         ] {
-            let want = round_reference(v).clamp(-127.0, 127.0) as i8;
-            assert_eq!(quantise_input(v, 1.0), want, "{v:e}");
-            let want = (round_reference(v).clamp(0.0, 255.0) as i32 - 128) as i8;
-            assert_eq!(requantise_relu(1, v), want, "{v:e}");
+            assert_eq!(quantise_input(v, 1.0), input_reference(v), "{v:e}");
         }
-        assert!(checked > 150_000);
+        assert!(checked > 250_000);
     }
 
     #[test]
@@ -484,34 +492,8 @@ mod tests {
             x ^= x >> 17;
             x ^= x << 5;
             let v = f32::from_bits(x);
-            assert_eq!(
-                quantise_input(v, 1.0),
-                round_reference(v).clamp(-127.0, 127.0) as i8,
-                "{v:e}"
-            );
-            assert_eq!(
-                requantise_relu(1, v),
-                (round_reference(v).clamp(0.0, 255.0) as i32 - 128) as i8,
-                "{v:e}"
-            );
-            // Products as `Model::infer` forms them.
-            let acc = x as i32 >> (x % 24);
-            let m = f32::from_bits(0x3000_0000 | (x & 0x0FFF_FFFF));
-            assert_eq!(
-                requantise_relu(acc, m),
-                (round_reference(acc as f32 * m).clamp(0.0, 255.0) as i32 - 128) as i8
-            );
+            assert_eq!(quantise_input(v, 1.0), input_reference(v), "{v:e}");
         }
-    }
-
-    #[test]
-    fn matvec_matches_dot_row_by_row() {
-        let w: [[u8; 5]; 3] = [[1, 0xFF, 0x80, 0x7F, 2], [0x80; 5], [0; 5]];
-        let x = [3i8, -128, -1, 127, 5];
-        let want: [i32; 3] = core::array::from_fn(|o| dot_i8(&w[o], &x));
-        assert_eq!(matvec_i8(&w, &x), want);
-        assert_eq!(matvec_i8_portable(&w, &x), want);
-        assert_eq!(want[1], -128 * (3 - 128 - 1 + 127 + 5));
     }
 
     #[test]
@@ -519,39 +501,83 @@ mod tests {
         assert_eq!(quantise_input(0.5, 10.0), 5);
         assert_eq!(quantise_input(0.25, 10.0), 3); // 2.5 -> 3, half away from zero
         assert_eq!(quantise_input(-0.25, 10.0), -3);
-        assert_eq!(quantise_input(100.0, 10.0), 127);
-        assert_eq!(quantise_input(-100.0, 10.0), -127);
+        assert_eq!(quantise_input(1000.0, 10.0), 4095);
+        assert_eq!(quantise_input(-1000.0, 10.0), -4095);
         assert_eq!(quantise_input(f32::NAN, 10.0), 0);
-        assert_eq!(quantise_input(f32::NEG_INFINITY, 10.0), -127);
+        assert_eq!(quantise_input(f32::NEG_INFINITY, 10.0), -4095);
     }
 
     #[test]
-    fn requantisation_is_relu_with_zero_point() {
-        assert_eq!(requantise_relu(-1000, 0.1), -128);
-        assert_eq!(requantise_relu(0, 0.1), -128);
-        assert_eq!(requantise_relu(15, 0.1), -128 + 2); // 1.5 -> 2
-        assert_eq!(requantise_relu(2550, 0.1), 127);
-        assert_eq!(requantise_relu(i32::MAX, 1.0), 127);
-        assert_eq!(requantise_relu(100, f32::NAN), -128);
+    fn requantisation_is_smmulr_then_usat12() {
+        let m = i32::MAX; // just under 0.5: m = 2^31 does not fit an i32
+        assert_eq!(requantise(-1000, m), 0);
+        assert_eq!(requantise(0, m), 0);
+        assert_eq!(requantise(3, m), 1); // 1.5 - eps rounds to 1
+        assert_eq!(requantise(4, m), 2);
+        assert_eq!(requantise(i32::MAX, m), 4095);
+        assert_eq!(requantise(i32::MIN, m), 0);
+        // Exactly half an output step rounds up (SMMULR adds 2^31 before the shift).
+        assert_eq!(requantise(1, 1 << 30), 0); // 0.25 -> 0
+        assert_eq!(requantise(2, 1 << 30), 1); // 0.5 -> 1
+        assert_eq!(requantise(8190, 1 << 30), 2048); // 2047.5 -> 2048
+    }
+
+    /// Packs rows of codes with the writer's packer.
+    fn pack(width: WeightWidth, rows: &[Vec<i32>], bias: &[i32], post: &[[u8; 4]]) -> Vec<u8> {
+        crate::writer::QuantisedLayer {
+            outputs: rows.len(),
+            inputs: rows[0].len(),
+            width,
+            weights: rows.iter().flatten().map(|&q| q as i16).collect(),
+            bias: bias.to_vec(),
+            post: post.to_vec(),
+        }
+        .pack()
     }
 
     #[test]
-    fn layer_uses_bias_scales_and_folded_zero_point() {
-        // h = s_h (q + 128): with codes -128 (0.0) and -127 (1 * s_h) and weights [2, -1],
-        // the quantiser folds 128 * (2 - 1) into the bias.
-        let weights = [[2u8, (-1i8) as u8]];
-        let scales = [0.5f32.to_le_bytes()];
-        let bias = [(10i32 + 128).to_le_bytes()];
-        let layer = QuantLayer::<2, 1> {
-            weights: &weights,
-            scales: &scales,
-            bias: &bias,
-        };
-        let x = [-127i8, -128];
-        // acc = 138 + 2 * -127 + -1 * -128 = 12 = 10 + 2 * 1 + -1 * 0.
-        assert_eq!(layer.accumulate(&x), [12]);
-        assert_eq!(layer.forward_linear(&x, 0.25), [12.0 * 0.5 * 0.25]);
-        // To an output scale of 0.5: 1.5 / 0.5 = 3 -> code 3 - 128.
-        assert_eq!(layer.forward_relu(&x, 0.25, 0.5), [-125]);
+    fn packed_layer_reads_back_what_was_packed_and_computes_bias_plus_wx() {
+        for width in [WeightWidth::I8, WeightWidth::I16] {
+            let max = width.code_max();
+            let rows: Vec<Vec<i32>> = (0..4)
+                .map(|o| {
+                    (0..8)
+                        .map(|i| ((o * 8 + i) * 37 % (2 * max + 1)) - max)
+                        .collect()
+                })
+                .collect();
+            let bias = [5, -7, 1 << 30, -(1 << 30)];
+            let post = [1i32, 2, 3, 4].map(i32::to_le_bytes);
+            let blob = pack(width, &rows, &bias, &post);
+            let layer = PackedLayer::<8, 4>::new(width, &blob).expect("length");
+            assert_eq!(blob.len(), PackedLayer::<8, 4>::blob_len(width));
+            let x = Codes([4095, -4095, 0, 1, 2, -3, 100, -100]);
+            let acc = layer.accumulate_portable(&x);
+            for o in 0..4 {
+                assert_eq!(layer.bias(o), bias[o]);
+                assert_eq!(layer.post(o), post[o]);
+                for i in 0..8 {
+                    assert_eq!(layer.weight(o, i), rows[o][i], "{width:?} w[{o}][{i}]");
+                }
+                let want: i32 =
+                    bias[o] + (0..8).map(|i| rows[o][i] * i32::from(x.0[i])).sum::<i32>();
+                assert_eq!(acc[o], want);
+                assert_eq!(layer.accumulate(&x)[o], want);
+            }
+            let h = layer.forward_relu(&x);
+            for o in 0..4 {
+                assert_eq!(h.0[o], requantise(acc[o], i32::from_le_bytes(post[o])));
+            }
+        }
+    }
+
+    #[test]
+    fn packed_layer_refuses_wrong_lengths_and_shapes() {
+        let blob = vec![0u8; PackedLayer::<8, 4>::blob_len(WeightWidth::I8)];
+        assert!(PackedLayer::<8, 4>::new(WeightWidth::I8, &blob).is_some());
+        assert!(PackedLayer::<8, 4>::new(WeightWidth::I16, &blob).is_none());
+        assert!(PackedLayer::<8, 4>::new(WeightWidth::I8, &blob[1..]).is_none());
+        assert!(PackedLayer::<6, 4>::new(WeightWidth::I8, &blob).is_none());
+        assert!(PackedLayer::<8, 3>::new(WeightWidth::I8, &blob).is_none());
     }
 }

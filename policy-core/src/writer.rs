@@ -1,33 +1,34 @@
-//! Host-only (feature `writer`): the quantiser that turns a trained [`FloatNetwork`] into int8
-//! codes and scales, and the writer of the model file that [`Model::from_bytes`] reads. The
-//! number formats are those of [`crate::quant`]; the layout is in [`crate::model`].
+//! Host-only (feature `writer`): the quantiser that turns a trained [`FloatNetwork`] into integer
+//! codes, scales and multipliers, and the writer of the model file that [`Model::from_bytes`]
+//! reads. The number formats are those of [`crate::quant`]; the layout is in [`crate::model`].
 //!
 //! # The quantiser ([`quantise`])
 //! Data-driven, layer by layer, on the calibration states; the float function raw state -> Q is
 //! kept, only how it is rounded is chosen (Nagel et al. 2019; Frantar et al. 2023):
 //! 1. **Input re-centring**: every normalised input that the calibration never drives negative
 //!    is mapped from `[0, m]` to `[-m, m]` (`m` the largest input magnitude) by the stored
-//!    normalisation, so it uses all 255 input codes instead of 128; the first layer's weights and
-//!    biases absorb the change. So the file's normalisation is not the caller's; a state whose
-//!    re-centred input is negative at run time saturates at the bottom code (0 before
-//!    re-centring), where the old writer still represented small negative values.
+//!    normalisation, so it uses all the symmetric input codes instead of half; the first layer's
+//!    weights and biases absorb the change. So the file's normalisation is not the caller's; a
+//!    state whose re-centred input is negative at run time saturates at the bottom code.
 //! 2. **Cross-layer equalisation**: each hidden unit is scaled (ReLU commutes with a positive
 //!    scale, the next layer's column divides it back out) so that every unit's calibration maximum
-//!    is the layer's largest, and each uses all 256 codes of the layer's single activation scale.
+//!    is the layer's largest, and each uses all 4096 codes of the layer's single activation scale.
 //! 3. **Activation scales**: the largest magnitude each layer's input reaches over the
-//!    calibration states, over 127 (the signed network input) or 255 (the post-ReLU hidden
-//!    activations), so no calibration state saturates.
-//! 4. **Sequential fitting**: each layer in turn is fitted to the outputs the int8 network
+//!    calibration states, over 4095, so no calibration state saturates.
+//! 4. **Sequential fitting**: each layer in turn is fitted to the outputs the integer network
 //!    actually computes for the layers before it (bit-exact with [`crate::quant`]): a ridge
 //!    least-squares refit of its weights and bias onto the float pre-activations (a
-//!    generalised bias correction), per-output-channel weight scales `max_i |w[o][i]| / 127`
-//!    (raised where needed so the bias fits its i32), then GPTQ rounding: weights are rounded one
-//!    input at a time and each rounding error is compensated on the inputs not yet rounded and
-//!    on the bias, using the calibration inputs' second moments.
+//!    generalised bias correction), per-output-channel weight scales `max_i |w[o][i]| / code_max`
+//!    (raised where needed so the bias fits), then GPTQ rounding: weights are rounded one input at
+//!    a time and each rounding error is compensated on the inputs not yet rounded and on the bias,
+//!    using the calibration inputs' second moments.
+//! 5. **Requantisation multipliers** `m = round(2^32 scale s_in / s_out)`, clamped to `[1, 2^31)`.
 //!
-//! On the trained PER-D2MQN model of `runs/default` this raises int8/f32 action agreement on
-//! held-out states from 73% to 94-95% (docs/PERFORMANCE.md, where the measurements and the
-//! format change that 99% needs are). About 0.3 s for 10,000 calibration states.
+//! Weight widths per layer come from [`QuantConfig`] (default: 12-bit codes in the first layer and
+//! the head, int8 in the middle). On the trained PER-D2MQN model this gives 99.4-99.6% int8/f32
+//! action agreement on held-out states of its scenario; all-int8 weights give 95-96%, and format
+//! version 1 (8-bit activations too) 94.5% (docs/PERFORMANCE.md). About 0.3 s for 10,000
+//! calibration states.
 //!
 //! ```
 //! use policy_core::net::{FloatNetwork, HeadKind, Normalisation};
@@ -55,10 +56,12 @@ use std::vec::Vec;
 
 use crate::action::ActionTable;
 use crate::model::{
-    FORMAT_VERSION, MAGIC, Model, ModelError, WireBody, WireHead, WireLayer, crc32,
+    FORMAT_VERSION, HEAD_ROWS, HEADER_LEN, MAGIC, Model, ModelError, WireHeadKind, crc32,
 };
-use crate::net::{FloatHead, FloatNetwork, Normalisation};
-use crate::quant::{BIAS_LIMIT, HIDDEN_ZERO_POINT, Q_MAX, quantise_input, requantise_relu};
+use crate::net::{FloatHead, FloatNetwork, HeadKind, Normalisation};
+use crate::quant::{
+    BIAS_LIMIT, HIDDEN_CODE_MAX, INPUT_CODE_MAX, WeightWidth, quantise_input, requantise,
+};
 use crate::state::STATE_LEN;
 
 /// What the file says about the model besides its weights.
@@ -79,29 +82,62 @@ pub struct QuantisedLayer {
     pub outputs: usize,
     /// Number of inputs.
     pub inputs: usize,
+    /// How the weight codes are stored.
+    pub width: WeightWidth,
     /// Weight codes, row-major `(outputs, inputs)`.
-    pub weights: Vec<i8>,
-    /// Per-output weight scales.
-    pub scales: Vec<f32>,
-    /// Biases in accumulator units, the input zero point folded in.
+    pub weights: Vec<i16>,
+    /// Biases in accumulator units.
     pub bias: Vec<i32>,
+    /// The word after each row's weights: the requantisation multiplier `m` (hidden layers, i32
+    /// LE) or the head's dequantisation scale (f32 LE).
+    pub post: Vec<[u8; 4]>,
 }
 
-/// The quantised head.
-#[derive(Clone, Debug, PartialEq)]
-pub enum QuantisedHead {
-    /// Dueling: value (1 output) and advantage (5 outputs).
-    Dueling {
-        /// Value layer.
-        value: QuantisedLayer,
-        /// Advantage layer.
-        advantage: QuantisedLayer,
-    },
-    /// Plain Q layer (5 outputs).
-    Plain {
-        /// Q layer.
-        q: QuantisedLayer,
-    },
+impl QuantisedLayer {
+    /// The layer in the packed row-pair layout of [`crate::quant`], written from what the
+    /// struct holds as it is: missing values (a short `weights`, `bias` or `post`) are left out,
+    /// so a malformed layer gives a blob of the wrong length for the reader to refuse.
+    pub fn pack(&self) -> Vec<u8> {
+        let mut blob = Vec::with_capacity(
+            self.outputs.div_ceil(2) * crate::quant::pair_stride(self.inputs, self.width),
+        );
+        let code = |o: usize, i: usize| self.weights.get(o * self.inputs + i).copied();
+        for p in 0..self.outputs.div_ceil(2) {
+            let rows = [2 * p, 2 * p + 1];
+            for o in rows {
+                blob.extend(
+                    self.bias
+                        .get(o)
+                        .map(|b| b.to_le_bytes())
+                        .into_iter()
+                        .flatten(),
+                );
+            }
+            for g in 0..self.inputs / 4 {
+                for o in rows.into_iter().filter(|&o| o < self.outputs) {
+                    match self.width {
+                        // [w0 w2 w1 w3], see crate::quant.
+                        WeightWidth::I8 => {
+                            for k in [0, 2, 1, 3] {
+                                blob.extend(code(o, 4 * g + k).map(|q| q as i8 as u8));
+                            }
+                        }
+                        WeightWidth::I16 => {
+                            for k in 0..4 {
+                                blob.extend(
+                                    code(o, 4 * g + k).into_iter().flat_map(i16::to_le_bytes),
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+            for o in rows {
+                blob.extend(self.post.get(o).into_iter().flatten());
+            }
+        }
+        blob
+    }
 }
 
 /// A quantised network with its input normalisation, ready to be written.
@@ -109,14 +145,35 @@ pub enum QuantisedHead {
 pub struct QuantisedNetwork {
     /// Input normalisation.
     pub normalisation: Normalisation,
-    /// `[s_in, s_h1, s_h2]`.
-    pub activation_scales: [f32; 3],
+    /// `s_in`, the step of the input codes.
+    pub input_scale: f32,
+    /// Which head the network has.
+    pub head_kind: HeadKind,
     /// First hidden layer.
     pub hidden1: QuantisedLayer,
     /// Second hidden layer.
     pub hidden2: QuantisedLayer,
-    /// Head.
-    pub head: QuantisedHead,
+    /// The head: 6 rows (dueling: value, then the advantages; plain: the Q values, then a row of
+    /// zeros).
+    pub head: QuantisedLayer,
+}
+
+/// How [`quantise_with`] stores each layer's weights.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct QuantConfig {
+    /// Weight width of `hidden1`, `hidden2` and the head. Default `[I16, I8, I16]`: on the trained
+    /// PER-D2MQN model int8 rounding of the first layer alone costs 4 points of action agreement
+    /// and of the head 0.3-0.5 (docs/PERFORMANCE.md), while int8 in the 64x128 middle layer
+    /// (76% of the weights) keeps the model file under the Cortex-M7's 16 KiB budget.
+    pub widths: [WeightWidth; 3],
+}
+
+impl Default for QuantConfig {
+    fn default() -> Self {
+        Self {
+            widths: [WeightWidth::I16, WeightWidth::I8, WeightWidth::I16],
+        }
+    }
 }
 
 /// Why a model could not be written.
@@ -158,9 +215,8 @@ impl fmt::Display for WriteError {
 
 impl std::error::Error for WriteError {}
 
-/// Largest bias the quantiser writes before folding in the zero point (which adds at most
-/// 128 * 127 * 128 < 2^21), leaving room under [`BIAS_LIMIT`].
-const BIAS_WRITE_LIMIT: f32 = (BIAS_LIMIT / 2) as f32;
+/// Largest bias the quantiser writes.
+const BIAS_WRITE_LIMIT: f32 = BIAS_LIMIT as f32;
 
 /// Ridge term of the per-layer least-squares fits, relative to the mean input energy: keeps the
 /// fit near the float weights in directions the calibration states do not explore.
@@ -427,33 +483,33 @@ impl Factors {
     }
 }
 
+/// One layer's quantised weights before the post words: codes, per-row weight scales and biases.
+struct Fitted {
+    codes: Vec<i16>,
+    scales: Vec<f32>,
+    bias: Vec<i32>,
+}
+
 /// Quantises one layer against calibration data (the sequential, data-driven quantiser).
 ///
-/// `xf`: the layer's float inputs on the calibration states; `xq`: the same inputs as the int8
+/// `xf`: the layer's float inputs on the calibration states; `xq`: the same inputs as the integer
 /// network computes them (already-quantised earlier layers), both `n x inputs`. The target is the
 /// float layer's pre-activation `w xf + b`:
 /// 1. least squares: the float weights and bias that best map `xq` onto that target (ridge towards
 ///    the float weights), which corrects the error the earlier layers' quantisation left in `xq`
 ///    (bias correction is its constant column);
-/// 2. per-output-channel scales `max |w| / 127`;
+/// 2. per-output-channel scales `max |w| / code_max`;
 /// 3. error-compensating rounding (GPTQ, Frantar et al. 2023): the weights are rounded one input
 ///    at a time, most energetic input first, and each rounding error is compensated on the inputs
 ///    not yet rounded and finally on the bias, so that the row's output error over the
 ///    calibration inputs is kept small, rather than each weight's error.
-fn quantise_dense(
-    layer: &Dense,
-    xf: &[f64],
-    xq: &[f64],
-    s_in: f32,
-    in_zero_point: i32,
-) -> QuantisedLayer {
+fn quantise_dense(layer: &Dense, xf: &[f64], xq: &[f64], s_in: f32, width: WeightWidth) -> Fitted {
     let (inputs, outputs) = (layer.inputs, layer.outputs);
     let n = inputs + 1; // the constant input of the bias last
     let f = Factors::new(xf, xq, inputs);
-    let mut quantised = QuantisedLayer {
-        outputs,
-        inputs,
-        weights: Vec::with_capacity(outputs * inputs),
+    let code_max = width.code_max();
+    let mut fitted = Fitted {
+        codes: Vec::with_capacity(outputs * inputs),
         scales: Vec::with_capacity(outputs),
         bias: Vec::with_capacity(outputs),
     };
@@ -473,37 +529,41 @@ fn quantise_dense(
         // 2. the channel's scale.
         let max = row[..inputs].iter().fold(0.0f64, |m, v| m.max(v.abs())) as f32;
         let mut scale =
-            (max / Q_MAX as f32).max(row[inputs].abs() as f32 / (s_in * BIAS_WRITE_LIMIT));
+            (max / code_max as f32).max(row[inputs].abs() as f32 / (s_in * BIAS_WRITE_LIMIT));
         if !scale.is_normal() {
             scale = 1.0; // an all-zero row with a zero bias: any scale will do
         }
         // 3. error-compensating rounding.
-        let (codes, bias) = round_row(&row, f64::from(scale), order, u.as_deref());
-        let bias = bias as f32;
-        let code_sum: i32 = codes.iter().map(|&q| i32::from(q)).sum();
-        let bias_code = (bias / (scale * s_in))
+        let (codes, bias) = round_row(&row, f64::from(scale), code_max, order, u.as_deref());
+        let bias_code = (bias as f32 / (scale * s_in))
             .round()
             .clamp(-BIAS_WRITE_LIMIT, BIAS_WRITE_LIMIT) as i32;
-        quantised.weights.extend_from_slice(&codes);
-        quantised.scales.push(scale);
-        quantised.bias.push(bias_code - in_zero_point * code_sum);
+        fitted.codes.extend_from_slice(&codes);
+        fitted.scales.push(scale);
+        fitted.bias.push(bias_code);
     }
-    quantised
+    fitted
 }
 
 /// GPTQ rounding of `row` (weights, then the bias; the least-squares target) on the grid
 /// `step`: the weights are rounded in `order`, each rounding error being spread over the weights
 /// not yet rounded and the bias through `u`, the upper Cholesky factor of the inverse (damped)
 /// input Hessian in that order (`None`: plain rounding). Returns the codes and the bias.
-fn round_row(row: &[f64], step: f64, order: &[usize], u: Option<&[f64]>) -> (Vec<i8>, f64) {
+fn round_row(
+    row: &[f64],
+    step: f64,
+    code_max: i32,
+    order: &[usize],
+    u: Option<&[f64]>,
+) -> (Vec<i16>, f64) {
     let n = row.len();
     let inputs = n - 1;
-    let qmax = f64::from(Q_MAX);
-    let mut codes = vec![0i8; inputs];
+    let qmax = f64::from(code_max);
+    let mut codes = vec![0i16; inputs];
     let mut w: Vec<f64> = order.iter().map(|&i| row[i]).collect();
     for j in 0..inputs {
         let q = (w[j] / step).round().clamp(-qmax, qmax);
-        codes[order[j]] = q as i8;
+        codes[order[j]] = q as i16;
         if let Some(u) = u {
             let e = (w[j] - q * step) / u[j * n + j];
             for k in j + 1..n {
@@ -514,56 +574,65 @@ fn round_row(row: &[f64], step: f64, order: &[usize], u: Option<&[f64]>) -> (Vec
     (codes, w[inputs])
 }
 
-/// The int8 network's hidden activations after `layer` on input codes `x` (`n x inputs`), as
-/// [`crate::quant`] computes them; returns the codes.
-fn run_relu(layer: &QuantisedLayer, x: &[i8], s_in: f32, s_out: f32) -> Vec<i8> {
-    let ratio = s_in / s_out;
+/// A hidden layer from its fit: requantisation multipliers `round(2^32 scale s_in / s_out)`,
+/// clamped to `[1, 2^31)` (a multiplier of 0.5 or more would need weight steps coarser than half
+/// an output step, which equalised layers do not have).
+fn hidden_layer(
+    fitted: Fitted,
+    inputs: usize,
+    width: WeightWidth,
+    s_in: f32,
+    s_out: f32,
+) -> QuantisedLayer {
+    let post = fitted
+        .scales
+        .iter()
+        .map(|&scale| {
+            let m = (f64::from(scale) * f64::from(s_in) / f64::from(s_out) * 2f64.powi(32)).round();
+            (m.clamp(1.0, f64::from(i32::MAX)) as i32).to_le_bytes()
+        })
+        .collect();
+    QuantisedLayer {
+        outputs: fitted.scales.len(),
+        inputs,
+        width,
+        weights: fitted.codes,
+        bias: fitted.bias,
+        post,
+    }
+}
+
+/// The integer network's hidden codes after `layer` on input codes `x` (`n x inputs`), as
+/// [`crate::quant`] computes them.
+fn run_relu(layer: &QuantisedLayer, x: &[i16]) -> Vec<i16> {
     let mut out = Vec::with_capacity(x.len() / layer.inputs * layer.outputs);
     for xs in x.chunks_exact(layer.inputs) {
         for (o, row) in layer.weights.chunks_exact(layer.inputs).enumerate() {
-            let wx: i32 = row
-                .iter()
-                .zip(xs)
-                .map(|(&w, &x)| i32::from(w) * i32::from(x))
-                .sum();
-            out.push(requantise_relu(
-                wx.wrapping_add(layer.bias[o]),
-                layer.scales[o] * ratio,
-            ));
+            let acc = row.iter().zip(xs).fold(layer.bias[o], |acc, (&w, &x)| {
+                acc.wrapping_add(i32::from(w) * i32::from(x))
+            });
+            out.push(requantise(acc, i32::from_le_bytes(layer.post[o])));
         }
     }
     out
 }
 
-fn split_layer(layer: &QuantisedLayer, rows: usize) -> (QuantisedLayer, QuantisedLayer) {
-    let at = rows * layer.inputs;
-    let part = |w: &[i8], s: &[f32], b: &[i32]| QuantisedLayer {
-        outputs: s.len(),
-        inputs: layer.inputs,
-        weights: w.to_vec(),
-        scales: s.to_vec(),
-        bias: b.to_vec(),
-    };
-    (
-        part(
-            &layer.weights[..at],
-            &layer.scales[..rows],
-            &layer.bias[..rows],
-        ),
-        part(
-            &layer.weights[at..],
-            &layer.scales[rows..],
-            &layer.bias[rows..],
-        ),
-    )
-}
-
-/// Quantises `net` with activation scales calibrated on `calibration` (raw states; `norm` is
-/// applied to them as the runtime will). See the module documentation for the method.
+/// Quantises `net` with the default [`QuantConfig`]; see [`quantise_with`].
 pub fn quantise(
     net: &FloatNetwork,
     norm: &Normalisation,
     calibration: &[[f32; STATE_LEN]],
+) -> Result<QuantisedNetwork, WriteError> {
+    quantise_with(net, norm, calibration, &QuantConfig::default())
+}
+
+/// Quantises `net` with activation scales calibrated on `calibration` (raw states; `norm` is
+/// applied to them as the runtime will). See the module documentation for the method.
+pub fn quantise_with(
+    net: &FloatNetwork,
+    norm: &Normalisation,
+    calibration: &[[f32; STATE_LEN]],
+    config: &QuantConfig,
 ) -> Result<QuantisedNetwork, WriteError> {
     if calibration.is_empty() {
         return Err(WriteError::CalibrationEmpty);
@@ -596,81 +665,55 @@ pub fn quantise(
     let h2 = layers.hidden2.apply(&h1, true);
     let max = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs())) as f32;
     let s = [
-        activation_scale(max(&x0), Q_MAX),
-        activation_scale(max(&h1), 255),
-        activation_scale(max(&h2), 255),
+        activation_scale(max(&x0), INPUT_CODE_MAX),
+        activation_scale(max(&h1), HIDDEN_CODE_MAX),
+        activation_scale(max(&h2), HIDDEN_CODE_MAX),
     ];
-    // Layer by layer, each fitted to the int8 outputs of the layers before it.
+    let [w1, w2, w3] = config.widths;
+    // Layer by layer, each fitted to the integer outputs of the layers before it.
     let inv_s0 = 1.0 / s[0];
-    let c0: Vec<i8> = inputs.iter().map(|&x| quantise_input(x, inv_s0)).collect();
-    let hidden_values = |codes: &[i8], s: f32| -> Vec<f64> {
-        codes
+    let c0: Vec<i16> = inputs.iter().map(|&x| quantise_input(x, inv_s0)).collect();
+    let values = |codes: &[i16], s: f32| -> Vec<f64> {
+        codes.iter().map(|&q| f64::from(s) * f64::from(q)).collect()
+    };
+    let fit1 = quantise_dense(&layers.hidden1, &x0, &values(&c0, s[0]), s[0], w1);
+    let hidden1 = hidden_layer(fit1, STATE_LEN, w1, s[0], s[1]);
+    let c1 = run_relu(&hidden1, &c0);
+    let fit2 = quantise_dense(&layers.hidden2, &h1, &values(&c1, s[1]), s[1], w2);
+    let hidden2 = hidden_layer(fit2, hidden1.outputs, w2, s[1], s[2]);
+    let c2 = run_relu(&hidden2, &c1);
+    let fit3 = quantise_dense(&layers.head, &h2, &values(&c2, s[2]), s[2], w3);
+    let mut head = QuantisedLayer {
+        outputs: fit3.scales.len(),
+        inputs: hidden2.outputs,
+        width: w3,
+        post: fit3
+            .scales
             .iter()
-            .map(|&q| f64::from(s) * f64::from(i32::from(q) - HIDDEN_ZERO_POINT))
-            .collect()
+            .map(|&w| (w * s[2]).to_le_bytes())
+            .collect(),
+        weights: fit3.codes,
+        bias: fit3.bias,
     };
-    let xq0: Vec<f64> = c0.iter().map(|&q| f64::from(s[0]) * f64::from(q)).collect();
-    let hidden1 = quantise_dense(&layers.hidden1, &x0, &xq0, s[0], 0);
-    let c1 = run_relu(&hidden1, &c0, s[0], s[1]);
-    let hidden2 = quantise_dense(
-        &layers.hidden2,
-        &h1,
-        &hidden_values(&c1, s[1]),
-        s[1],
-        HIDDEN_ZERO_POINT,
-    );
-    let c2 = run_relu(&hidden2, &c1, s[1], s[2]);
-    let head = quantise_dense(
-        &layers.head,
-        &h2,
-        &hidden_values(&c2, s[2]),
-        s[2],
-        HIDDEN_ZERO_POINT,
-    );
-    let head = if layers.dueling {
-        let (value, advantage) = split_layer(&head, 1);
-        QuantisedHead::Dueling { value, advantage }
-    } else {
-        QuantisedHead::Plain { q: head }
-    };
+    // A plain head's 5 rows are padded to the packed layout's 6 with zeros (and scale 1).
+    while head.outputs < HEAD_ROWS {
+        head.outputs += 1;
+        head.weights.extend(std::iter::repeat_n(0, head.inputs));
+        head.bias.push(0);
+        head.post.push(1.0f32.to_le_bytes());
+    }
     Ok(QuantisedNetwork {
         normalisation,
-        activation_scales: s,
+        input_scale: s[0],
+        head_kind: if layers.dueling {
+            HeadKind::Dueling
+        } else {
+            HeadKind::Plain
+        },
         hidden1,
         hidden2,
         head,
     })
-}
-
-/// Byte buffers of one layer in the file's encoding.
-struct LayerBytes {
-    outputs: u32,
-    inputs: u32,
-    weights: Vec<u8>,
-    scales: Vec<u8>,
-    bias: Vec<u8>,
-}
-
-impl LayerBytes {
-    fn new(layer: &QuantisedLayer) -> Self {
-        Self {
-            outputs: layer.outputs as u32,
-            inputs: layer.inputs as u32,
-            weights: layer.weights.iter().map(|&q| q as u8).collect(),
-            scales: layer.scales.iter().flat_map(|s| s.to_le_bytes()).collect(),
-            bias: layer.bias.iter().flat_map(|b| b.to_le_bytes()).collect(),
-        }
-    }
-
-    fn wire(&self) -> WireLayer<'_> {
-        WireLayer {
-            outputs: self.outputs,
-            inputs: self.inputs,
-            weights: &self.weights,
-            scales: &self.scales,
-            bias: &self.bias,
-        }
-    }
 }
 
 /// Header, body and CRC for a body already encoded.
@@ -686,35 +729,42 @@ pub(crate) fn frame(version: u16, body: &[u8]) -> Result<Vec<u8>, WriteError> {
     Ok(out)
 }
 
-/// Encodes a quantised network as a model file, as it is: shapes and scales are not checked
-/// here ([`write_model`] checks the result by reading it back).
+/// Encodes a quantised network as a model file, as it is: shapes and values are not checked
+/// here ([`write_model`] checks the result by reading it back). The body is postcard's encoding of
+/// the fields in order (a struct is its fields back to back), written piecewise so that each
+/// layer's padding can be sized to put its packed bytes at a file offset that is a multiple of 4.
 pub fn encode(net: &QuantisedNetwork, meta: &ModelMeta<'_>) -> Result<Vec<u8>, WriteError> {
-    let hidden1 = LayerBytes::new(&net.hidden1);
-    let hidden2 = LayerBytes::new(&net.hidden2);
-    let (head_a, head_b) = match &net.head {
-        QuantisedHead::Dueling { value, advantage } => {
-            (LayerBytes::new(value), Some(LayerBytes::new(advantage)))
-        }
-        QuantisedHead::Plain { q } => (LayerBytes::new(q), None),
+    fn enc<T: serde::Serialize>(v: &T) -> Result<Vec<u8>, WriteError> {
+        postcard::to_allocvec(v).map_err(|_| WriteError::Encode)
+    }
+    let head_kind = match net.head_kind {
+        HeadKind::Dueling => WireHeadKind::Dueling,
+        HeadKind::Plain => WireHeadKind::Plain,
     };
-    let head = match &head_b {
-        Some(advantage) => WireHead::Dueling {
-            value: head_a.wire(),
-            advantage: advantage.wire(),
-        },
-        None => WireHead::Plain { q: head_a.wire() },
-    };
-    let body = WireBody {
-        provenance: meta.provenance,
-        control_period: meta.control_period,
-        actions: meta.actions,
-        normalisation: net.normalisation,
-        activation_scales: net.activation_scales,
-        hidden1: hidden1.wire(),
-        hidden2: hidden2.wire(),
-        head,
-    };
-    let body = postcard::to_allocvec(&body).map_err(|_| WriteError::Encode)?;
+    let mut body = enc(&(
+        meta.provenance,
+        meta.control_period,
+        meta.actions,
+        net.normalisation,
+        net.input_scale,
+        head_kind,
+    ))?;
+    for layer in [&net.hidden1, &net.hidden2, &net.head] {
+        let packed = layer.pack();
+        body.extend(enc(&(
+            layer.outputs as u32,
+            layer.inputs as u32,
+            layer.width.bytes(),
+        ))?);
+        let packed_len = enc(&(packed.len() as u32))?;
+        // The padding's own length (one varint byte) and the packed length come before the data.
+        let data_at = HEADER_LEN + body.len() + 1 + packed_len.len();
+        let pad = (4 - data_at % 4) % 4;
+        body.push(pad as u8);
+        body.extend(std::iter::repeat_n(0u8, pad));
+        body.extend(packed_len);
+        body.extend(packed);
+    }
     frame(FORMAT_VERSION, &body)
 }
 

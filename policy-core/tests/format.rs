@@ -4,11 +4,11 @@
 mod common;
 
 use common::{Rng, norm, random_states, torch_default};
-use policy_core::model::{CRC_LEN, FORMAT_VERSION, HEADER_LEN, LayerId, MAGIC, Shape, crc32};
-use policy_core::net::{FloatHead, FloatNetwork, HeadKind, Normalisation};
-use policy_core::writer::{
-    ModelMeta, QuantisedHead, QuantisedNetwork, WriteError, encode, quantise, write_model,
+use policy_core::model::{
+    CRC_LEN, FORMAT_VERSION, HEAD_ROWS, HEADER_LEN, LayerId, MAGIC, Shape, crc32,
 };
+use policy_core::net::{FloatHead, FloatNetwork, HeadKind, Normalisation};
+use policy_core::writer::{ModelMeta, QuantisedNetwork, WriteError, encode, quantise, write_model};
 use policy_core::{ActionTable, Model, ModelError, STATE_LEN};
 
 const META: ModelMeta<'static> = ModelMeta {
@@ -108,14 +108,14 @@ fn golden_bytes() -> Vec<u8> {
 /// The golden file. After an intended format change (bump `FORMAT_VERSION`), regenerate it with
 /// `POLICY_CORE_BLESS=1 cargo test -p policy-core --test format`, run the tests again (the first run
 /// still compares against the old bytes) and review the change.
-const GOLDEN: &[u8] = include_bytes!("golden/dueling_v1.tb3q");
+const GOLDEN: &[u8] = include_bytes!("golden/dueling_v2.tb3q");
 
 #[test]
 fn writer_output_matches_golden_file_byte_for_byte() {
     let bytes = golden_bytes();
     if std::env::var_os("POLICY_CORE_BLESS").is_some() {
         std::fs::write(
-            concat!(env!("CARGO_MANIFEST_DIR"), "/tests/golden/dueling_v1.tb3q"),
+            concat!(env!("CARGO_MANIFEST_DIR"), "/tests/golden/dueling_v2.tb3q"),
             &bytes,
         )
         .unwrap();
@@ -127,10 +127,10 @@ fn writer_output_matches_golden_file_byte_for_byte() {
 
 #[test]
 fn golden_header_and_metadata_bytes() {
-    // Header: magic, version 1, body length; then the body's first fields in postcard.
+    // Header: magic, version 2, body length; then the body's first fields in postcard.
     let body_len = (GOLDEN.len() - HEADER_LEN - CRC_LEN) as u32;
     let mut expect = b"TB3Q".to_vec();
-    expect.extend_from_slice(&[1, 0]);
+    expect.extend_from_slice(&[2, 0]);
     expect.extend_from_slice(&body_len.to_le_bytes());
     expect.push(6); // provenance: varint length, UTF-8
     expect.extend_from_slice(b"golden");
@@ -148,9 +148,19 @@ fn golden_header_and_metadata_bytes() {
         expect.extend_from_slice(&v.to_le_bytes());
     }
     assert_eq!(&GOLDEN[..expect.len()], &expect[..]);
-    // Activation scales, then hidden1: outputs 64, inputs 28, weights as a 1792-byte string.
-    let at = expect.len() + 12;
-    assert_eq!(&GOLDEN[at..at + 4], &[64, 28, 0x80, 0x0E]);
+    // Input scale (f32), head kind 0 (dueling), then hidden1: outputs 64, inputs 28, 2 bytes per
+    // weight, padding (varint length p, p zero bytes), packed bytes as a 4096-byte string
+    // (varint 0x80 0x20) starting at a multiple of 4.
+    let model = Model::from_bytes(GOLDEN).unwrap();
+    let at = expect.len();
+    assert_eq!(&GOLDEN[at..at + 4], &model.input_scale().to_le_bytes());
+    assert_eq!(&GOLDEN[at + 4..at + 8], &[0, 64, 28, 2]);
+    let pad = usize::from(GOLDEN[at + 8]);
+    assert!(pad <= 3 && GOLDEN[at + 9..at + 9 + pad].iter().all(|&b| b == 0));
+    let data = at + 9 + pad + 2;
+    assert_eq!(&GOLDEN[data - 2..data], &[0x80, 0x20]);
+    assert_eq!(data % 4, 0);
+    assert_eq!(&GOLDEN[data..data + 4096], model.hidden1().blob());
     // The trailing CRC covers everything before it.
     let (framed, crc) = GOLDEN.split_at(GOLDEN.len() - CRC_LEN);
     assert_eq!(crc, crc32(framed).to_le_bytes());
@@ -194,7 +204,10 @@ fn round_trip_keeps_metadata_and_quantised_network() {
         assert_eq!(model.provenance(), meta.provenance);
         assert_eq!(model.control_period(), 0.25);
         assert_eq!(*model.action_table(), meta.actions);
-        assert_eq!(model.activation_scales(), q.activation_scales);
+        assert_eq!(model.input_scale(), q.input_scale);
+        assert_eq!(model.hidden1().blob(), &q.hidden1.pack()[..]);
+        assert_eq!(model.hidden2().blob(), &q.hidden2.pack()[..]);
+        assert_eq!(model.head().blob(), &q.head.pack()[..]);
         assert_eq!(model.head_kind(), kind);
         // Zero-copy: the provenance string points into the file's bytes.
         let range = bytes.as_ptr_range();
@@ -274,7 +287,7 @@ fn every_truncation_is_refused_as_truncated() {
 #[test]
 fn other_versions_and_magic_are_refused() {
     let (_, bytes) = valid();
-    for version in [0u16, 2, 0x0100, u16::MAX] {
+    for version in [0u16, 1, 3, 0x0100, u16::MAX] {
         let mut bad = bytes.clone();
         bad[4..6].copy_from_slice(&version.to_le_bytes());
         refit_crc(&mut bad);
@@ -356,71 +369,170 @@ fn wrong_shapes_are_refused_naming_the_layer() {
             ..
         }
     ));
-    // A plain-sized layer where the dueling value head belongs.
+    // A plain head without its padding row.
     let mut bad = q.clone();
-    if let QuantisedHead::Dueling { value, advantage } = &mut bad.head {
-        *value = advantage.clone();
-    }
+    bad.head.outputs = HEAD_ROWS - 1;
     assert!(matches!(
         refused(&bad, &META),
         ModelError::ShapeMismatch {
-            layer: LayerId::Value,
+            layer: LayerId::Head,
             ..
         }
     ));
-    // Right shape, wrong tensor lengths.
+    // Right shape, wrong packed lengths.
     for cut in 0..3 {
         let mut bad = q.clone();
-        match cut {
-            0 => drop(bad.hidden1.weights.pop()),
-            1 => drop(bad.hidden2.scales.pop()),
-            _ => bad.hidden1.bias.push(0),
-        }
-        assert!(
-            matches!(
-                refused(&bad, &META),
-                ModelError::TensorLengthMismatch { .. }
-            ),
+        let layer = match cut {
+            0 => {
+                bad.hidden1.weights.pop();
+                LayerId::Hidden1
+            }
+            1 => {
+                bad.hidden2.post.pop();
+                LayerId::Hidden2
+            }
+            _ => {
+                bad.head.bias.pop();
+                LayerId::Head
+            }
+        };
+        assert_eq!(
+            refused(&bad, &META),
+            ModelError::TensorLengthMismatch { layer },
             "cut {cut}"
         );
     }
 }
 
+/// Where hidden1's layer record starts in a valid file: the bytes `64, 28, 2` (outputs, inputs,
+/// bytes per weight), then the padding's length.
+fn hidden1_record(bytes: &[u8]) -> usize {
+    bytes
+        .windows(3)
+        .position(|w| w == [64, 28, 2])
+        .expect("hidden1 record")
+}
+
+/// Re-frames `bytes` after its body was edited in place or resized.
+fn reframe(bytes: &mut Vec<u8>) {
+    let body_len = (bytes.len() - HEADER_LEN - CRC_LEN) as u32;
+    bytes[6..10].copy_from_slice(&body_len.to_le_bytes());
+    refit_crc(bytes);
+}
+
+#[test]
+fn bad_widths_and_misaligned_layers_are_refused() {
+    let (_, bytes) = valid();
+    let at = hidden1_record(&bytes);
+    for (width, want) in [
+        (
+            3u8,
+            ModelError::InvalidWeightWidth {
+                layer: LayerId::Hidden1,
+                found: 3,
+            },
+        ),
+        (
+            0,
+            ModelError::InvalidWeightWidth {
+                layer: LayerId::Hidden1,
+                found: 0,
+            },
+        ),
+        // int8 would need half the bytes.
+        (
+            1,
+            ModelError::TensorLengthMismatch {
+                layer: LayerId::Hidden1,
+            },
+        ),
+    ] {
+        let mut bad = bytes.clone();
+        bad[at + 2] = width;
+        refit_crc(&mut bad);
+        assert_eq!(Model::from_bytes(&bad).unwrap_err(), want);
+    }
+    // One more padding byte moves the packed bytes off the 4-byte grid (or past 3 bytes).
+    let mut bad = bytes.clone();
+    bad[at + 3] += 1;
+    bad.insert(at + 4, 0);
+    reframe(&mut bad);
+    assert_eq!(
+        Model::from_bytes(&bad).unwrap_err(),
+        ModelError::Misaligned {
+            layer: LayerId::Hidden1
+        }
+    );
+    // Nonzero padding.
+    let pad = usize::from(bytes[at + 3]);
+    let mut bad = bytes.clone();
+    if pad > 0 {
+        bad[at + 4] = 1;
+    } else {
+        // No padding byte to spoil: grow the padding by 4 (aligned, but over 3 bytes).
+        bad[at + 3] = 4;
+        for _ in 0..4 {
+            bad.insert(at + 4, 0);
+        }
+    }
+    reframe(&mut bad);
+    assert_eq!(
+        Model::from_bytes(&bad).unwrap_err(),
+        ModelError::Misaligned {
+            layer: LayerId::Hidden1
+        }
+    );
+}
+
 #[test]
 fn out_of_range_numbers_are_refused() {
     let (q, _) = valid();
-    for s in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+    for m in [0, -1, i32::MIN] {
         let mut bad = q.clone();
-        bad.hidden2.scales[5] = s;
+        bad.hidden2.post[5] = m.to_le_bytes();
         assert_eq!(
             refused(&bad, &META),
             ModelError::InvalidScale {
                 layer: LayerId::Hidden2
             }
         );
+    }
+    for s in [0.0, -1.0, f32::NAN, f32::INFINITY, 1e30] {
         let mut bad = q.clone();
-        bad.activation_scales[1] = s;
+        bad.head.post[0] = s.to_le_bytes();
         assert_eq!(
             refused(&bad, &META),
-            ModelError::InvalidActivationScale { index: 1 }
+            ModelError::InvalidScale {
+                layer: LayerId::Head
+            }
         );
     }
-    let mut bad = q.clone();
-    bad.activation_scales[2] = 1e-40; // subnormal: 1 / s overflows
-    assert_eq!(
-        refused(&bad, &META),
-        ModelError::InvalidActivationScale { index: 2 }
-    );
-    let mut bad = q.clone();
-    if let QuantisedHead::Dueling { advantage, .. } = &mut bad.head {
-        advantage.scales[0] = 1e30; // times s_h2 beyond SCALE_PRODUCT_MAX
+    for s in [0.0, -1.0, f32::NAN, f32::INFINITY, 1e-40] {
+        let mut bad = q.clone();
+        bad.input_scale = s; // 1e-40 is subnormal: 1 / s overflows
+        assert_eq!(refused(&bad, &META), ModelError::InvalidInputScale, "{s:e}");
     }
-    assert_eq!(
-        refused(&bad, &META),
-        ModelError::InvalidScale {
-            layer: LayerId::Advantage
+    for (layer, code) in [
+        (LayerId::Hidden1, 2048i16),
+        (LayerId::Hidden1, -2048),
+        (LayerId::Hidden2, -128),
+    ] {
+        let mut bad = q.clone();
+        match layer {
+            LayerId::Hidden1 => bad.hidden1.weights[100] = code,
+            _ => bad.hidden2.weights[4097] = code,
         }
-    );
+        assert_eq!(
+            refused(&bad, &META),
+            ModelError::WeightOutOfRange { layer },
+            "{code}"
+        );
+    }
+    // The largest codes are fine.
+    let mut edge = q.clone();
+    edge.hidden1.weights[100] = -2047;
+    edge.hidden2.weights[4097] = -127;
+    assert!(Model::from_bytes(&encode(&edge, &META).unwrap()).is_ok());
     let mut bad = q.clone();
     bad.hidden1.bias[3] = i32::MIN;
     assert_eq!(

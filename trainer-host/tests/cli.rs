@@ -291,15 +291,10 @@ fn a_short_per_d2mqn_run_learns_to_reach_goals() {
     );
 }
 
-/// The int8 export acts like its f32 network: on at least 99% of the eval states where the f32
-/// network has a clear preference (best Q ahead of the runner-up by 1% of |Q|), the actions are
-/// the same, and wherever they differ the int8 choice is worth (in f32 Q) within 1% of the best.
-///
-/// Over all eval states the issue asks for 99%; this model measures 98.7% with the data-driven
-/// quantiser (93.4% with the max-calibrated round-to-nearest one it replaced), so the test
-/// asserts 98% there, a regression guard, and prints both figures. Near-ties (e.g. a0 vs a4
-/// while the robot turns on the spot) differ by less than int8's resolution; the format change
-/// that would reach 99% is in docs/PERFORMANCE.md.
+/// The integer export acts like its f32 network: the actions agree on at least 99% of the eval
+/// states (those the f32 policy visits in the scenario it was trained in), and wherever they
+/// differ the integer choice is worth (in f32 Q) within 1% of the best. The same figure on the
+/// fully trained committed model is checked in `tests/committed_model.rs`.
 #[test]
 fn int8_and_f32_actions_agree_on_eval_states() {
     let (model_path, _) = learned_model();
@@ -337,16 +332,14 @@ fn int8_and_f32_actions_agree_on_eval_states() {
             obs = step.obs;
         }
     }
-    let share = clear_agree as f64 / clear.max(1) as f64;
     let msg = format!(
-        "clear-preference states: {clear_agree}/{clear} agree ({share:.4}); all states: \
-         {agree}/{total}; worst relative Q loss of an int8 choice {worst_loss:.4}"
+        "all states: {agree}/{total} agree; clear-preference states (top-2 gap >= 1% of |Q|): \
+         {clear_agree}/{clear}; worst relative Q loss of an integer choice {worst_loss:.4}"
     );
     eprintln!("{msg}");
-    assert!(4 * clear >= total, "too few clear-preference states: {msg}");
-    assert!(share >= 0.99, "{msg}");
+    assert!(total >= 1000, "too few eval states: {msg}");
+    assert!(agree as f64 >= 0.99 * total as f64, "{msg}");
     assert!(worst_loss <= 0.01, "{msg}");
-    assert!(agree as f64 >= 0.98 * total as f64, "all states: {msg}");
 }
 
 #[test]
