@@ -1,5 +1,5 @@
 //! ns per full inference on the host: state assembly from 24 raw ranges, pose and goal, the
-//! network, argmax; f32 reference and int8 model. Figures go into docs/PERFORMANCE.md.
+//! network, argmax; f32 reference and integer model. Figures go into docs/PERFORMANCE.md.
 //!
 //! `cargo bench -p policy-core --bench inference -- --warm-up-time 1 --measurement-time 3`
 
@@ -49,7 +49,7 @@ fn inference(c: &mut Criterion) {
                 net.infer(&n, &s).action
             })
         });
-        group.bench_function(format!("int8/{kind:?}"), |b| {
+        group.bench_function(format!("int/{kind:?}"), |b| {
             b.iter(|| {
                 i = (i + 1) % ranges.len();
                 let s = assemble_state(

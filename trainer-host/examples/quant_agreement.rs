@@ -8,13 +8,15 @@
 //! The eval states are those the f32 network visits in greedy rollouts: 20 episodes from raw
 //! seeds 5000 and 9000 in scenario static and 20 from seed 5000 in dynamic and complex (the
 //! export's calibration rollouts use `CALIBRATION_SEED`, apart from these). Each model file given
-//! is scored on them; without one, the network is quantised here by the current writer,
-//! calibrated on 20 greedy static episodes from seed 1000, and that model is scored (with the
-//! writer's time).
+//! is scored on them; without one, the network is quantised here by the current writer with its
+//! default weight widths and two alternatives (int8 everywhere, 12-bit everywhere), calibrated on
+//! 20 greedy static episodes from seed 1000, and those models are scored (with the writer's time
+//! and the file size).
 
 use std::path::Path;
 
-use policy_core::writer::{ModelMeta, write_model};
+use policy_core::quant::WeightWidth;
+use policy_core::writer::{ModelMeta, QuantConfig, encode, quantise_with};
 use policy_core::{ActionTable, FloatNetwork, Model, Normalisation, STATE_LEN};
 use trainer_host::export::read_float_safetensors;
 
@@ -82,14 +84,24 @@ fn main() {
             control_period: 0.2,
             provenance: "quant_agreement",
         };
-        let start = std::time::Instant::now();
-        let bytes = write_model(&net, &norm, &calibration, &meta).expect("writer");
-        let name = format!(
-            "writer ({} calibration states, {:.2} s)",
-            calibration.len(),
-            start.elapsed().as_secs_f64()
-        );
-        models.push((name, bytes));
+        use WeightWidth::{I8, I16};
+        for (label, widths) in [
+            ("default widths [I16, I8, I16]", [I16, I8, I16]),
+            ("int8 weights everywhere", [I8, I8, I8]),
+            ("12-bit weights everywhere", [I16, I16, I16]),
+        ] {
+            let start = std::time::Instant::now();
+            let config = QuantConfig { widths };
+            let q = quantise_with(&net, &norm, &calibration, &config).expect("writer");
+            let bytes = encode(&q, &meta).expect("encode");
+            let name = format!(
+                "writer, {label} ({} calibration states, {:.2} s, {} bytes)",
+                calibration.len(),
+                start.elapsed().as_secs_f64(),
+                bytes.len()
+            );
+            models.push((name, bytes));
+        }
     }
     let sets: Vec<(String, Vec<[f32; STATE_LEN]>)> = [
         ("static", 5000),
