@@ -325,7 +325,7 @@ fn layer<'a, const IN: usize, const OUT: usize>(
             found: wire.weight_bytes,
         })?;
     let offset = (wire.packed.as_ptr() as usize).wrapping_sub(base as usize);
-    if wire.padding.len() > 3 || wire.padding.iter().any(|&b| b != 0) || offset % 4 != 0 {
+    if wire.padding.len() > 3 || wire.padding.iter().any(|&b| b != 0) || !offset.is_multiple_of(4) {
         return Err(ModelError::Misaligned { layer: id });
     }
     let packed = PackedLayer::<IN, OUT>::new(width, wire.packed)

@@ -132,7 +132,7 @@ impl<'a, const IN: usize, const OUT: usize> PackedLayer<'a, IN, OUT> {
     /// or `blob` has not exactly [`Self::blob_len`] bytes. Values are not checked here
     /// ([`crate::Model::from_bytes`] does); the kernels are safe for any bytes.
     pub fn new(width: WeightWidth, blob: &'a [u8]) -> Option<Self> {
-        let packable = IN % 4 == 0 && IN > 0 && OUT % 2 == 0;
+        let packable = IN.is_multiple_of(4) && IN > 0 && OUT.is_multiple_of(2);
         (packable && blob.len() == Self::blob_len(width)).then_some(Self { width, blob })
     }
 

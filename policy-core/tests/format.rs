@@ -414,7 +414,7 @@ fn hidden1_record(bytes: &[u8]) -> usize {
 }
 
 /// Re-frames `bytes` after its body was edited in place or resized.
-fn reframe(bytes: &mut Vec<u8>) {
+fn reframe(bytes: &mut [u8]) {
     let body_len = (bytes.len() - HEADER_LEN - CRC_LEN) as u32;
     bytes[6..10].copy_from_slice(&body_len.to_le_bytes());
     refit_crc(bytes);
