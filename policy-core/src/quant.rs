@@ -556,8 +556,8 @@ mod tests {
             for o in 0..4 {
                 assert_eq!(layer.bias(o), bias[o]);
                 assert_eq!(layer.post(o), post[o]);
-                for i in 0..8 {
-                    assert_eq!(layer.weight(o, i), rows[o][i], "{width:?} w[{o}][{i}]");
+                for (i, &w) in rows[o].iter().enumerate() {
+                    assert_eq!(layer.weight(o, i), w, "{width:?} w[{o}][{i}]");
                 }
                 let want: i32 =
                     bias[o] + (0..8).map(|i| rows[o][i] * i32::from(x.0[i])).sum::<i32>();
