@@ -174,19 +174,46 @@ impl<'a, const IN: usize, const OUT: usize> PackedLayer<'a, IN, OUT> {
     /// `bias + W x` for every output, wrapping (it cannot overflow for a validated layer with
     /// codes in range); the reference the [`dsp`] kernel is tested against.
     pub fn accumulate_portable(&self, x: &Codes<IN>) -> [i32; OUT] {
-        let group = 4 * self.width.bytes() as usize;
-        core::array::from_fn(|o| {
-            let pair = self.pair(o / 2);
-            let mut acc = self.bias(o);
-            for (g, xs) in x.0.chunks_exact(4).enumerate() {
-                let start = 8 + g * 2 * group + (o % 2) * group;
-                let row = pair.get(start..start + group).unwrap_or(&[]);
-                for (k, &xv) in xs.iter().enumerate() {
-                    acc = acc.wrapping_add(code_at(row, self.width, k).wrapping_mul(i32::from(xv)));
+        let mut out = [0i32; OUT];
+        let stride = pair_stride(IN, self.width);
+        for (pair, acc) in self.blob.chunks_exact(stride).zip(out.chunks_exact_mut(2)) {
+            // Both rows' biases, then the weights; the post words are not read here.
+            let (bias, weights) = pair.split_at(8);
+            let mut sums = [
+                i32::from_le_bytes(word(bias, 0)),
+                i32::from_le_bytes(word(bias, 4)),
+            ];
+            let groups = x.0.chunks_exact(4);
+            // Products and sums wrap like SMLAD's (they cannot overflow for validated codes).
+            let dot = |w: [i32; 4], xs: &[i16]| {
+                w.iter().zip(xs).fold(0i32, |s, (&w, &x)| {
+                    s.wrapping_add(w.wrapping_mul(i32::from(x)))
+                })
+            };
+            match self.width {
+                WeightWidth::I8 => {
+                    for (ws, xs) in weights.chunks_exact(8).zip(groups) {
+                        for (row, sum) in ws.chunks_exact(4).zip(&mut sums) {
+                            // Stored [w0 w2 w1 w3].
+                            let w = [row[0], row[2], row[1], row[3]].map(|b| i32::from(b as i8));
+                            *sum = sum.wrapping_add(dot(w, xs));
+                        }
+                    }
+                }
+                WeightWidth::I16 => {
+                    for (ws, xs) in weights.chunks_exact(16).zip(groups) {
+                        for (row, sum) in ws.chunks_exact(8).zip(&mut sums) {
+                            let w: [i32; 4] = core::array::from_fn(|k| {
+                                i32::from(i16::from_le_bytes([row[2 * k], row[2 * k + 1]]))
+                            });
+                            *sum = sum.wrapping_add(dot(w, xs));
+                        }
+                    }
                 }
             }
-            acc
-        })
+            acc.copy_from_slice(&sums);
+        }
+        out
     }
 
     /// ReLU layer, portable: [`requantise`] of every accumulator with its multiplier.
