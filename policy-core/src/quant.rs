@@ -4,8 +4,9 @@
 //! portably elsewhere; both give the same bits.
 //!
 //! # Number formats
-//! - Network input (the normalised state): `x = s_in * q`, `q` in `[-4095, 4095]`
-//!   ([`INPUT_CODE_MAX`]), symmetric.
+//! - Network input (the normalised state): `x = s_in * q`, `q` in `[-4096, 4095]`
+//!   ([`INPUT_CODE_MIN`], [`INPUT_CODE_MAX`]; the calibration maps the largest input magnitude
+//!   to 4095).
 //! - Hidden activations (after ReLU): `h = s_h * q`, `q` in `[0, 4095]` ([`HIDDEN_CODE_MAX`]):
 //!   12 bits, so ReLU and saturation are one `USAT #12`.
 //! - Weights: `w = scale[o] * q` with `q` an int8 code in `[-127, 127]` ([`WeightWidth::I8`]) or
@@ -35,8 +36,10 @@
 //! The blob starts 4-byte aligned in the file, so a file loaded at an aligned address (the
 //! firmware's `include_bytes!` in an aligned wrapper) can be read with `LDRD`/`LDM`.
 
-/// Largest magnitude of a network input code.
+/// Largest network input code (13-bit two's complement, like `SSAT #13`).
 pub const INPUT_CODE_MAX: i32 = 4095;
+/// Smallest network input code.
+pub const INPUT_CODE_MIN: i32 = -4096;
 /// Largest hidden activation code (12 bits; 0 is 0.0).
 pub const HIDDEN_CODE_MAX: i32 = 4095;
 /// Largest magnitude of a bias in a model file: with the weight and activation bounds the
@@ -224,23 +227,38 @@ impl<'a, const IN: usize, const OUT: usize> PackedLayer<'a, IN, OUT> {
         }))
     }
 
-    /// `bias + W x` for every output (the head): the [`dsp`] kernel where it runs, else the
-    /// portable one. Same bits either way.
-    pub fn accumulate(&self, x: &Codes<IN>) -> [i32; OUT] {
+    /// `bias + W x` for every output (the head) into `out`: the [`dsp`] kernel where it runs,
+    /// else the portable one. Same bits either way.
+    pub fn accumulate_into(&self, x: &Codes<IN>, out: &mut [i32; OUT]) {
         #[cfg(all(policy_core_dsp, not(feature = "portable-kernel")))]
-        if let Some(acc) = dsp::accumulate(self, x) {
-            return acc;
+        if dsp::accumulate_into(self, x, out) {
+            return;
         }
-        self.accumulate_portable(x)
+        *out = self.accumulate_portable(x);
     }
 
-    /// ReLU layer: requantised hidden codes, on the [`dsp`] kernel where it runs.
-    pub fn forward_relu(&self, x: &Codes<IN>) -> Codes<OUT> {
+    /// ReLU layer into `out`: requantised hidden codes, on the [`dsp`] kernel where it runs.
+    /// Writing into the caller's buffer saves the M7 a copy of the codes per layer.
+    pub fn forward_relu_into(&self, x: &Codes<IN>, out: &mut Codes<OUT>) {
         #[cfg(all(policy_core_dsp, not(feature = "portable-kernel")))]
-        if let Some(h) = dsp::forward_relu(self, x) {
-            return h;
+        if dsp::forward_relu_into(self, x, out) {
+            return;
         }
-        self.forward_relu_portable(x)
+        *out = self.forward_relu_portable(x);
+    }
+
+    /// [`Self::accumulate_into`], returning the accumulators.
+    pub fn accumulate(&self, x: &Codes<IN>) -> [i32; OUT] {
+        let mut out = [0; OUT];
+        self.accumulate_into(x, &mut out);
+        out
+    }
+
+    /// [`Self::forward_relu_into`], returning the codes.
+    pub fn forward_relu(&self, x: &Codes<IN>) -> Codes<OUT> {
+        let mut out = Codes([0; OUT]);
+        self.forward_relu_into(x, &mut out);
+        out
     }
 
     /// Whether [`Self::accumulate`] and [`Self::forward_relu`] run on the `SMLAD` kernel (an Arm
@@ -267,12 +285,14 @@ fn doubled_trunc(v: f32) -> i32 {
     (v * 2.0) as i32
 }
 
-/// Quantises one normalised input value: `clamp(round(x / s_in), -4095, 4095)`, given `1 / s_in`.
-/// NaN becomes 0, infinities saturate.
+/// Quantises one normalised input value: `clamp(round(x / s_in), -4096, 4095)`, given `1 / s_in`.
+/// NaN becomes 0, infinities saturate. Both clamps are two's-complement ranges, so on the M7
+/// each is one `SSAT`.
 pub fn quantise_input(x: f32, inv_scale: f32) -> i16 {
-    let t = doubled_trunc(x * inv_scale).clamp(-(1 << 14), 1 << 14);
+    // 15 bits keep `t + 1` from overflowing and still cover every code.
+    let t = doubled_trunc(x * inv_scale).clamp(-(1 << 14), (1 << 14) - 1);
     // `/ 2` rounds toward zero, so adding the sign first rounds the half away from zero.
-    ((t + ((t >> 31) | 1)) / 2).clamp(-INPUT_CODE_MAX, INPUT_CODE_MAX) as i16
+    ((t + ((t >> 31) | 1)) / 2).clamp(INPUT_CODE_MIN, INPUT_CODE_MAX) as i16
 }
 
 /// The `SMLAD` kernels (Arm DSP extension: Cortex-M4, M7) for [`PackedLayer`]s.
@@ -284,7 +304,7 @@ pub fn quantise_input(x: f32, inv_scale: f32) -> i16 {
 /// and each row pair ends with the fused requantisation (`SMMULR`, `USAT #12`, `PKHBT`, one
 /// store). Per group of 4 inputs and 2 rows (8 multiply-adds): int8 weights 10 instructions
 /// (`LDRD` x2, `SXTB16` x4, `SMLAD` x4), 12-bit weights 6 (`LDRD`, `LDM`, `SMLAD` x4); per row
-/// pair 11 more.
+/// pair 10 more.
 ///
 /// Both read the blob and the activations with `LDRD`/`LDM`, which need 4-byte alignment: the
 /// entry points return `None` for a blob that is not aligned in memory (the caller falls back
@@ -294,8 +314,6 @@ pub fn quantise_input(x: f32, inv_scale: f32) -> i16 {
 // `SMMULR`, `USAT` have no stable intrinsics). Each block states what it reads and writes.
 #[allow(unsafe_code)]
 pub mod dsp {
-    use core::mem::MaybeUninit;
-
     use super::{Codes, PackedLayer, WeightWidth};
 
     /// Runs the kernel over all `OUT / 2` row pairs of `layer`, writing to `out`: with `RELU`,
@@ -305,6 +323,9 @@ pub mod dsp {
     ///
     /// # Safety
     /// `out` must be valid for writes of `OUT` elements of the epilogue's type, 4-byte aligned.
+    // Not inlined: the unrolled blocks are up to 1.3 KB, more than LLVM's estimate of an asm
+    // block's size, so code inlined around them could end up out of reach of its literal pools.
+    #[inline(never)]
     unsafe fn run<const IN: usize, const OUT: usize, const RELU: bool>(
         layer: &PackedLayer<'_, IN, OUT>,
         x: &Codes<IN>,
@@ -325,7 +346,8 @@ pub mod dsp {
             // bytes, 4-byte aligned: per pair the block reads 8 bytes of bias, IN / 4 groups of
             // 8 weight bytes and 8 bytes of post words with post-indexed `LDRD`s, in order, so
             // `pw` never passes the blob's end. `x` is IN i16 (IN * 2 bytes, 4-byte aligned by
-            // `Codes`), read as IN / 4 `LDRD`s and rewound by IN * 2 bytes after each pair.
+            // `Codes`), read as IN / 4 `LDRD`s at immediate offsets
+            // 0, 8, .., 2 IN - 8 (at most 248; `px` itself never moves).
             // `out` is written with one 4-byte `STR` (relu) or 8-byte `STRD` per pair: OUT i16
             // or OUT i32, what the caller provides. No stack. (SMLAD sets the Q flag on
             // overflow: not `preserves_flags`.)
@@ -333,8 +355,10 @@ pub mod dsp {
                 core::arch::asm!(
                     "2:",
                     "ldrd {a0}, {a1}, [{pw}], #8",
+                    ".set .Lpolicy_core_xoff, 0",
                     ".rept {groups}",
-                    "ldrd {x0}, {x1}, [{px}], #8",
+                    "ldrd {x0}, {x1}, [{px}, #.Lpolicy_core_xoff]",
+                    ".set .Lpolicy_core_xoff, .Lpolicy_core_xoff + 8",
                     "ldrd {w0}, {w1}, [{pw}], #8",
                     "sxtb16 {t}, {w0}",
                     "smlad {a0}, {t}, {x0}, {a0}",
@@ -356,13 +380,11 @@ pub mod dsp {
                     ".else",
                     "strd {a0}, {a1}, [{out}], #8",
                     ".endif",
-                    "sub {px}, {px}, #{xbytes}",
                     "subs {n}, {n}, #1",
                     "bne 2b",
                     groups = const IN / 4,
-                    xbytes = const IN * 2,
                     relu = const RELU as u32,
-                    px = inout(reg) x.0.as_ptr() => _,
+                    px = in(reg) x.0.as_ptr(),
                     pw = inout(reg) blob.as_ptr() => _,
                     out = inout(reg) out => _,
                     n = inout(reg) pairs => _,
@@ -382,8 +404,10 @@ pub mod dsp {
                 core::arch::asm!(
                     "2:",
                     "ldrd {a0}, {a1}, [{pw}], #8",
+                    ".set .Lpolicy_core_xoff, 0",
                     ".rept {groups}",
-                    "ldrd {x0}, {x1}, [{px}], #8",
+                    "ldrd {x0}, {x1}, [{px}, #.Lpolicy_core_xoff]",
+                    ".set .Lpolicy_core_xoff, .Lpolicy_core_xoff + 8",
                     "ldm {pw}!, {{r0, r1, r2, r3}}",
                     "smlad {a0}, r0, {x0}, {a0}",
                     "smlad {a0}, r1, {x1}, {a0}",
@@ -401,13 +425,11 @@ pub mod dsp {
                     ".else",
                     "strd {a0}, {a1}, [{out}], #8",
                     ".endif",
-                    "sub {px}, {px}, #{xbytes}",
                     "subs {n}, {n}, #1",
                     "bne 2b",
                     groups = const IN / 4,
-                    xbytes = const IN * 2,
                     relu = const RELU as u32,
-                    px = inout(reg) x.0.as_ptr() => _,
+                    px = in(reg) x.0.as_ptr(),
                     pw = inout(reg) blob.as_ptr() => _,
                     out = inout(reg) out => _,
                     n = inout(reg) pairs => _,
@@ -426,29 +448,44 @@ pub mod dsp {
         Some(())
     }
 
-    /// [`PackedLayer::accumulate_portable`] on `SMLAD`; `None` if the blob is not 4-byte aligned.
+    /// [`PackedLayer::accumulate_portable`] on `SMLAD`, into `out`; `false` (and `out` left as
+    /// it was) if the blob is not 4-byte aligned.
+    pub fn accumulate_into<const IN: usize, const OUT: usize>(
+        layer: &PackedLayer<'_, IN, OUT>,
+        x: &Codes<IN>,
+        out: &mut [i32; OUT],
+    ) -> bool {
+        // SAFETY: `out` has room for OUT i32, 4-byte aligned.
+        unsafe { run::<IN, OUT, false>(layer, x, out.as_mut_ptr().cast()) }.is_some()
+    }
+
+    /// [`PackedLayer::forward_relu_portable`] on `SMLAD`, into `out`; `false` (and `out` left as
+    /// it was) if the blob is not 4-byte aligned.
+    pub fn forward_relu_into<const IN: usize, const OUT: usize>(
+        layer: &PackedLayer<'_, IN, OUT>,
+        x: &Codes<IN>,
+        out: &mut Codes<OUT>,
+    ) -> bool {
+        // SAFETY: `out` has room for OUT i16, 4-byte aligned (`Codes`).
+        unsafe { run::<IN, OUT, true>(layer, x, out.0.as_mut_ptr().cast()) }.is_some()
+    }
+
+    /// [`accumulate_into`] returning the accumulators; `None` if the blob is not aligned.
     pub fn accumulate<const IN: usize, const OUT: usize>(
         layer: &PackedLayer<'_, IN, OUT>,
         x: &Codes<IN>,
     ) -> Option<[i32; OUT]> {
-        let mut out = MaybeUninit::<[i32; OUT]>::uninit();
-        // SAFETY: `out` has room for OUT i32, 4-byte aligned.
-        unsafe { run::<IN, OUT, false>(layer, x, out.as_mut_ptr().cast()) }?;
-        // SAFETY: `run` returned Some: it wrote all OUT entries (OUT / 2 pairs of two).
-        Some(unsafe { out.assume_init() })
+        let mut out = [0; OUT];
+        accumulate_into(layer, x, &mut out).then_some(out)
     }
 
-    /// [`PackedLayer::forward_relu_portable`] on `SMLAD`; `None` if the blob is not 4-byte
-    /// aligned.
+    /// [`forward_relu_into`] returning the codes; `None` if the blob is not aligned.
     pub fn forward_relu<const IN: usize, const OUT: usize>(
         layer: &PackedLayer<'_, IN, OUT>,
         x: &Codes<IN>,
     ) -> Option<Codes<OUT>> {
-        let mut out = MaybeUninit::<Codes<OUT>>::uninit();
-        // SAFETY: `out` has room for OUT i16, 4-byte aligned (`Codes`).
-        unsafe { run::<IN, OUT, true>(layer, x, out.as_mut_ptr().cast()) }?;
-        // SAFETY: `run` returned Some: it wrote all OUT codes (OUT / 2 words of two).
-        Some(unsafe { out.assume_init() })
+        let mut out = Codes([0; OUT]);
+        forward_relu_into(layer, x, &mut out).then_some(out)
     }
 }
 
@@ -463,7 +500,7 @@ mod tests {
     }
 
     fn input_reference(v: f32) -> i16 {
-        round_reference(v).clamp(-4095.0, 4095.0) as i16
+        round_reference(v).clamp(-4096.0, 4095.0) as i16
     }
 
     #[test]
@@ -495,6 +532,8 @@ mod tests {
             4094.4998,
             4094.5,
             -4094.5,
+            -4095.5,
+            -4096.5,
             1e30,
             -1e30,
             f32::MAX,
@@ -529,9 +568,9 @@ mod tests {
         assert_eq!(quantise_input(0.25, 10.0), 3); // 2.5 -> 3, half away from zero
         assert_eq!(quantise_input(-0.25, 10.0), -3);
         assert_eq!(quantise_input(1000.0, 10.0), 4095);
-        assert_eq!(quantise_input(-1000.0, 10.0), -4095);
+        assert_eq!(quantise_input(-1000.0, 10.0), -4096);
         assert_eq!(quantise_input(f32::NAN, 10.0), 0);
-        assert_eq!(quantise_input(f32::NEG_INFINITY, 10.0), -4095);
+        assert_eq!(quantise_input(f32::NEG_INFINITY, 10.0), -4096);
     }
 
     #[test]

@@ -59,7 +59,9 @@ impl LidarLimits {
 
     /// Applies the module's range cleaning rule to one raw range.
     pub fn clean(&self, raw: f32) -> f32 {
-        if !raw.is_finite() || raw <= 0.0 || raw > self.range_max {
+        // One float comparison pair: NaN fails both, +inf fails the second, -inf the first (the
+        // Cortex-M7 pays ~40 instructions per ray for `is_finite` done on the bits).
+        if !(raw > 0.0 && raw <= self.range_max) {
             self.range_max
         } else if raw < self.range_min {
             self.range_min
@@ -105,7 +107,10 @@ pub fn assemble_state(
     }
     let dx = goal.0 - pose.x;
     let dy = goal.1 - pose.y;
-    let distance = libm::hypotf(dx, dy);
+    // Not `hypotf`, which computes in f64 (soft-float on the M7, ~350 instructions): `sqrtf` is
+    // correctly rounded on every target, so host and robot still agree bit for bit, and
+    // coordinates in metres cannot overflow the squares.
+    let distance = libm::sqrtf(dx * dx + dy * dy);
     let bearing = wrap_angle(libm::atan2f(dy, dx) - pose.yaw);
     state[IDX_GOAL_DISTANCE] = if distance.is_finite() { distance } else { 0.0 };
     state[IDX_GOAL_BEARING] = if bearing.is_finite() { bearing } else { 0.0 };

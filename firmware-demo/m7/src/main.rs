@@ -17,8 +17,18 @@ use firmware_demo_m7::replay::replay;
 use firmware_demo_m7::vectors::{FrameRecord, Frames, StateRecord, parse_states};
 use policy_core::Model;
 
+/// A value at a 4-byte-aligned address.
+#[repr(C, align(4))]
+struct Aligned<T: ?Sized>(T);
+
+/// Bytes of the model file.
+const MODEL_LEN: usize = include_bytes!(concat!(env!("OUT_DIR"), "/model.tb3q")).len();
+/// The model file, 4-byte aligned: the writer puts every packed layer at a file offset that is a
+/// multiple of 4, so the layers are aligned in flash and the SMLAD kernel (`LDRD`, `LDM`) runs.
+static MODEL_ALIGNED: Aligned<[u8; MODEL_LEN]> =
+    Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/model.tb3q")));
 /// The model under test, written on the host (tools/qemu/run-m7.sh runs `gen/`).
-static MODEL: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/model.tb3q"));
+static MODEL: &[u8] = &MODEL_ALIGNED.0;
 /// Bus frames in and the frames the host controller sent out.
 static FRAMES: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/frames.tb3v"));
 /// Raw inputs of single inferences and the host's actions.
@@ -32,6 +42,7 @@ mod code {
     pub const FRAME_MISMATCH: u32 = 3;
     pub const ACTION_MISMATCH: u32 = 4;
     pub const KERNEL_MISMATCH: u32 = 5;
+    pub const MODEL_NOT_ON_SMLAD: u32 = 6;
     pub const PANIC: u32 = 101;
 }
 
@@ -157,11 +168,15 @@ fn check_states(
     (n, mismatches)
 }
 
-/// The SMLAD kernel against the portable reference, on this core: random and extreme weights and
-/// inputs (-128 * -128 sums, +-127 * -128), every layer shape of the network and odd ones (tails
-/// of 1..3 inputs, odd row counts), weights at every byte alignment.
+/// The SMLAD kernels (`dsp::accumulate`, `dsp::forward_relu`) against the portable reference
+/// (`PackedLayer::accumulate_portable`, `forward_relu_portable`), on this core: both weight widths,
+/// the network's shapes (28->64, 64->128, 128->6) and small ones (4, 8, 12 inputs; 2, 4 outputs),
+/// random bytes and extreme values, blobs in a 4-byte-aligned buffer; a blob at every misaligned
+/// start must be refused (`None`).
 mod kernel_check {
-    use policy_core::quant::{dsp, matvec_i8_portable};
+    use policy_core::quant::{Codes, PackedLayer, WeightWidth, dsp, pair_stride};
+
+    use super::Console;
 
     /// xorshift32.
     struct Rng(u32);
@@ -175,60 +190,288 @@ mod kernel_check {
         }
     }
 
-    /// Bytes for the largest case (128 x 64) plus 3 for the misaligned starts.
-    const BUF: usize = 128 * 64 + 3;
+    /// Bytes of the largest blob (64 -> 128, 12-bit codes) plus 3 for the misaligned starts.
+    const BUF: usize = PackedLayer::<64, 128>::blob_len(WeightWidth::I16) + 3;
 
-    fn case<const IN: usize, const OUT: usize>(rng: &mut Rng, buf: &mut [u8; BUF]) -> (u32, u32) {
-        let (mut cases, mut failures) = (0, 0);
-        for round in 0..12u32 {
-            let offset = (round % 4) as usize;
-            let (w_fill, x_fill): (u8, i8) = match round {
-                0 => (0x80, -128), // -128 * -128 everywhere: the largest sums
-                1 => (0x7F, -128),
-                2 => (0x80, 127),
-                _ => (0, 0),
-            };
-            for b in buf.iter_mut() {
-                *b = if round < 3 { w_fill } else { rng.next() as u8 };
-            }
-            let x: [i8; IN] =
-                core::array::from_fn(|_| if round < 3 { x_fill } else { rng.next() as i8 });
-            let Some(bytes) = buf.get(offset..offset + IN * OUT) else {
-                return (cases, failures + 1);
-            };
-            let (rows, _) = bytes.as_chunks::<IN>();
-            let Ok(weights) = <&[[u8; IN]; OUT]>::try_from(rows) else {
-                return (cases, failures + 1);
-            };
-            cases += 1;
-            if dsp::matvec_i8(weights, &x) != matvec_i8_portable(weights, &x) {
-                failures += 1;
-            }
-        }
-        (cases, failures)
+    /// The blob buffer, 4-byte aligned like the embedded model.
+    #[repr(C, align(4))]
+    struct Buf([u8; BUF]);
+
+    /// Failures printed in full; the rest are only counted.
+    const PRINTED: u32 = 8;
+
+    /// Weight, activation, bias and multiplier patterns of the extreme cases.
+    #[derive(Clone, Copy, Debug)]
+    enum W {
+        Max,
+        NegMax,
+        Alternating,
+        /// The raw extremes a validated file never has: -128 (int8), i16::MIN and i16::MAX.
+        Raw,
+    }
+    #[derive(Clone, Copy, Debug)]
+    enum X {
+        Max,
+        NegMax,
+        Alternating,
+        I16Max,
+        I16Min,
+        I16Alternating,
     }
 
-    /// (cases run, cases where the kernels differ).
-    pub fn run() -> (u32, u32) {
-        let mut rng = Rng(0x7B30_0006);
-        let mut buf = [0u8; BUF];
-        let results = [
-            case::<28, 64>(&mut rng, &mut buf),
-            case::<64, 128>(&mut rng, &mut buf),
-            case::<128, 1>(&mut rng, &mut buf),
-            case::<128, 5>(&mut rng, &mut buf),
-            case::<128, 64>(&mut rng, &mut buf),
-            case::<1, 1>(&mut rng, &mut buf),
-            case::<3, 2>(&mut rng, &mut buf),
-            case::<4, 3>(&mut rng, &mut buf),
-            case::<8, 2>(&mut rng, &mut buf),
-            case::<12, 1>(&mut rng, &mut buf),
-            case::<30, 3>(&mut rng, &mut buf),
-            case::<127, 5>(&mut rng, &mut buf),
-        ];
-        results
-            .iter()
-            .fold((0, 0), |(c, f), (c2, f2)| (c + c2, f + f2))
+    impl W {
+        /// Code of output `o`, input `i`.
+        fn code(self, width: WeightWidth, o: usize, i: usize) -> i32 {
+            let max = width.code_max();
+            let (raw_min, raw_max) = match width {
+                WeightWidth::I8 => (-128, 127),
+                WeightWidth::I16 => (i32::from(i16::MIN), i32::from(i16::MAX)),
+            };
+            let even = (o + i).is_multiple_of(2);
+            match self {
+                Self::Max => max,
+                Self::NegMax => -max,
+                Self::Alternating if even => max,
+                Self::Alternating => -max,
+                Self::Raw if (o + i).is_multiple_of(3) => raw_min,
+                Self::Raw => raw_max,
+            }
+        }
+    }
+
+    impl X {
+        /// Activation code of input `i`.
+        fn code(self, i: usize) -> i16 {
+            let even = i.is_multiple_of(2);
+            match self {
+                Self::Max => 4095,
+                Self::NegMax => -4095,
+                Self::Alternating if even => 4095,
+                Self::Alternating => -4095,
+                Self::I16Max => i16::MAX,
+                Self::I16Min => i16::MIN,
+                Self::I16Alternating if even => i16::MIN,
+                Self::I16Alternating => i16::MAX,
+            }
+        }
+    }
+
+    struct Ctx<'c> {
+        console: &'c mut Console,
+        rng: Rng,
+        buf: Buf,
+        cases: u32,
+        failures: u32,
+    }
+
+    impl Ctx<'_> {
+        fn fail(&mut self, args: core::fmt::Arguments<'_>) {
+            self.failures += 1;
+            if self.failures <= PRINTED {
+                self.console.line(format_args!("m7: kernel: FAIL {args}"));
+            }
+        }
+    }
+
+    /// Writes an `out x inp` layer into `blob` in the packed row-pair layout (policy-core's
+    /// `quant` docs): `w(o, i)` codes, `bias(o)`, `post(o)`.
+    fn pack(
+        blob: &mut [u8],
+        width: WeightWidth,
+        (inp, out): (usize, usize),
+        w: impl Fn(usize, usize) -> i32,
+        bias: impl Fn(usize) -> i32,
+        post: impl Fn(usize) -> i32,
+    ) {
+        let stride = pair_stride(inp, width);
+        let group = 4 * usize::from(width.bytes());
+        for (p, pair) in blob.chunks_exact_mut(stride).take(out / 2).enumerate() {
+            for r in 0..2 {
+                let o = 2 * p + r;
+                pair[4 * r..4 * r + 4].copy_from_slice(&bias(o).to_le_bytes());
+                pair[stride - 8 + 4 * r..stride - 4 + 4 * r]
+                    .copy_from_slice(&post(o).to_le_bytes());
+                for g in 0..inp / 4 {
+                    let at = 8 + g * 2 * group + r * group;
+                    let row = &mut pair[at..at + group];
+                    match width {
+                        WeightWidth::I8 => {
+                            for (slot, k) in [0, 2, 1, 3].into_iter().enumerate() {
+                                row[slot] = w(o, 4 * g + k) as i8 as u8;
+                            }
+                        }
+                        WeightWidth::I16 => {
+                            for k in 0..4 {
+                                row[2 * k..2 * k + 2]
+                                    .copy_from_slice(&(w(o, 4 * g + k) as i16).to_le_bytes());
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Both kernels against the portable reference on the blob at `buf[..len]`: one case.
+    fn compare<const IN: usize, const OUT: usize>(
+        ctx: &mut Ctx<'_>,
+        width: WeightWidth,
+        x: &Codes<IN>,
+        what: core::fmt::Arguments<'_>,
+    ) {
+        ctx.cases += 1;
+        let len = PackedLayer::<IN, OUT>::blob_len(width);
+        let Some(layer) = PackedLayer::<IN, OUT>::new(width, &ctx.buf.0[..len]) else {
+            return ctx.fail(format_args!("{IN}->{OUT} {width:?}: blob refused"));
+        };
+        let acc = layer.accumulate_portable(x);
+        let h = layer.forward_relu_portable(x);
+        let dsp_acc = dsp::accumulate(&layer, x);
+        let dsp_h = dsp::forward_relu(&layer, x);
+        if dsp_acc != Some(acc) || dsp_h != Some(h) {
+            let first = (0..OUT)
+                .find(|&o| dsp_acc.is_none_or(|a| a[o] != acc[o]))
+                .unwrap_or(0);
+            return ctx.fail(format_args!(
+                "{IN}->{OUT} {width:?} {what}: output {first}: SMLAD acc {:?} relu {:?}, portable acc {} relu {}",
+                dsp_acc.map(|a| a[first]),
+                dsp_h.map(|c| c.0[first]),
+                acc[first],
+                h.0[first]
+            ));
+        }
+        // The dispatchers the network calls, and whether they say they run on SMLAD.
+        let dsp_expected = !cfg!(feature = "portable-kernel");
+        if layer.accumulate(x) != acc
+            || layer.forward_relu(x) != h
+            || layer.uses_dsp_kernel() != dsp_expected
+        {
+            ctx.fail(format_args!(
+                "{IN}->{OUT} {width:?} {what}: dispatcher differs (uses_dsp_kernel {})",
+                layer.uses_dsp_kernel()
+            ));
+        }
+    }
+
+    /// Every case of one shape, both widths.
+    fn shape<const IN: usize, const OUT: usize>(ctx: &mut Ctx<'_>) {
+        for width in [WeightWidth::I8, WeightWidth::I16] {
+            let len = PackedLayer::<IN, OUT>::blob_len(width);
+            let max = width.code_max();
+            // Random bytes (any code, bias and multiplier) and random i16 activations; then codes,
+            // biases, multipliers in a validated file's ranges and activations of +-4095.
+            for round in 0..6 {
+                let in_range = round >= 3;
+                if in_range {
+                    let seed: [u32; 3] = core::array::from_fn(|_| ctx.rng.next());
+                    // Values hashed from the seeds and the indices, so the closures stay `Fn`.
+                    let mix = |a: usize, b: usize, k: u32| {
+                        let mut z = seed[k as usize]
+                            ^ (a as u32).wrapping_mul(0x9E37_79B9)
+                            ^ (b as u32).wrapping_mul(0x85EB_CA6B);
+                        z ^= z >> 15;
+                        z = z.wrapping_mul(0x2C1B_3C6D);
+                        z ^ (z >> 12)
+                    };
+                    let span = |v: u32, m: i32| (v % (2 * m as u32 + 1)) as i32 - m;
+                    pack(
+                        &mut ctx.buf.0[..len],
+                        width,
+                        (IN, OUT),
+                        |o, i| span(mix(o, i, 0), max),
+                        |o| span(mix(o, 0, 1), 1 << 30),
+                        |o| (mix(o, 0, 2) >> 1).max(1) as i32,
+                    );
+                } else {
+                    for b in &mut ctx.buf.0[..len] {
+                        *b = ctx.rng.next() as u8;
+                    }
+                }
+                let hidden = round == 5;
+                let x = Codes(core::array::from_fn(|_| {
+                    let r = ctx.rng.next();
+                    match (in_range, hidden) {
+                        (false, _) => r as i16,
+                        (true, false) => ((r % 8191) as i32 - 4095) as i16,
+                        (true, true) => (r % 4096) as i16,
+                    }
+                }));
+                compare::<IN, OUT>(ctx, width, &x, format_args!("random round {round}"));
+            }
+            // Extremes.
+            for wp in [W::Max, W::NegMax, W::Alternating, W::Raw] {
+                for bias in [1 << 30, -(1 << 30)] {
+                    for m in [1, i32::MAX] {
+                        pack(
+                            &mut ctx.buf.0[..len],
+                            width,
+                            (IN, OUT),
+                            |o, i| wp.code(width, o, i),
+                            |o| if o % 2 == 0 { bias } else { -bias },
+                            |o| if o % 4 < 2 { m } else { (1 << 30) + 1 },
+                        );
+                        for xp in [
+                            X::Max,
+                            X::NegMax,
+                            X::Alternating,
+                            X::I16Max,
+                            X::I16Min,
+                            X::I16Alternating,
+                        ] {
+                            let x = Codes(core::array::from_fn(|i| xp.code(i)));
+                            compare::<IN, OUT>(
+                                ctx,
+                                width,
+                                &x,
+                                format_args!("weights {wp:?} bias {bias} m {m} x {xp:?}"),
+                            );
+                        }
+                    }
+                }
+            }
+            // Misaligned blobs: the SMLAD entry points refuse them, the dispatchers fall back.
+            for offset in 1..4 {
+                ctx.cases += 1;
+                let x = Codes([7i16; IN]);
+                let Some(layer) =
+                    PackedLayer::<IN, OUT>::new(width, &ctx.buf.0[offset..offset + len])
+                else {
+                    ctx.fail(format_args!("{IN}->{OUT} {width:?}: blob refused"));
+                    continue;
+                };
+                if dsp::accumulate(&layer, &x).is_some()
+                    || dsp::forward_relu(&layer, &x).is_some()
+                    || layer.uses_dsp_kernel()
+                    || layer.accumulate(&x) != layer.accumulate_portable(&x)
+                    || layer.forward_relu(&x) != layer.forward_relu_portable(&x)
+                {
+                    ctx.fail(format_args!(
+                        "{IN}->{OUT} {width:?}: blob at offset {offset} not refused"
+                    ));
+                }
+            }
+        }
+    }
+
+    /// (cases run, cases where the kernels differ); the first failures are printed.
+    pub fn run(console: &mut Console) -> (u32, u32) {
+        let mut ctx = Ctx {
+            console,
+            rng: Rng(0x7B30_0006),
+            buf: Buf([0; BUF]),
+            cases: 0,
+            failures: 0,
+        };
+        shape::<28, 64>(&mut ctx);
+        shape::<64, 128>(&mut ctx);
+        shape::<128, 6>(&mut ctx);
+        shape::<4, 2>(&mut ctx);
+        shape::<4, 4>(&mut ctx);
+        shape::<8, 2>(&mut ctx);
+        shape::<8, 4>(&mut ctx);
+        shape::<12, 2>(&mut ctx);
+        shape::<12, 4>(&mut ctx);
+        (ctx.cases, ctx.failures)
     }
 }
 
@@ -260,11 +503,34 @@ fn main() -> ! {
     };
     say!(
         console,
-        "m7: model {} bytes, {}; Model struct {} bytes",
+        "m7: model {} bytes at {:#010x}, {}; Model struct {} bytes; network on the {} kernel",
         MODEL.len(),
+        MODEL.as_ptr() as usize,
         model.provenance(),
-        core::mem::size_of::<Model<'static>>()
+        core::mem::size_of::<Model<'static>>(),
+        if model.uses_dsp_kernel() {
+            "SMLAD"
+        } else {
+            "portable"
+        }
     );
+    // The default build must run every layer on SMLAD (an aligned model); `portable-kernel`
+    // never does.
+    if model.uses_dsp_kernel() == cfg!(feature = "portable-kernel") {
+        say!(
+            console,
+            "m7: model.uses_dsp_kernel() is {}, expected {} (model at {:#010x}; feature portable-kernel {})",
+            model.uses_dsp_kernel(),
+            !cfg!(feature = "portable-kernel"),
+            MODEL.as_ptr() as usize,
+            if cfg!(feature = "portable-kernel") {
+                "on"
+            } else {
+                "off"
+            }
+        );
+        exit(code::MODEL_NOT_ON_SMLAD)
+    }
 
     // 1. The control loop: every frame the firmware sends must be the host's, byte for byte.
     let mut expected = frames.tx().filter_map(Result::ok);
@@ -312,7 +578,7 @@ fn main() -> ! {
     );
 
     // 3. The SMLAD kernel against the portable one (after the stack figures: its buffers are big).
-    let (kernel_cases, kernel_failures) = kernel_check::run();
+    let (kernel_cases, kernel_failures) = kernel_check::run(&mut console);
     say!(
         console,
         "m7: kernel: SMLAD vs portable on {kernel_cases} cases, {kernel_failures} differ (network runs the {} kernel)",
