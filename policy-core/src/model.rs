@@ -31,7 +31,9 @@ use core::fmt;
 
 use crate::action::{ActionTable, N_ACTIONS};
 use crate::net::{HIDDEN1, HIDDEN2, HeadKind, Inference, Normalisation, dueling_q};
-use crate::quant::{BIAS_LIMIT, Codes, PackedLayer, SCALE_MAX, WeightWidth, quantise_input};
+use crate::quant::{
+    BIAS_LIMIT, Codes, PackedLayer, SCALE_MAX, WeightWidth, network, quantise_input,
+};
 use crate::state::STATE_LEN;
 
 /// First four bytes of every model file.
@@ -472,12 +474,7 @@ impl<'a> Model<'a> {
         let x = self.normalisation.apply(state);
         let inv_s = 1.0 / self.input_scale;
         let input = Codes(core::array::from_fn(|i| quantise_input(x[i], inv_s)));
-        let mut h1 = Codes([0; HIDDEN1]);
-        self.hidden1.forward_relu_into(&input, &mut h1);
-        let mut h2 = Codes([0; HIDDEN2]);
-        self.hidden2.forward_relu_into(&h1, &mut h2);
-        let mut acc = [0; HEAD_ROWS];
-        self.head.accumulate_into(&h2, &mut acc);
+        let acc = network((&self.hidden1, &self.hidden2, &self.head), &input);
         let out: [f32; HEAD_ROWS] = core::array::from_fn(|o| acc[o] as f32 * self.head_scales[o]);
         let q = match self.head_kind {
             HeadKind::Dueling => {

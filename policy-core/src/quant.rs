@@ -269,6 +269,25 @@ impl<'a, const IN: usize, const OUT: usize> PackedLayer<'a, IN, OUT> {
     }
 }
 
+/// The three layers of a two-hidden-layer network (ReLU, ReLU, accumulate), on the [`dsp`]
+/// kernel where it runs, else the portable one: the accumulators of the last layer.
+pub fn network<const A: usize, const B: usize, const C: usize, const D: usize>(
+    layers: (
+        &PackedLayer<'_, A, B>,
+        &PackedLayer<'_, B, C>,
+        &PackedLayer<'_, C, D>,
+    ),
+    x: &Codes<A>,
+) -> [i32; D] {
+    let mut out = [0; D];
+    #[cfg(all(policy_core_dsp, not(feature = "portable-kernel")))]
+    if dsp::network_into(layers, x, &mut out) {
+        return out;
+    }
+    let (l1, l2, l3) = layers;
+    l3.accumulate_portable(&l2.forward_relu_portable(&l1.forward_relu_portable(x)))
+}
+
 /// Requantises one accumulator to a hidden code: `clamp((acc * m + 2^31) >> 32, 0, 4095)`
 /// (`SMMULR` then `USAT #12`).
 pub fn requantise(acc: i32, m: i32) -> i16 {
@@ -302,9 +321,10 @@ pub fn quantise_input(x: f32, inv_scale: f32) -> i16 {
 /// multiply-adds); an int8 weight word `[w0 w2 w1 w3]` unpacks to the pairs `[w0 w1]`, `[w2 w3]`
 /// with `SXTB16` and `SXTB16 ROR #8`. Two rows run together, so each activation word serves both,
 /// and each row pair ends with the fused requantisation (`SMMULR`, `USAT #12`, `PKHBT`, one
-/// store). Per group of 4 inputs and 2 rows (8 multiply-adds): int8 weights 10 instructions
-/// (`LDRD` x2, `SXTB16` x4, `SMLAD` x4), 12-bit weights 6 (`LDRD`, `LDM`, `SMLAD` x4); per row
-/// pair 10 more.
+/// store). int8 weights: per 8 inputs and 2 rows (16 multiply-adds) 19 instructions (one `LDM`
+/// of four activation words, two `LDRD` of weight words, 8 `SXTB16`, 8 `SMLAD`), 11 more per row
+/// pair. 12-bit weights: per 4 inputs and 2 rows 6 instructions (`LDRD`, `LDM`, 4 `SMLAD`), 10
+/// more per row pair. (The int8 loop uses 13 registers, all that inline assembly gets in Thumb.)
 ///
 /// Both read the blob and the activations with `LDRD`/`LDM`, which need 4-byte alignment: the
 /// entry points return `None` for a blob that is not aligned in memory (the caller falls back
@@ -314,6 +334,8 @@ pub fn quantise_input(x: f32, inv_scale: f32) -> i16 {
 // `SMMULR`, `USAT` have no stable intrinsics). Each block states what it reads and writes.
 #[allow(unsafe_code)]
 pub mod dsp {
+    use core::mem::MaybeUninit;
+
     use super::{Codes, PackedLayer, WeightWidth};
 
     /// Runs the kernel over all `OUT / 2` row pairs of `layer`, writing to `out`: with `RELU`,
@@ -346,8 +368,8 @@ pub mod dsp {
             // bytes, 4-byte aligned: per pair the block reads 8 bytes of bias, IN / 4 groups of
             // 8 weight bytes and 8 bytes of post words with post-indexed `LDRD`s, in order, so
             // `pw` never passes the blob's end. `x` is IN i16 (IN * 2 bytes, 4-byte aligned by
-            // `Codes`), read as IN / 4 `LDRD`s at immediate offsets
-            // 0, 8, .., 2 IN - 8 (at most 248; `px` itself never moves).
+            // `Codes`), read in order by IN / 8 16-byte `LDM`s and IN % 8 / 4 8-byte ones, and
+            // `px` rewound by IN * 2 bytes after each pair (r0-r3 hold the activation words).
             // `out` is written with one 4-byte `STR` (relu) or 8-byte `STRD` per pair: OUT i16
             // or OUT i32, what the caller provides. No stack. (SMLAD sets the Q flag on
             // overflow: not `preserves_flags`.)
@@ -355,19 +377,40 @@ pub mod dsp {
                 core::arch::asm!(
                     "2:",
                     "ldrd {a0}, {a1}, [{pw}], #8",
-                    ".set .Lpolicy_core_xoff, 0",
-                    ".rept {groups}",
-                    "ldrd {x0}, {x1}, [{px}, #.Lpolicy_core_xoff]",
-                    ".set .Lpolicy_core_xoff, .Lpolicy_core_xoff + 8",
+                    // 8 inputs x 2 rows per repetition: 19 instructions, 16 multiply-adds.
+                    ".rept {octets}",
+                    "ldm {px}!, {{r0, r1, r2, r3}}",
                     "ldrd {w0}, {w1}, [{pw}], #8",
                     "sxtb16 {t}, {w0}",
-                    "smlad {a0}, {t}, {x0}, {a0}",
+                    "smlad {a0}, {t}, r0, {a0}",
                     "sxtb16 {w0}, {w0}, ror #8",
-                    "smlad {a0}, {w0}, {x1}, {a0}",
+                    "smlad {a0}, {w0}, r1, {a0}",
                     "sxtb16 {t}, {w1}",
-                    "smlad {a1}, {t}, {x0}, {a1}",
+                    "smlad {a1}, {t}, r0, {a1}",
                     "sxtb16 {w1}, {w1}, ror #8",
-                    "smlad {a1}, {w1}, {x1}, {a1}",
+                    "smlad {a1}, {w1}, r1, {a1}",
+                    "ldrd {w0}, {w1}, [{pw}], #8",
+                    "sxtb16 {t}, {w0}",
+                    "smlad {a0}, {t}, r2, {a0}",
+                    "sxtb16 {w0}, {w0}, ror #8",
+                    "smlad {a0}, {w0}, r3, {a0}",
+                    "sxtb16 {t}, {w1}",
+                    "smlad {a1}, {t}, r2, {a1}",
+                    "sxtb16 {w1}, {w1}, ror #8",
+                    "smlad {a1}, {w1}, r3, {a1}",
+                    ".endr",
+                    // The last group of 4 inputs, if IN % 8 == 4.
+                    ".rept {quads}",
+                    "ldm {px}!, {{r0, r1}}",
+                    "ldrd {w0}, {w1}, [{pw}], #8",
+                    "sxtb16 {t}, {w0}",
+                    "smlad {a0}, {t}, r0, {a0}",
+                    "sxtb16 {w0}, {w0}, ror #8",
+                    "smlad {a0}, {w0}, r1, {a0}",
+                    "sxtb16 {t}, {w1}",
+                    "smlad {a1}, {t}, r0, {a1}",
+                    "sxtb16 {w1}, {w1}, ror #8",
+                    "smlad {a1}, {w1}, r1, {a1}",
                     ".endr",
                     "ldrd {w0}, {w1}, [{pw}], #8",
                     ".if {relu}",
@@ -380,21 +423,26 @@ pub mod dsp {
                     ".else",
                     "strd {a0}, {a1}, [{out}], #8",
                     ".endif",
+                    "sub {px}, {px}, #{xbytes}",
                     "subs {n}, {n}, #1",
                     "bne 2b",
-                    groups = const IN / 4,
+                    octets = const IN / 8,
+                    quads = const IN % 8 / 4,
+                    xbytes = const IN * 2,
                     relu = const RELU as u32,
-                    px = in(reg) x.0.as_ptr(),
+                    px = inout(reg) x.0.as_ptr() => _,
                     pw = inout(reg) blob.as_ptr() => _,
                     out = inout(reg) out => _,
                     n = inout(reg) pairs => _,
                     a0 = out(reg) _,
                     a1 = out(reg) _,
-                    x0 = out(reg) _,
-                    x1 = out(reg) _,
                     w0 = out(reg) _,
                     w1 = out(reg) _,
                     t = out(reg) _,
+                    out("r0") _,
+                    out("r1") _,
+                    out("r2") _,
+                    out("r3") _,
                     options(nostack),
                 );
             },
@@ -468,6 +516,37 @@ pub mod dsp {
     ) -> bool {
         // SAFETY: `out` has room for OUT i16, 4-byte aligned (`Codes`).
         unsafe { run::<IN, OUT, true>(layer, x, out.0.as_mut_ptr().cast()) }.is_some()
+    }
+
+    /// The three layers of a two-hidden-layer network, ReLU, ReLU, accumulate, into `out`; the
+    /// hidden codes live in uninitialised buffers here, so nothing is zeroed or copied (about
+    /// 200 instructions per inference on the M7). `false` (and `out` left as it was) if any
+    /// blob is not 4-byte aligned.
+    pub fn network_into<const A: usize, const B: usize, const C: usize, const D: usize>(
+        layers: (
+            &PackedLayer<'_, A, B>,
+            &PackedLayer<'_, B, C>,
+            &PackedLayer<'_, C, D>,
+        ),
+        x: &Codes<A>,
+        out: &mut [i32; D],
+    ) -> bool {
+        let (l1, l2, l3) = layers;
+        let aligned = |blob: &[u8]| (blob.as_ptr() as usize).is_multiple_of(4);
+        if !(aligned(l1.blob()) && aligned(l2.blob()) && aligned(l3.blob())) {
+            return false;
+        }
+        let mut h1 = MaybeUninit::<Codes<B>>::uninit();
+        let mut h2 = MaybeUninit::<Codes<C>>::uninit();
+        // SAFETY: each buffer has room for its layer's outputs, 4-byte aligned (`Codes`); the
+        // blobs are aligned (checked above), so every `run` returns Some and writes all of its
+        // outputs: h1 and h2 are initialised before they are read.
+        unsafe {
+            run::<A, B, true>(l1, x, h1.as_mut_ptr().cast());
+            run::<B, C, true>(l2, h1.assume_init_ref(), h2.as_mut_ptr().cast());
+            run::<C, D, false>(l3, h2.assume_init_ref(), out.as_mut_ptr().cast());
+        }
+        true
     }
 
     /// [`accumulate_into`] returning the accumulators; `None` if the blob is not aligned.
