@@ -279,10 +279,12 @@ pub fn network<const A: usize, const B: usize, const C: usize, const D: usize>(
     ),
     x: &Codes<A>,
 ) -> [i32; D] {
-    let mut out = [0; D];
     #[cfg(all(policy_core_dsp, not(feature = "portable-kernel")))]
-    if dsp::network_into(layers, x, &mut out) {
-        return out;
+    {
+        let mut out = [0; D];
+        if dsp::network_into(layers, x, &mut out) {
+            return out;
+        }
     }
     let (l1, l2, l3) = layers;
     l3.accumulate_portable(&l2.forward_relu_portable(&l1.forward_relu_portable(x)))
