@@ -340,6 +340,44 @@ pub mod dsp {
 
     use super::{Codes, PackedLayer, WeightWidth};
 
+    /// Four int8 weight words of two rows (one `LDRD`: row 0's word, row 1's) against the
+    /// activation words `$xa` (`[x0 x1]`) and `$xb` (`[x2 x3]`): 9 instructions, 8 multiply-adds.
+    macro_rules! int8_group {
+        ($xa:literal, $xb:literal) => {
+            concat!(
+                "ldrd {w0}, {w1}, [{pw}], #8\n",
+                "sxtb16 {t}, {w0}\n",
+                "smlad {a0}, {t}, ", $xa, ", {a0}\n",
+                "sxtb16 {w0}, {w0}, ror #8\n",
+                "smlad {a0}, {w0}, ", $xb, ", {a0}\n",
+                "sxtb16 {t}, {w1}\n",
+                "smlad {a1}, {t}, ", $xa, ", {a1}\n",
+                "sxtb16 {w1}, {w1}, ror #8\n",
+                "smlad {a1}, {w1}, ", $xb, ", {a1}",
+            )
+        };
+    }
+
+    /// The end of a row pair, the post words in `$m0`, `$m1`: requantise both accumulators
+    /// (`SMMULR`, `USAT #12`), pack them into one word and store it (`relu`), or store both
+    /// accumulators.
+    macro_rules! pair_epilogue {
+        ($m0:literal, $m1:literal) => {
+            concat!(
+                ".if {relu}\n",
+                "smmulr {a0}, {a0}, ", $m0, "\n",
+                "smmulr {a1}, {a1}, ", $m1, "\n",
+                "usat {a0}, #12, {a0}\n",
+                "usat {a1}, #12, {a1}\n",
+                "pkhbt {a0}, {a0}, {a1}, lsl #16\n",
+                "str {a0}, [{out}], #4\n",
+                ".else\n",
+                "strd {a0}, {a1}, [{out}], #8\n",
+                ".endif",
+            )
+        };
+    }
+
     /// Runs the kernel over all `OUT / 2` row pairs of `layer`, writing to `out`: with `RELU`,
     /// `OUT` requantised i16 codes (hidden layers); without, the `OUT` raw i32 accumulators (the
     /// head). A const parameter, not an argument: the epilogue is chosen at assembly time
@@ -382,49 +420,16 @@ pub mod dsp {
                     // 8 inputs x 2 rows per repetition: 19 instructions, 16 multiply-adds.
                     ".rept {octets}",
                     "ldm {px}!, {{r0, r1, r2, r3}}",
-                    "ldrd {w0}, {w1}, [{pw}], #8",
-                    "sxtb16 {t}, {w0}",
-                    "smlad {a0}, {t}, r0, {a0}",
-                    "sxtb16 {w0}, {w0}, ror #8",
-                    "smlad {a0}, {w0}, r1, {a0}",
-                    "sxtb16 {t}, {w1}",
-                    "smlad {a1}, {t}, r0, {a1}",
-                    "sxtb16 {w1}, {w1}, ror #8",
-                    "smlad {a1}, {w1}, r1, {a1}",
-                    "ldrd {w0}, {w1}, [{pw}], #8",
-                    "sxtb16 {t}, {w0}",
-                    "smlad {a0}, {t}, r2, {a0}",
-                    "sxtb16 {w0}, {w0}, ror #8",
-                    "smlad {a0}, {w0}, r3, {a0}",
-                    "sxtb16 {t}, {w1}",
-                    "smlad {a1}, {t}, r2, {a1}",
-                    "sxtb16 {w1}, {w1}, ror #8",
-                    "smlad {a1}, {w1}, r3, {a1}",
+                    int8_group!("r0", "r1"),
+                    int8_group!("r2", "r3"),
                     ".endr",
                     // The last group of 4 inputs, if IN % 8 == 4.
                     ".rept {quads}",
                     "ldm {px}!, {{r0, r1}}",
-                    "ldrd {w0}, {w1}, [{pw}], #8",
-                    "sxtb16 {t}, {w0}",
-                    "smlad {a0}, {t}, r0, {a0}",
-                    "sxtb16 {w0}, {w0}, ror #8",
-                    "smlad {a0}, {w0}, r1, {a0}",
-                    "sxtb16 {t}, {w1}",
-                    "smlad {a1}, {t}, r0, {a1}",
-                    "sxtb16 {w1}, {w1}, ror #8",
-                    "smlad {a1}, {w1}, r1, {a1}",
+                    int8_group!("r0", "r1"),
                     ".endr",
                     "ldrd {w0}, {w1}, [{pw}], #8",
-                    ".if {relu}",
-                    "smmulr {a0}, {a0}, {w0}",
-                    "smmulr {a1}, {a1}, {w1}",
-                    "usat {a0}, #12, {a0}",
-                    "usat {a1}, #12, {a1}",
-                    "pkhbt {a0}, {a0}, {a1}, lsl #16",
-                    "str {a0}, [{out}], #4",
-                    ".else",
-                    "strd {a0}, {a1}, [{out}], #8",
-                    ".endif",
+                    pair_epilogue!("{w0}", "{w1}"),
                     "sub {px}, {px}, #{xbytes}",
                     "subs {n}, {n}, #1",
                     "bne 2b",
@@ -465,16 +470,7 @@ pub mod dsp {
                     "smlad {a1}, r3, {x1}, {a1}",
                     ".endr",
                     "ldrd r0, r1, [{pw}], #8",
-                    ".if {relu}",
-                    "smmulr {a0}, {a0}, r0",
-                    "smmulr {a1}, {a1}, r1",
-                    "usat {a0}, #12, {a0}",
-                    "usat {a1}, #12, {a1}",
-                    "pkhbt {a0}, {a0}, {a1}, lsl #16",
-                    "str {a0}, [{out}], #4",
-                    ".else",
-                    "strd {a0}, {a1}, [{out}], #8",
-                    ".endif",
+                    pair_epilogue!("r0", "r1"),
                     "subs {n}, {n}, #1",
                     "bne 2b",
                     groups = const IN / 4,

@@ -452,17 +452,20 @@ fn bad_widths_and_misaligned_layers_are_refused() {
         refit_crc(&mut bad);
         assert_eq!(Model::from_bytes(&bad).unwrap_err(), want);
     }
+    let misaligned = |mut bad: Vec<u8>| {
+        reframe(&mut bad);
+        assert_eq!(
+            Model::from_bytes(&bad).unwrap_err(),
+            ModelError::Misaligned {
+                layer: LayerId::Hidden1
+            }
+        );
+    };
     // One more padding byte moves the packed bytes off the 4-byte grid (or past 3 bytes).
     let mut bad = bytes.clone();
     bad[at + 3] += 1;
     bad.insert(at + 4, 0);
-    reframe(&mut bad);
-    assert_eq!(
-        Model::from_bytes(&bad).unwrap_err(),
-        ModelError::Misaligned {
-            layer: LayerId::Hidden1
-        }
-    );
+    misaligned(bad);
     // Nonzero padding.
     let pad = usize::from(bytes[at + 3]);
     let mut bad = bytes.clone();
@@ -475,13 +478,7 @@ fn bad_widths_and_misaligned_layers_are_refused() {
             bad.insert(at + 4, 0);
         }
     }
-    reframe(&mut bad);
-    assert_eq!(
-        Model::from_bytes(&bad).unwrap_err(),
-        ModelError::Misaligned {
-            layer: LayerId::Hidden1
-        }
-    );
+    misaligned(bad);
 }
 
 #[test]
