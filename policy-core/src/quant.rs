@@ -342,6 +342,7 @@ pub mod dsp {
 
     /// Four int8 weight words of two rows (one `LDRD`: row 0's word, row 1's) against the
     /// activation words `$xa` (`[x0 x1]`) and `$xb` (`[x2 x3]`): 9 instructions, 8 multiply-adds.
+    #[rustfmt::skip] // one instruction per line
     macro_rules! int8_group {
         ($xa:literal, $xb:literal) => {
             concat!(
@@ -361,6 +362,7 @@ pub mod dsp {
     /// The end of a row pair, the post words in `$m0`, `$m1`: requantise both accumulators
     /// (`SMMULR`, `USAT #12`), pack them into one word and store it (`relu`), or store both
     /// accumulators.
+    #[rustfmt::skip]
     macro_rules! pair_epilogue {
         ($m0:literal, $m1:literal) => {
             concat!(
