@@ -227,7 +227,7 @@ fn dispatch(cli: Cli, sub: Option<clap::ArgMatches>) -> anyhow::Result<()> {
             let s =
                 trainer_host::export::export(&args.run, &args.output, args.calibration_episodes)?;
             println!(
-                "export: {} ({} bytes, int8, {} calibration states) and {}",
+                "export: {} ({} bytes, policy-core format v2, {} calibration states) and {}",
                 s.model.display(),
                 s.model_bytes,
                 s.calibration_states,
