@@ -1,6 +1,6 @@
 //! The integer arithmetic of the on-robot network (model format version 2): int8 or 12-bit
 //! weights with one scale per output channel, 12-bit activations stored as i16, i32 accumulators,
-//! fixed-point requantisation. The layer kernel runs on `SMLAD` on the Cortex-M7 ([`dsp`]) and
+//! fixed-point requantisation. The layer kernel runs on `SMLAD` on the Cortex-M7 (`dsp`) and
 //! portably elsewhere; both give the same bits.
 //!
 //! # Number formats
@@ -175,7 +175,7 @@ impl<'a, const IN: usize, const OUT: usize> PackedLayer<'a, IN, OUT> {
     }
 
     /// `bias + W x` for every output, wrapping (it cannot overflow for a validated layer with
-    /// codes in range); the reference the [`dsp`] kernel is tested against.
+    /// codes in range); the reference the `dsp` kernel is tested against.
     pub fn accumulate_portable(&self, x: &Codes<IN>) -> [i32; OUT] {
         let mut out = [0i32; OUT];
         let stride = pair_stride(IN, self.width);
@@ -227,7 +227,7 @@ impl<'a, const IN: usize, const OUT: usize> PackedLayer<'a, IN, OUT> {
         }))
     }
 
-    /// `bias + W x` for every output (the head) into `out`: the [`dsp`] kernel where it runs,
+    /// `bias + W x` for every output (the head) into `out`: the `dsp` kernel where it runs,
     /// else the portable one. Same bits either way.
     pub fn accumulate_into(&self, x: &Codes<IN>, out: &mut [i32; OUT]) {
         #[cfg(all(policy_core_dsp, not(feature = "portable-kernel")))]
@@ -237,7 +237,7 @@ impl<'a, const IN: usize, const OUT: usize> PackedLayer<'a, IN, OUT> {
         *out = self.accumulate_portable(x);
     }
 
-    /// ReLU layer into `out`: requantised hidden codes, on the [`dsp`] kernel where it runs.
+    /// ReLU layer into `out`: requantised hidden codes, on the `dsp` kernel where it runs.
     /// Writing into the caller's buffer saves the M7 a copy of the codes per layer.
     pub fn forward_relu_into(&self, x: &Codes<IN>, out: &mut Codes<OUT>) {
         #[cfg(all(policy_core_dsp, not(feature = "portable-kernel")))]
@@ -269,7 +269,7 @@ impl<'a, const IN: usize, const OUT: usize> PackedLayer<'a, IN, OUT> {
     }
 }
 
-/// The three layers of a two-hidden-layer network (ReLU, ReLU, accumulate), on the [`dsp`]
+/// The three layers of a two-hidden-layer network (ReLU, ReLU, accumulate), on the `dsp`
 /// kernel where it runs, else the portable one: the accumulators of the last layer.
 pub fn network<const A: usize, const B: usize, const C: usize, const D: usize>(
     layers: (
@@ -329,8 +329,9 @@ pub fn quantise_input(x: f32, inv_scale: f32) -> i16 {
 /// more per row pair. (The int8 loop uses 13 registers, all that inline assembly gets in Thumb.)
 ///
 /// Both read the blob and the activations with `LDRD`/`LDM`, which need 4-byte alignment: the
-/// entry points return `None` for a blob that is not aligned in memory (the caller falls back
-/// to the portable kernel; [`PackedLayer::uses_dsp_kernel`] says which runs).
+/// entry points return `false` or `None` for a blob that is not aligned in memory (the callers
+/// in [`super`] fall back to the portable kernel; [`PackedLayer::uses_dsp_kernel`] says which
+/// runs).
 #[cfg(policy_core_dsp)]
 // The one place with `unsafe` in the crate: the kernel is inline assembly (`SMLAD`, `SXTB16`,
 // `SMMULR`, `USAT` have no stable intrinsics). Each block states what it reads and writes.
