@@ -126,82 +126,16 @@ where
 mod tests {
     use super::*;
     use crate::controller::ControllerConfig;
+    use crate::memcan::{BusFrame, MemoryCan};
     use policy_core::Model;
     use policy_core::can::{Goal, LidarSegment, Odometry, WheelCommandFrame};
-    use std::collections::VecDeque;
 
-    /// A classic CAN frame for the in-memory controller below.
-    #[derive(Clone, Debug, PartialEq)]
-    struct TestFrame {
-        id: Id,
-        data: Vec<u8>,
-        remote: bool,
-    }
+    /// The in-memory bus of these tests: room for a whole scan in, a turn's replies out.
+    type TestCan = MemoryCan<16, 8>;
 
-    impl embedded_can::Frame for TestFrame {
-        fn new(id: impl Into<Id>, data: &[u8]) -> Option<Self> {
-            (data.len() <= 8).then(|| Self {
-                id: id.into(),
-                data: data.to_vec(),
-                remote: false,
-            })
-        }
-        fn new_remote(id: impl Into<Id>, dlc: usize) -> Option<Self> {
-            (dlc <= 8).then(|| Self {
-                id: id.into(),
-                data: vec![0; dlc],
-                remote: true,
-            })
-        }
-        fn is_extended(&self) -> bool {
-            matches!(self.id, Id::Extended(_))
-        }
-        fn is_remote_frame(&self) -> bool {
-            self.remote
-        }
-        fn id(&self) -> Id {
-            self.id
-        }
-        fn dlc(&self) -> usize {
-            self.data.len()
-        }
-        fn data(&self) -> &[u8] {
-            if self.remote { &[] } else { &self.data }
-        }
-    }
-
-    #[derive(Debug)]
-    struct TestError;
-
-    impl embedded_can::Error for TestError {
-        fn kind(&self) -> embedded_can::ErrorKind {
-            embedded_can::ErrorKind::Other
-        }
-    }
-
-    /// An in-memory CAN controller: frames to receive, frames sent, a transmit queue that
-    /// refuses `busy` times before accepting.
-    #[derive(Default)]
-    struct MemoryCan {
-        rx: VecDeque<TestFrame>,
-        tx: Vec<TestFrame>,
-        busy: u32,
-    }
-
-    impl embedded_can::nb::Can for MemoryCan {
-        type Frame = TestFrame;
-        type Error = TestError;
-        fn transmit(&mut self, frame: &TestFrame) -> nb::Result<Option<TestFrame>, TestError> {
-            if self.busy > 0 {
-                self.busy -= 1;
-                return Err(nb::Error::WouldBlock);
-            }
-            self.tx.push(frame.clone());
-            Ok(None)
-        }
-        fn receive(&mut self) -> nb::Result<TestFrame, TestError> {
-            self.rx.pop_front().ok_or(nb::Error::WouldBlock)
-        }
+    /// Every frame sent so far, oldest first (emptying the transmit queue).
+    fn sent(can: &mut TestCan) -> Vec<BusFrame> {
+        core::iter::from_fn(|| can.tx.pop()).collect()
     }
 
     struct StepClock(u64);
@@ -213,10 +147,9 @@ mod tests {
         }
     }
 
-    fn push(can: &mut MemoryCan, frame: Frame) {
-        let id = embedded_can::StandardId::new(frame.id()).unwrap();
-        can.rx
-            .push_back(TestFrame::new(id, &frame.encode()).unwrap());
+    fn push(can: &mut TestCan, frame: Frame) {
+        let bus_frame = BusFrame::from_raw(frame.id().into(), false, false, &frame.encode());
+        can.rx.push(bus_frame.unwrap()).unwrap();
     }
 
     #[test]
@@ -227,7 +160,7 @@ mod tests {
             ControllerConfig::default(),
             0,
         );
-        let mut can = MemoryCan::default();
+        let mut can = TestCan::default();
         let mut clock = StepClock(0);
         push(&mut can, Frame::Goal(Goal::from_xy(1.0, 0.0, 0).unwrap()));
         push(
@@ -248,11 +181,12 @@ mod tests {
         assert_eq!(turns.len(), 10);
         assert_eq!(turns.iter().filter(|t| t.replied).count(), 1);
         assert!(turns[9].replied, "the answer follows the last segment");
-        let ids: Vec<Id> = can.tx.iter().map(|f| f.id).collect();
+        let tx = sent(&mut can);
+        let ids: Vec<Id> = tx.iter().map(|f| f.id()).collect();
         let std_id = |i| Id::Standard(embedded_can::StandardId::new(i).unwrap());
         assert_eq!(ids, [std_id(0x080), std_id(0x081), std_id(0x082)]);
         let Ok(Frame::WheelCommand(WheelCommandFrame { action, seq, .. })) =
-            Frame::decode(0x080, &can.tx[0].data)
+            Frame::decode(0x080, tx[0].data())
         else {
             panic!("not a wheel command");
         };
@@ -267,30 +201,28 @@ mod tests {
             ControllerConfig::default(),
             0,
         );
-        let mut can = MemoryCan {
+        let mut can = TestCan {
             busy: TRANSMIT_TRIES - 1,
-            ..MemoryCan::default()
+            ..TestCan::default()
         };
         // No scan: the first turn after the timeout sends a safety stop.
         let mut clock = StepClock(ctrl.deadline_us());
         let turn = spin_once(&mut can, &mut ctrl, &mut clock, &mut NoObserver).unwrap();
         assert!(turn.replied && !turn.received);
         assert_eq!(
-            (turn.transmit_dropped, can.tx.len()),
+            (turn.transmit_dropped, sent(&mut can).len()),
             (0, 3),
             "retried until accepted"
         );
         can.busy = 3 * TRANSMIT_TRIES;
         clock.0 += ctrl.period_us();
         let turn = spin_once(&mut can, &mut ctrl, &mut clock, &mut NoObserver).unwrap();
-        assert_eq!((turn.transmit_dropped, can.tx.len()), (3, 3));
+        assert_eq!((turn.transmit_dropped, sent(&mut can).len()), (3, 0));
         // Remote and extended frames are counted as malformed.
-        can.rx.push_back(
-            TestFrame::new_remote(embedded_can::StandardId::new(0x200).unwrap(), 8).unwrap(),
-        );
-        can.rx.push_back(
-            TestFrame::new(embedded_can::ExtendedId::new(0x200).unwrap(), &[0; 8]).unwrap(),
-        );
+        let remote = BusFrame::from_raw(0x200, false, true, &[0; 8]).unwrap();
+        let extended = BusFrame::from_raw(0x200, true, false, &[0; 8]).unwrap();
+        can.rx.push(remote).unwrap();
+        can.rx.push(extended).unwrap();
         spin_once(&mut can, &mut ctrl, &mut clock, &mut NoObserver).unwrap();
         spin_once(&mut can, &mut ctrl, &mut clock, &mut NoObserver).unwrap();
         assert_eq!(ctrl.counters().0.frames_malformed, 2);

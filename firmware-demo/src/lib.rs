@@ -10,6 +10,7 @@ pub mod controller;
 pub mod demo;
 #[cfg(feature = "std")]
 pub mod host;
+pub mod memcan;
 
 pub use assembler::{Scan, ScanAssembler};
 pub use bus::{BusObserver, Clock, spin_once};

@@ -7,7 +7,8 @@
 #![deny(missing_docs)]
 #![forbid(unsafe_code)]
 
-pub mod memcan;
+/// The in-memory bus, from firmware-demo (where its host tests use it too).
+pub use firmware_demo::memcan;
 pub mod replay;
 pub mod vectors;
 

@@ -1,6 +1,7 @@
-//! An in-memory CAN controller: the bus of the replay. [`MemoryCan`] implements
-//! `embedded_can::nb::Can` over two fixed-capacity frame queues, so `firmware_demo::spin_once`
-//! runs against it exactly as against SocketCAN or a bxCAN driver.
+//! An in-memory CAN controller, `no_std` and allocation-free: the bus of the Cortex-M7 replay
+//! (`firmware-demo/m7`) and of this crate's own tests. [`MemoryCan`] implements
+//! `embedded_can::nb::Can` over two fixed-capacity frame queues, so [`crate::spin_once`] runs
+//! against it exactly as against SocketCAN or a bxCAN driver.
 
 use embedded_can::{ExtendedId, Id, StandardId};
 
@@ -161,6 +162,9 @@ pub struct MemoryCan<const RX: usize, const TX: usize> {
     pub rx: FrameQueue<RX>,
     /// Frames the controller sent, oldest first.
     pub tx: FrameQueue<TX>,
+    /// Transmits to refuse with `WouldBlock` before the next one is taken (a busy mailbox, for
+    /// tests of the retry path); counts down.
+    pub busy: u32,
 }
 
 impl<const RX: usize, const TX: usize> embedded_can::nb::Can for MemoryCan<RX, TX> {
@@ -168,6 +172,10 @@ impl<const RX: usize, const TX: usize> embedded_can::nb::Can for MemoryCan<RX, T
     type Error = MemoryCanError;
 
     fn transmit(&mut self, frame: &BusFrame) -> nb::Result<Option<BusFrame>, MemoryCanError> {
+        if self.busy > 0 {
+            self.busy -= 1;
+            return Err(nb::Error::WouldBlock);
+        }
         self.tx
             .push(*frame)
             .map(|()| None)
