@@ -37,29 +37,21 @@ fn inference(c: &mut Criterion) {
         let model = Model::from_bytes(&bytes).unwrap();
         let n = norm();
         let mut i = 0;
+        // The state of the next of the 64 scans, as the robot assembles it every period.
+        let next_state = |i: &mut usize| {
+            *i = (*i + 1) % ranges.len();
+            assemble_state(
+                black_box(&ranges[*i]),
+                black_box(pose),
+                goal,
+                &LidarLimits::LDS01,
+            )
+        };
         group.bench_function(format!("f32/{kind:?}"), |b| {
-            b.iter(|| {
-                i = (i + 1) % ranges.len();
-                let s = assemble_state(
-                    black_box(&ranges[i]),
-                    black_box(pose),
-                    goal,
-                    &LidarLimits::LDS01,
-                );
-                net.infer(&n, &s).action
-            })
+            b.iter(|| net.infer(&n, &next_state(&mut i)).action)
         });
         group.bench_function(format!("int/{kind:?}"), |b| {
-            b.iter(|| {
-                i = (i + 1) % ranges.len();
-                let s = assemble_state(
-                    black_box(&ranges[i]),
-                    black_box(pose),
-                    goal,
-                    &LidarLimits::LDS01,
-                );
-                model.infer(&s).action
-            })
+            b.iter(|| model.infer(&next_state(&mut i)).action)
         });
     }
     group.bench_function("load/from_bytes", |b| {

@@ -90,6 +90,50 @@ pub const fn pair_stride(inputs: usize, width: WeightWidth) -> usize {
     16 + 2 * inputs * width.bytes() as usize
 }
 
+/// Writes an `outputs x inputs` layer in the packed layout (see the module documentation), in
+/// file order, through `emit`: `weight(o, i)`, `bias(o)` and `post(o)` give the values (codes
+/// are stored as `width` says, truncated to its bytes). A value they do not give (`None`) is left
+/// out, so incomplete data makes a blob of the wrong length, which [`PackedLayer::new`] refuses.
+/// The one packer: the model writer and the Cortex-M7 kernel check both use it.
+pub fn pack_layer(
+    (inputs, outputs): (usize, usize),
+    width: WeightWidth,
+    weight: impl Fn(usize, usize) -> Option<i32>,
+    bias: impl Fn(usize) -> Option<i32>,
+    post: impl Fn(usize) -> Option<[u8; 4]>,
+    mut emit: impl FnMut(&[u8]),
+) {
+    for p in 0..outputs.div_ceil(2) {
+        let rows = [2 * p, 2 * p + 1];
+        for b in rows.iter().filter_map(|&o| bias(o)) {
+            emit(&b.to_le_bytes());
+        }
+        for g in 0..inputs / 4 {
+            for o in rows.into_iter().filter(|&o| o < outputs) {
+                match width {
+                    WeightWidth::I8 => {
+                        for k in I8_ORDER {
+                            if let Some(q) = weight(o, 4 * g + k) {
+                                emit(&[q as i8 as u8]);
+                            }
+                        }
+                    }
+                    WeightWidth::I16 => {
+                        for k in 0..4 {
+                            if let Some(q) = weight(o, 4 * g + k) {
+                                emit(&(q as i16).to_le_bytes());
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        for w in rows.iter().filter_map(|&o| post(o)) {
+            emit(&w);
+        }
+    }
+}
+
 /// A vector of activation codes, 4-byte aligned so that the `SMLAD` kernel reads it in words.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(C, align(4))]
@@ -103,15 +147,16 @@ pub struct PackedLayer<'a, const IN: usize, const OUT: usize> {
     blob: &'a [u8],
 }
 
+/// Where an int8 row keeps the codes of a group of four inputs: byte `b` holds input
+/// `I8_ORDER[b]` (`[w0 w2 w1 w3]`, the order `SXTB16` unpacks into `[w0 w1]`, `[w2 w3]`). The
+/// permutation is its own inverse, so input `i` is also at byte `I8_ORDER[i]`.
+const I8_ORDER: [usize; 4] = [0, 2, 1, 3];
+
 /// The weight code of input `i` (mod 4) in a row's bytes of one group of four inputs.
 fn code_at(row: &[u8], width: WeightWidth, i: usize) -> i32 {
     let i = i % 4;
     match width {
-        // Stored [w0 w2 w1 w3].
-        WeightWidth::I8 => {
-            let at = [0, 2, 1, 3][i];
-            row.get(at).map_or(0, |&b| i32::from(b as i8))
-        }
+        WeightWidth::I8 => row.get(I8_ORDER[i]).map_or(0, |&b| i32::from(b as i8)),
         WeightWidth::I16 => row
             .get(2 * i..2 * i + 2)
             .map_or(0, |b| i32::from(i16::from_le_bytes([b[0], b[1]]))),
@@ -227,45 +272,34 @@ impl<'a, const IN: usize, const OUT: usize> PackedLayer<'a, IN, OUT> {
         }))
     }
 
-    /// `bias + W x` for every output (the head) into `out`: the `dsp` kernel where it runs,
-    /// else the portable one. Same bits either way.
-    pub fn accumulate_into(&self, x: &Codes<IN>, out: &mut [i32; OUT]) {
-        #[cfg(all(policy_core_dsp, not(feature = "portable-kernel")))]
-        if dsp::accumulate_into(self, x, out) {
-            return;
-        }
-        *out = self.accumulate_portable(x);
-    }
-
-    /// ReLU layer into `out`: requantised hidden codes, on the `dsp` kernel where it runs.
-    /// Writing into the caller's buffer saves the M7 a copy of the codes per layer.
-    pub fn forward_relu_into(&self, x: &Codes<IN>, out: &mut Codes<OUT>) {
-        #[cfg(all(policy_core_dsp, not(feature = "portable-kernel")))]
-        if dsp::forward_relu_into(self, x, out) {
-            return;
-        }
-        *out = self.forward_relu_portable(x);
-    }
-
-    /// [`Self::accumulate_into`], returning the accumulators.
+    /// `bias + W x` for every output (the head): the `dsp` kernel where it runs, else the
+    /// portable one. Same bits either way.
     pub fn accumulate(&self, x: &Codes<IN>) -> [i32; OUT] {
-        let mut out = [0; OUT];
-        self.accumulate_into(x, &mut out);
-        out
+        #[cfg(all(policy_core_dsp, not(feature = "portable-kernel")))]
+        if let Some(acc) = dsp::accumulate(self, x) {
+            return acc;
+        }
+        self.accumulate_portable(x)
     }
 
-    /// [`Self::forward_relu_into`], returning the codes.
+    /// ReLU layer: requantised hidden codes, on the `dsp` kernel where it runs.
     pub fn forward_relu(&self, x: &Codes<IN>) -> Codes<OUT> {
-        let mut out = Codes([0; OUT]);
-        self.forward_relu_into(x, &mut out);
-        out
+        #[cfg(all(policy_core_dsp, not(feature = "portable-kernel")))]
+        if let Some(h) = dsp::forward_relu(self, x) {
+            return h;
+        }
+        self.forward_relu_portable(x)
+    }
+
+    /// Whether the blob is 4-byte aligned in memory, as the `dsp` kernel's word loads need.
+    fn is_word_aligned(&self) -> bool {
+        (self.blob.as_ptr() as usize).is_multiple_of(4)
     }
 
     /// Whether [`Self::accumulate`] and [`Self::forward_relu`] run on the `SMLAD` kernel (an Arm
     /// DSP target, the blob 4-byte aligned in memory, feature `portable-kernel` off).
     pub fn uses_dsp_kernel(&self) -> bool {
-        cfg!(all(policy_core_dsp, not(feature = "portable-kernel")))
-            && (self.blob.as_ptr() as usize).is_multiple_of(4)
+        cfg!(all(policy_core_dsp, not(feature = "portable-kernel"))) && self.is_word_aligned()
     }
 }
 
@@ -329,7 +363,7 @@ pub fn quantise_input(x: f32, inv_scale: f32) -> i16 {
 /// more per row pair. (The int8 loop uses 13 registers, all that inline assembly gets in Thumb.)
 ///
 /// Both read the blob and the activations with `LDRD`/`LDM`, which need 4-byte alignment: the
-/// entry points return `false` or `None` for a blob that is not aligned in memory (the callers
+/// entry points return `None` or `false` for a blob that is not aligned in memory (the callers
 /// in [`super`] fall back to the portable kernel; [`PackedLayer::uses_dsp_kernel`] says which
 /// runs).
 #[cfg(policy_core_dsp)]
@@ -399,7 +433,7 @@ pub mod dsp {
         let blob = layer.blob();
         // `PackedLayer::new` checked the blob's length for this shape and width, IN % 4 == 0 and
         // an even OUT >= 0; only the alignment remains.
-        if !(blob.as_ptr() as usize).is_multiple_of(4) {
+        if !layer.is_word_aligned() {
             return None;
         }
         if OUT == 0 {
@@ -497,28 +531,6 @@ pub mod dsp {
         Some(())
     }
 
-    /// [`PackedLayer::accumulate_portable`] on `SMLAD`, into `out`; `false` (and `out` left as
-    /// it was) if the blob is not 4-byte aligned.
-    pub fn accumulate_into<const IN: usize, const OUT: usize>(
-        layer: &PackedLayer<'_, IN, OUT>,
-        x: &Codes<IN>,
-        out: &mut [i32; OUT],
-    ) -> bool {
-        // SAFETY: `out` has room for OUT i32, 4-byte aligned.
-        unsafe { run::<IN, OUT, false>(layer, x, out.as_mut_ptr().cast()) }.is_some()
-    }
-
-    /// [`PackedLayer::forward_relu_portable`] on `SMLAD`, into `out`; `false` (and `out` left as
-    /// it was) if the blob is not 4-byte aligned.
-    pub fn forward_relu_into<const IN: usize, const OUT: usize>(
-        layer: &PackedLayer<'_, IN, OUT>,
-        x: &Codes<IN>,
-        out: &mut Codes<OUT>,
-    ) -> bool {
-        // SAFETY: `out` has room for OUT i16, 4-byte aligned (`Codes`).
-        unsafe { run::<IN, OUT, true>(layer, x, out.0.as_mut_ptr().cast()) }.is_some()
-    }
-
     /// The three layers of a two-hidden-layer network, ReLU, ReLU, accumulate, into `out`; the
     /// hidden codes live in uninitialised buffers here, so nothing is zeroed or copied (about
     /// 200 instructions per inference on the M7). `false` (and `out` left as it was) if any
@@ -533,8 +545,7 @@ pub mod dsp {
         out: &mut [i32; D],
     ) -> bool {
         let (l1, l2, l3) = layers;
-        let aligned = |blob: &[u8]| (blob.as_ptr() as usize).is_multiple_of(4);
-        if !(aligned(l1.blob()) && aligned(l2.blob()) && aligned(l3.blob())) {
+        if !(l1.is_word_aligned() && l2.is_word_aligned() && l3.is_word_aligned()) {
             return false;
         }
         let mut h1 = MaybeUninit::<Codes<B>>::uninit();
@@ -550,22 +561,28 @@ pub mod dsp {
         true
     }
 
-    /// [`accumulate_into`] returning the accumulators; `None` if the blob is not aligned.
+    /// [`PackedLayer::accumulate_portable`] on `SMLAD`; `None` if the blob is not 4-byte
+    /// aligned.
     pub fn accumulate<const IN: usize, const OUT: usize>(
         layer: &PackedLayer<'_, IN, OUT>,
         x: &Codes<IN>,
     ) -> Option<[i32; OUT]> {
         let mut out = [0; OUT];
-        accumulate_into(layer, x, &mut out).then_some(out)
+        // SAFETY: `out` has room for OUT i32, 4-byte aligned.
+        unsafe { run::<IN, OUT, false>(layer, x, out.as_mut_ptr().cast()) }?;
+        Some(out)
     }
 
-    /// [`forward_relu_into`] returning the codes; `None` if the blob is not aligned.
+    /// [`PackedLayer::forward_relu_portable`] on `SMLAD`; `None` if the blob is not 4-byte
+    /// aligned.
     pub fn forward_relu<const IN: usize, const OUT: usize>(
         layer: &PackedLayer<'_, IN, OUT>,
         x: &Codes<IN>,
     ) -> Option<Codes<OUT>> {
         let mut out = Codes([0; OUT]);
-        forward_relu_into(layer, x, &mut out).then_some(out)
+        // SAFETY: `out` has room for OUT i16, 4-byte aligned (`Codes`).
+        unsafe { run::<IN, OUT, true>(layer, x, out.0.as_mut_ptr().cast()) }?;
+        Some(out)
     }
 }
 

@@ -60,7 +60,8 @@ use crate::model::{
 };
 use crate::net::{FloatHead, FloatNetwork, HeadKind, Normalisation};
 use crate::quant::{
-    BIAS_LIMIT, HIDDEN_CODE_MAX, INPUT_CODE_MAX, WeightWidth, quantise_input, requantise,
+    BIAS_LIMIT, HIDDEN_CODE_MAX, INPUT_CODE_MAX, WeightWidth, pack_layer, quantise_input,
+    requantise,
 };
 use crate::state::STATE_LEN;
 
@@ -94,48 +95,22 @@ pub struct QuantisedLayer {
 }
 
 impl QuantisedLayer {
-    /// The layer in the packed row-pair layout of [`crate::quant`], written from what the
-    /// struct holds as it is: missing values (a short `weights`, `bias` or `post`) are left out,
-    /// so a malformed layer gives a blob of the wrong length for the reader to refuse.
+    /// The layer in the packed row-pair layout of [`crate::quant`] ([`pack_layer`]), written
+    /// from what the struct holds as it is: missing values (a short `weights`, `bias` or `post`)
+    /// are left out, so a malformed layer gives a blob of the wrong length for the reader to
+    /// refuse.
     pub fn pack(&self) -> Vec<u8> {
         let mut blob = Vec::with_capacity(
             self.outputs.div_ceil(2) * crate::quant::pair_stride(self.inputs, self.width),
         );
-        let code = |o: usize, i: usize| self.weights.get(o * self.inputs + i).copied();
-        for p in 0..self.outputs.div_ceil(2) {
-            let rows = [2 * p, 2 * p + 1];
-            for o in rows {
-                blob.extend(
-                    self.bias
-                        .get(o)
-                        .map(|b| b.to_le_bytes())
-                        .into_iter()
-                        .flatten(),
-                );
-            }
-            for g in 0..self.inputs / 4 {
-                for o in rows.into_iter().filter(|&o| o < self.outputs) {
-                    match self.width {
-                        // [w0 w2 w1 w3], see crate::quant.
-                        WeightWidth::I8 => {
-                            for k in [0, 2, 1, 3] {
-                                blob.extend(code(o, 4 * g + k).map(|q| q as i8 as u8));
-                            }
-                        }
-                        WeightWidth::I16 => {
-                            for k in 0..4 {
-                                blob.extend(
-                                    code(o, 4 * g + k).into_iter().flat_map(i16::to_le_bytes),
-                                );
-                            }
-                        }
-                    }
-                }
-            }
-            for o in rows {
-                blob.extend(self.post.get(o).into_iter().flatten());
-            }
-        }
+        pack_layer(
+            (self.inputs, self.outputs),
+            self.width,
+            |o, i| self.weights.get(o * self.inputs + i).map(|&q| i32::from(q)),
+            |o| self.bias.get(o).copied(),
+            |o| self.post.get(o).copied(),
+            |bytes| blob.extend_from_slice(bytes),
+        );
         blob
     }
 }

@@ -102,8 +102,8 @@ def main():
         tree.set(i, 1.0)
     max_priority = 1.0
 
-    def update_tensor_only():
-        slots = torch.randint(0, fill, (batch,))
+    def td_errors(slots):
+        """Munchausen TD errors q(s, a) - y of the stored rows `slots` (SPEC section 6, Eq. 9)."""
         rows = data.index_select(0, slots)
         s, s2 = rows[:, :STATE], rows[:, STATE : 2 * STATE]
         a = rows[:, 2 * STATE : 2 * STATE + 1].long()
@@ -117,8 +117,10 @@ def main():
             bonus = m_alpha * tau_log_pi_s.gather(1, a).clamp(l0, 0.0)
             soft_v = (pi_next * (q_next - tau_log_pi_next)).sum(-1, keepdim=True)
             y = r + bonus + disc * soft_v
-        q_sa = online(s).gather(1, a)
-        delta = q_sa - y
+        return online(s).gather(1, a) - y
+
+    def update_tensor_only():
+        delta = td_errors(torch.randint(0, fill, (batch,)))
         loss = delta.square().mean()
         opt.zero_grad()
         loss.backward()
@@ -134,21 +136,7 @@ def main():
         weights = torch.tensor(
             [(fill * tree.sum[s + tree.leaves] / total) ** -beta / max_w for s in slots]
         ).view(batch, 1)
-        rows = data.index_select(0, torch.tensor(slots))
-        s, s2 = rows[:, :STATE], rows[:, STATE : 2 * STATE]
-        a = rows[:, 2 * STATE : 2 * STATE + 1].long()
-        r, disc = rows[:, 2 * STATE + 1 : 2 * STATE + 2], rows[:, 2 * STATE + 2 :]
-        with torch.no_grad():
-            q_both = target(torch.cat([s, s2]))
-            q_s, q_next = q_both[:batch], q_both[batch:]
-            tau_log_pi_s = tau * F.log_softmax(q_s / tau, -1)
-            tau_log_pi_next = tau * F.log_softmax(q_next / tau, -1)
-            pi_next = (tau_log_pi_next / tau).exp()
-            bonus = m_alpha * tau_log_pi_s.gather(1, a).clamp(l0, 0.0)
-            soft_v = (pi_next * (q_next - tau_log_pi_next)).sum(-1, keepdim=True)
-            y = r + bonus + disc * soft_v
-        q_sa = online(s).gather(1, a)
-        delta = q_sa - y
+        delta = td_errors(torch.tensor(slots))
         loss = (weights * delta.square()).mean()
         opt.zero_grad()
         loss.backward()

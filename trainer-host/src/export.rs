@@ -1,7 +1,7 @@
 //! Export: a run's trained network to `policy-core`'s int8 model file (the robot's format) and to
 //! float safetensors that PyTorch loads (`safetensors.torch.load_file`).
 //!
-//! The int8 activation scales are calibrated on states from the run's own scenario: the trained
+//! The integer activation scales are calibrated on states from the run's own scenario: the trained
 //! policy is rolled out (epsilon 0.1, so the states also cover a few off-policy turns) for a few
 //! seeded episodes and every raw state it sees is a calibration state.
 
@@ -113,7 +113,8 @@ pub fn calibration_states(
     states
 }
 
-/// Exports `run`'s latest checkpoint to `model` (int8) and its `.safetensors` sibling (f32).
+/// Exports `run`'s latest checkpoint to `model` (policy-core format) and its `.safetensors`
+/// sibling (f32).
 pub fn export(run: &Path, model: &Path, episodes: u32) -> Result<ExportSummary, TrainError> {
     let (config, net) = load_online(run)?;
     tch::set_num_threads(config.threads as i32);

@@ -174,7 +174,7 @@ fn check_states(
 /// random bytes and extreme values, blobs in a 4-byte-aligned buffer; a blob at every misaligned
 /// start must be refused (`None`).
 mod kernel_check {
-    use policy_core::quant::{Codes, PackedLayer, WeightWidth, dsp, pair_stride};
+    use policy_core::quant::{Codes, PackedLayer, WeightWidth, dsp, pack_layer};
 
     use super::Console;
 
@@ -273,8 +273,9 @@ mod kernel_check {
         }
     }
 
-    /// Writes an `out x inp` layer into `blob` in the packed row-pair layout (policy-core's
-    /// `quant` docs): `w(o, i)` codes, `bias(o)`, `post(o)`.
+    /// Writes an `out x inp` layer into `blob` with policy-core's packer (`quant::pack_layer`,
+    /// the one the model writer uses): `w(o, i)` codes, `bias(o)`, `post(o)`. Bytes past the
+    /// end of `blob` are dropped (the callers size it with `blob_len`).
     fn pack(
         blob: &mut [u8],
         width: WeightWidth,
@@ -283,33 +284,20 @@ mod kernel_check {
         bias: impl Fn(usize) -> i32,
         post: impl Fn(usize) -> i32,
     ) {
-        let stride = pair_stride(inp, width);
-        let group = 4 * usize::from(width.bytes());
-        for (p, pair) in blob.chunks_exact_mut(stride).take(out / 2).enumerate() {
-            for r in 0..2 {
-                let o = 2 * p + r;
-                pair[4 * r..4 * r + 4].copy_from_slice(&bias(o).to_le_bytes());
-                pair[stride - 8 + 4 * r..stride - 4 + 4 * r]
-                    .copy_from_slice(&post(o).to_le_bytes());
-                for g in 0..inp / 4 {
-                    let at = 8 + g * 2 * group + r * group;
-                    let row = &mut pair[at..at + group];
-                    match width {
-                        WeightWidth::I8 => {
-                            for (slot, k) in [0, 2, 1, 3].into_iter().enumerate() {
-                                row[slot] = w(o, 4 * g + k) as i8 as u8;
-                            }
-                        }
-                        WeightWidth::I16 => {
-                            for k in 0..4 {
-                                row[2 * k..2 * k + 2]
-                                    .copy_from_slice(&(w(o, 4 * g + k) as i16).to_le_bytes());
-                            }
-                        }
-                    }
+        let mut at = 0;
+        pack_layer(
+            (inp, out),
+            width,
+            |o, i| Some(w(o, i)),
+            |o| Some(bias(o)),
+            |o| Some(post(o).to_le_bytes()),
+            |bytes| {
+                if let Some(dst) = blob.get_mut(at..at + bytes.len()) {
+                    dst.copy_from_slice(bytes);
                 }
-            }
-        }
+                at += bytes.len();
+            },
+        );
     }
 
     /// Both kernels against the portable reference on the blob at `buf[..len]`: one case.
