@@ -135,7 +135,7 @@ mod tests {
 
     /// Every frame sent so far, oldest first (emptying the transmit queue).
     fn sent(can: &mut TestCan) -> Vec<BusFrame> {
-        core::iter::from_fn(|| can.tx.pop()).collect()
+        core::iter::from_fn(|| can.tx.pop_front()).collect()
     }
 
     struct StepClock(u64);
@@ -149,7 +149,7 @@ mod tests {
 
     fn push(can: &mut TestCan, frame: Frame) {
         let bus_frame = BusFrame::from_raw(frame.id().into(), false, false, &frame.encode());
-        can.rx.push(bus_frame.unwrap()).unwrap();
+        can.rx.push_back(bus_frame.unwrap()).unwrap();
     }
 
     #[test]
@@ -221,8 +221,8 @@ mod tests {
         // Remote and extended frames are counted as malformed.
         let remote = BusFrame::from_raw(0x200, false, true, &[0; 8]).unwrap();
         let extended = BusFrame::from_raw(0x200, true, false, &[0; 8]).unwrap();
-        can.rx.push(remote).unwrap();
-        can.rx.push(extended).unwrap();
+        can.rx.push_back(remote).unwrap();
+        can.rx.push_back(extended).unwrap();
         spin_once(&mut can, &mut ctrl, &mut clock, &mut NoObserver).unwrap();
         spin_once(&mut can, &mut ctrl, &mut clock, &mut NoObserver).unwrap();
         assert_eq!(ctrl.counters().0.frames_malformed, 2);

@@ -89,60 +89,9 @@ impl embedded_can::Frame for BusFrame {
     }
 }
 
-/// A fixed-capacity FIFO of frames.
-#[derive(Clone, Debug)]
-pub struct FrameQueue<const N: usize> {
-    frames: [Option<BusFrame>; N],
-    head: usize,
-    len: usize,
-}
-
-impl<const N: usize> Default for FrameQueue<N> {
-    fn default() -> Self {
-        Self {
-            frames: [None; N],
-            head: 0,
-            len: 0,
-        }
-    }
-}
-
-impl<const N: usize> FrameQueue<N> {
-    /// Appends a frame; gives it back when the queue is full.
-    pub fn push(&mut self, frame: BusFrame) -> Result<(), BusFrame> {
-        if self.len == N {
-            return Err(frame);
-        }
-        let slot = (self.head + self.len) % N;
-        match self.frames.get_mut(slot) {
-            Some(s) => *s = Some(frame),
-            None => return Err(frame),
-        }
-        self.len += 1;
-        Ok(())
-    }
-
-    /// Takes the oldest frame.
-    pub fn pop(&mut self) -> Option<BusFrame> {
-        if self.len == 0 {
-            return None;
-        }
-        let frame = self.frames.get_mut(self.head)?.take();
-        self.head = (self.head + 1) % N;
-        self.len -= 1;
-        frame
-    }
-
-    /// Number of queued frames.
-    pub fn len(&self) -> usize {
-        self.len
-    }
-
-    /// Whether no frame is queued.
-    pub fn is_empty(&self) -> bool {
-        self.len == 0
-    }
-}
+/// A fixed-capacity FIFO of frames: heapless's ring buffer (`push_back` gives the frame back
+/// when full, `pop_front` takes the oldest).
+pub type FrameQueue<const N: usize> = heapless::Deque<BusFrame, N>;
 
 /// The error type of [`MemoryCan`]: it has no value (a full transmit queue is `WouldBlock`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -177,12 +126,12 @@ impl<const RX: usize, const TX: usize> embedded_can::nb::Can for MemoryCan<RX, T
             return Err(nb::Error::WouldBlock);
         }
         self.tx
-            .push(*frame)
+            .push_back(*frame)
             .map(|()| None)
             .map_err(|_| nb::Error::WouldBlock)
     }
 
     fn receive(&mut self) -> nb::Result<BusFrame, MemoryCanError> {
-        self.rx.pop().ok_or(nb::Error::WouldBlock)
+        self.rx.pop_front().ok_or(nb::Error::WouldBlock)
     }
 }

@@ -1,5 +1,7 @@
 //! ns per full inference on the host: state assembly from 24 raw ranges, pose and goal, the
-//! network, argmax; f32 reference and integer model. Figures go into docs/PERFORMANCE.md.
+//! network, argmax; f32 reference and integer model (on the dispatched kernel: AVX2 where the CPU
+//! has it; `--features portable-kernel` for the portable one). Then the integer network alone on
+//! both kernels, and loading a model file. Figures go into docs/PERFORMANCE.md.
 //!
 //! `cargo bench -p policy-core --bench inference -- --warm-up-time 1 --measurement-time 3`
 
@@ -11,6 +13,7 @@ use std::hint::black_box;
 use common::{Rng, norm, random_states, trained_looking};
 use criterion::{Criterion, criterion_group, criterion_main};
 use policy_core::net::HeadKind;
+use policy_core::quant::{Codes, network, quantise_input};
 use policy_core::writer::{ModelMeta, write_model};
 use policy_core::{ActionTable, LidarLimits, Model, N_RAYS, Pose, assemble_state};
 
@@ -54,6 +57,26 @@ fn inference(c: &mut Criterion) {
             b.iter(|| model.infer(&next_state(&mut i)).action)
         });
     }
+    // The three layers alone on one input, both kernels in the same run: the dispatched one
+    // (`Model::kernel`: AVX2 on an x86_64 CPU that has it) and the portable reference.
+    let net = trained_looking(&mut Rng::new(2), HeadKind::Dueling);
+    let bytes = write_model(&net, &norm(), &random_states(3, 1000), &meta).unwrap();
+    let model = Model::from_bytes(&bytes).unwrap();
+    let x = norm().apply(&random_states(4, 1)[0]);
+    let codes = Codes(core::array::from_fn(|i| {
+        quantise_input(x[i], 1.0 / model.input_scale())
+    }));
+    let layers = (model.hidden1(), model.hidden2(), model.head());
+    group.bench_function(format!("network/{:?}", model.kernel()), |b| {
+        b.iter(|| network(black_box(layers), black_box(&codes)))
+    });
+    group.bench_function("network/Portable-reference", |b| {
+        b.iter(|| {
+            let (l1, l2, l3) = black_box(layers);
+            let h1 = l1.forward_relu_portable(black_box(&codes));
+            l3.accumulate_portable(&l2.forward_relu_portable(&h1))
+        })
+    });
     group.bench_function("load/from_bytes", |b| {
         let net = trained_looking(&mut Rng::new(2), HeadKind::Dueling);
         let bytes = write_model(&net, &norm(), &random_states(3, 1000), &meta).unwrap();

@@ -1,8 +1,11 @@
 #![doc = include_str!("../README.md")]
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![deny(missing_docs)]
-// One `#[allow(unsafe_code)]`: the SMLAD kernel's inline assembly (`quant::dsp`), Arm DSP
-// targets only. Everything else stays safe.
+// `unsafe` is denied everywhere but in the two kernel modules, one per architecture, each with
+// its own `allow(unsafe_code)` and the reason: the SMLAD kernel's inline assembly (`quant::dsp`,
+// Arm DSP targets only) and the AVX2 kernel's intrinsics (`quant::avx2`, x86_64 only: loads and
+// stores through pointers, and calls into `#[target_feature]` code after the CPU check). Not
+// `forbid`, which no module could lift. Everything else stays safe.
 #![deny(unsafe_code)]
 
 pub mod action;
@@ -10,6 +13,7 @@ pub mod can;
 pub mod model;
 pub mod net;
 pub mod quant;
+pub mod splitmix;
 pub mod state;
 #[cfg(feature = "writer")]
 pub mod writer;

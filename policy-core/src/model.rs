@@ -32,7 +32,7 @@ use core::fmt;
 use crate::action::{ActionTable, N_ACTIONS};
 use crate::net::{HIDDEN1, HIDDEN2, HeadKind, Inference, Normalisation, dueling_q};
 use crate::quant::{
-    BIAS_LIMIT, Codes, PackedLayer, SCALE_MAX, WeightWidth, network, quantise_input,
+    BIAS_LIMIT, Codes, Kernel, PackedLayer, SCALE_MAX, WeightWidth, network, quantise_input,
 };
 use crate::state::STATE_LEN;
 
@@ -225,30 +225,17 @@ impl fmt::Display for ModelError {
 
 impl core::error::Error for ModelError {}
 
+/// The file's checksum: CRC-32/ISO-HDLC, with the `crc` crate's byte-at-a-time implementation
+/// (`Table<1>`: one 256-entry table, 1 KiB of flash, built at compile time). The alternatives:
+/// `NoTable` (a bit loop, about 8 times the work per byte, to save that 1 KiB) and slice-by-16
+/// (`Table<16>`, 16 KiB of tables: as much flash as the model itself, for a check that runs once,
+/// when a model is loaded).
+const CRC: crc::Crc<u32, crc::Table<1>> =
+    crc::Crc::<u32, crc::Table<1>>::new(&crc::CRC_32_ISO_HDLC);
+
 /// CRC-32 (IEEE 802.3, reflected, polynomial 0xEDB88320, as zlib's `crc32`) of `bytes`.
 pub fn crc32(bytes: &[u8]) -> u32 {
-    const TABLE: [u32; 256] = {
-        let mut table = [0u32; 256];
-        let mut i = 0;
-        while i < 256 {
-            let mut c = i as u32;
-            let mut k = 0;
-            while k < 8 {
-                c = if c & 1 != 0 {
-                    0xEDB8_8320 ^ (c >> 1)
-                } else {
-                    c >> 1
-                };
-                k += 1;
-            }
-            table[i] = c;
-            i += 1;
-        }
-        table
-    };
-    !bytes.iter().fold(!0u32, |c, &b| {
-        TABLE[((c ^ u32::from(b)) & 0xFF) as usize] ^ (c >> 8)
-    })
+    CRC.checksum(bytes)
 }
 
 /// Serialises a borrowed byte slice as a postcard byte string (varint length, bytes).
@@ -492,6 +479,21 @@ impl<'a> Model<'a> {
         self.hidden1.uses_dsp_kernel()
             && self.hidden2.uses_dsp_kernel()
             && self.head.uses_dsp_kernel()
+    }
+
+    /// The kernel [`Self::infer`] runs the network on ([`crate::quant::network`]): `SMLAD` if
+    /// every layer can run on it, else AVX2 on an x86_64 CPU that has it, else the portable one.
+    /// The results are the same bits on each.
+    pub fn kernel(&self) -> Kernel {
+        if self.uses_dsp_kernel() {
+            Kernel::Smlad
+        } else {
+            match self.head.kernel() {
+                // Some layer is misaligned: `network` runs all three on the portable kernel.
+                Kernel::Smlad => Kernel::Portable,
+                other => other,
+            }
+        }
     }
 
     /// The first hidden layer, as stored.

@@ -1,7 +1,8 @@
 //! The integer arithmetic of the on-robot network (model format version 2): int8 or 12-bit
 //! weights with one scale per output channel, 12-bit activations stored as i16, i32 accumulators,
-//! fixed-point requantisation. The layer kernel runs on `SMLAD` on the Cortex-M7 (`dsp`) and
-//! portably elsewhere; both give the same bits.
+//! fixed-point requantisation. The layer kernel runs on `SMLAD` on the Cortex-M7 (`dsp`), on AVX2
+//! on x86_64 CPUs that have it (`avx2`) and portably elsewhere; all give the same bits
+//! ([`Kernel`], [`PackedLayer::kernel`] say which runs).
 //!
 //! # Number formats
 //! - Network input (the normalised state): `x = s_in * q`, `q` in `[-4096, 4095]`
@@ -220,7 +221,7 @@ impl<'a, const IN: usize, const OUT: usize> PackedLayer<'a, IN, OUT> {
     }
 
     /// `bias + W x` for every output, wrapping (it cannot overflow for a validated layer with
-    /// codes in range); the reference the `dsp` kernel is tested against.
+    /// codes in range); the reference the `dsp` and `avx2` kernels are tested against.
     pub fn accumulate_portable(&self, x: &Codes<IN>) -> [i32; OUT] {
         let mut out = [0i32; OUT];
         let stride = pair_stride(IN, self.width);
@@ -272,20 +273,27 @@ impl<'a, const IN: usize, const OUT: usize> PackedLayer<'a, IN, OUT> {
         }))
     }
 
-    /// `bias + W x` for every output (the head): the `dsp` kernel where it runs, else the
-    /// portable one. Same bits either way.
+    /// `bias + W x` for every output (the head): on [`Self::kernel`]. Same bits on every kernel.
     pub fn accumulate(&self, x: &Codes<IN>) -> [i32; OUT] {
         #[cfg(all(policy_core_dsp, not(feature = "portable-kernel")))]
         if let Some(acc) = dsp::accumulate(self, x) {
             return acc;
         }
+        #[cfg(all(target_arch = "x86_64", not(feature = "portable-kernel")))]
+        if let Some(acc) = avx2::accumulate(self, x) {
+            return acc;
+        }
         self.accumulate_portable(x)
     }
 
-    /// ReLU layer: requantised hidden codes, on the `dsp` kernel where it runs.
+    /// ReLU layer: requantised hidden codes, on [`Self::kernel`].
     pub fn forward_relu(&self, x: &Codes<IN>) -> Codes<OUT> {
         #[cfg(all(policy_core_dsp, not(feature = "portable-kernel")))]
         if let Some(h) = dsp::forward_relu(self, x) {
+            return h;
+        }
+        #[cfg(all(target_arch = "x86_64", not(feature = "portable-kernel")))]
+        if let Some(h) = avx2::forward_relu(self, x) {
             return h;
         }
         self.forward_relu_portable(x)
@@ -301,10 +309,48 @@ impl<'a, const IN: usize, const OUT: usize> PackedLayer<'a, IN, OUT> {
     pub fn uses_dsp_kernel(&self) -> bool {
         cfg!(all(policy_core_dsp, not(feature = "portable-kernel"))) && self.is_word_aligned()
     }
+
+    /// The kernel [`Self::accumulate`] and [`Self::forward_relu`] run on here: `SMLAD` as
+    /// [`Self::uses_dsp_kernel`] says, else AVX2 on an x86_64 CPU that has it (any alignment),
+    /// else the portable one; always portable with feature `portable-kernel`.
+    pub fn kernel(&self) -> Kernel {
+        if self.uses_dsp_kernel() {
+            Kernel::Smlad
+        } else if avx2_runs() {
+            Kernel::Avx2
+        } else {
+            Kernel::Portable
+        }
+    }
+}
+
+/// Which implementation of the packed-layer kernel runs. They compute the same bits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum Kernel {
+    /// [`PackedLayer::accumulate_portable`] and [`PackedLayer::forward_relu_portable`].
+    Portable,
+    /// The Arm DSP extension's `SMLAD` (`quant::dsp`, ARMv7E-M).
+    Smlad,
+    /// x86_64 AVX2 (`avx2`).
+    Avx2,
+}
+
+/// Whether the dispatchers take the `avx2` kernel on this CPU.
+fn avx2_runs() -> bool {
+    #[cfg(all(target_arch = "x86_64", not(feature = "portable-kernel")))]
+    {
+        avx2::available()
+    }
+    #[cfg(not(all(target_arch = "x86_64", not(feature = "portable-kernel"))))]
+    {
+        false
+    }
 }
 
 /// The three layers of a two-hidden-layer network (ReLU, ReLU, accumulate), on the `dsp`
-/// kernel where it runs, else the portable one: the accumulators of the last layer.
+/// kernel where every layer can run on it, else on AVX2 where the CPU has it, else on the
+/// portable one: the accumulators of the last layer.
 pub fn network<const A: usize, const B: usize, const C: usize, const D: usize>(
     layers: (
         &PackedLayer<'_, A, B>,
@@ -319,6 +365,10 @@ pub fn network<const A: usize, const B: usize, const C: usize, const D: usize>(
         if dsp::network_into(layers, x, &mut out) {
             return out;
         }
+    }
+    #[cfg(all(target_arch = "x86_64", not(feature = "portable-kernel")))]
+    if let Some(out) = avx2::network(layers, x) {
+        return out;
     }
     let (l1, l2, l3) = layers;
     l3.accumulate_portable(&l2.forward_relu_portable(&l1.forward_relu_portable(x)))
@@ -585,6 +635,9 @@ pub mod dsp {
         Some(out)
     }
 }
+
+#[cfg(target_arch = "x86_64")]
+pub mod avx2;
 
 #[cfg(test)]
 mod tests {

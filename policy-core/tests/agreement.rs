@@ -1,6 +1,7 @@
-//! The int8 network picks the f32 network's action on at least 99% of states (issue 2), for
-//! freshly initialised and for trained-looking weights, on random states and on a scripted
-//! rollout. Run with `--nocapture` to see the measured agreement.
+//! The int8 network picks the f32 network's action on at least 99% of states (issue 2), and on
+//! every state where the f32 network has a clear preference (issue 11), for freshly initialised
+//! and for trained-looking weights, on random states and on a scripted rollout. Run with
+//! `--nocapture` to see the measured agreement.
 
 mod common;
 
@@ -22,21 +23,50 @@ fn calibration() -> Vec<[f32; STATE_LEN]> {
     states
 }
 
-/// Share of `states` on which both networks choose the same action, and the f32 network's
-/// action histogram.
-fn agreement(
-    net: &FloatNetwork,
-    model: &Model<'_>,
-    states: &[[f32; STATE_LEN]],
-) -> (f64, [usize; N_ACTIONS]) {
-    let mut same = 0;
-    let mut hist = [0; N_ACTIONS];
+/// A preference is clear when the f32 network's best Q value beats the second by at least this
+/// share of its magnitude (at least 1): the criterion of trainer-host's agreement test.
+const CLEAR_GAP: f32 = 0.01;
+
+/// How the integer model's actions compare with the f32 network's on a set of states.
+struct Agreement {
+    /// States, and those on which both choose the same action.
+    total: usize,
+    same: usize,
+    /// States with a clear preference ([`CLEAR_GAP`]), and those of them on which both agree.
+    clear: usize,
+    clear_same: usize,
+    /// The widest relative top-2 gap of a state on which they differ (0 if none).
+    widest_flipped_gap: f32,
+    /// The f32 network's action histogram.
+    hist: [usize; N_ACTIONS],
+}
+
+fn agreement(net: &FloatNetwork, model: &Model<'_>, states: &[[f32; STATE_LEN]]) -> Agreement {
+    let mut a = Agreement {
+        total: states.len(),
+        same: 0,
+        clear: 0,
+        clear_same: 0,
+        widest_flipped_gap: 0.0,
+        hist: [0; N_ACTIONS],
+    };
     for s in states {
-        let reference = net.infer(&norm(), s).action;
-        hist[reference] += 1;
-        same += usize::from(model.infer(s).action == reference);
+        let reference = net.infer(&norm(), s);
+        let same = model.infer(s).action == reference.action;
+        let mut sorted = reference.q;
+        sorted.sort_by(|a, b| b.total_cmp(a));
+        let gap = (sorted[0] - sorted[1]) / sorted[0].abs().max(1.0);
+        a.hist[reference.action] += 1;
+        a.same += usize::from(same);
+        if gap >= CLEAR_GAP {
+            a.clear += 1;
+            a.clear_same += usize::from(same);
+        }
+        if !same {
+            a.widest_flipped_gap = a.widest_flipped_gap.max(gap);
+        }
     }
-    (same as f64 / states.len() as f64, hist)
+    a
 }
 
 fn check(name: &str, net: &FloatNetwork, trained: bool) {
@@ -46,22 +76,30 @@ fn check(name: &str, net: &FloatNetwork, trained: bool) {
         ("10000 random states", random_states(7, 10_000)),
         ("5000 rollout states", rollout(8, 5000)),
     ] {
-        let (share, hist) = agreement(net, &model, &states);
-        println!(
-            "agreement {name}, {set}: {:.2}% (f32 actions {hist:?})",
-            100.0 * share
+        let a = agreement(net, &model, &states);
+        let msg = format!(
+            "{name}, {set}: {:.2}% agree (f32 actions {:?}); clear-preference states (top-2 gap \
+             >= {CLEAR_GAP} of |Q|): {}/{} agree; widest gap of a flipped state {:.4}",
+            100.0 * a.same as f64 / a.total as f64,
+            a.hist,
+            a.clear_same,
+            a.clear,
+            a.widest_flipped_gap,
         );
+        println!("agreement {msg}");
+        assert!(a.same as f64 >= 0.99 * a.total as f64, "{msg}");
+        // Quantisation flips near-ties only (measured: every flipped state has a top-2 gap under
+        // 0.8% of |Q|, 59-99% of the states are clear): a clear preference is always kept.
         assert!(
-            share >= 0.99,
-            "{name} on {set}: int8 agrees on {:.2}% of states",
-            100.0 * share
+            2 * a.clear >= a.total,
+            "too few clear-preference states: {msg}"
         );
+        assert_eq!(a.clear_same, a.clear, "{msg}");
         if trained {
             // Non-degenerate: every action is the best one somewhere, none dominates.
-            let n = states.len();
             assert!(
-                hist.iter().all(|&c| c * 50 >= n),
-                "{name} on {set}: degenerate policy {hist:?}"
+                a.hist.iter().all(|&c| c * 50 >= a.total),
+                "degenerate policy: {msg}"
             );
         }
     }

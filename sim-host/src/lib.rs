@@ -7,8 +7,12 @@ pub mod env;
 pub mod goals;
 pub mod render;
 pub mod reward;
+#[cfg(feature = "bus")]
 pub mod robot;
+pub mod robot_frames;
+pub mod rollout;
 pub mod scenario;
+pub mod trajectory;
 pub mod vec_env;
 pub mod world;
 

@@ -86,7 +86,7 @@ fn render(a: RenderArgs) -> anyhow::Result<ExitCode> {
     let scenario = load_scenario(&a.scenario)?;
     let trajectory = match &a.trajectory {
         Some(p) => Some(
-            sim_host::render::read_trajectory(p)
+            sim_host::trajectory::read_trajectory(p)
                 .with_context(|| format!("reading {}", p.display()))?,
         ),
         None => None,

@@ -2,7 +2,6 @@
 //! LIDAR rays from the start pose, and optionally robot paths read from a trajectory CSV
 //! (format: the crate README, section "Trajectory CSV").
 
-use std::collections::BTreeMap;
 use std::path::Path;
 
 use plotters::coord::Shift;
@@ -10,26 +9,16 @@ use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use policy_core::state::{N_RAYS, Pose};
 
-use crate::env::{EnvParams, Observation, Step};
+use crate::env::EnvParams;
 use crate::goals::admissible_grid;
 use crate::scenario::{GoalRule, Motion, Scenario, wall_corners};
+use crate::trajectory::Trajectory;
 use crate::world::World;
 
-/// Why a picture or a trajectory could not be made.
+/// Why a picture could not be made.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum RenderError {
-    /// The trajectory file could not be read.
-    #[error("cannot read trajectory: {0}")]
-    TrajectoryIo(#[from] std::io::Error),
-    /// The trajectory CSV is malformed.
-    #[error("trajectory CSV line {line}: {message}")]
-    TrajectoryFormat {
-        /// 1-based line.
-        line: usize,
-        /// What is wrong.
-        message: String,
-    },
     /// plotters failed (font, encoder, file).
     #[error("drawing failed: {0}")]
     Draw(String),
@@ -37,127 +26,6 @@ pub enum RenderError {
 
 fn draw_err<E: std::fmt::Display>(e: E) -> RenderError {
     RenderError::Draw(e.to_string())
-}
-
-/// One row of a trajectory CSV.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct TrajectoryPoint {
-    /// Step index within the episode.
-    pub step: u64,
-    /// Robot x (m).
-    pub x: f32,
-    /// Robot y (m).
-    pub y: f32,
-    /// Robot yaw (rad).
-    pub yaw: f32,
-    /// The goal at that step (m), when the file has `goal_x`, `goal_y`.
-    pub goal: Option<(f32, f32)>,
-}
-
-/// A trajectory CSV: the points of each episode, in file order, keyed by episode number.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Trajectory {
-    /// Episode number -> its points.
-    pub episodes: BTreeMap<u64, Vec<TrajectoryPoint>>,
-}
-
-/// Parses trajectory CSV text (header row with at least `episode,step,x,y,yaw`; optional
-/// `goal_x,goal_y`; other columns ignored; no quoting).
-pub fn parse_trajectory(text: &str) -> Result<Trajectory, RenderError> {
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty());
-    let Some((_, header)) = lines.next() else {
-        return Err(RenderError::TrajectoryFormat {
-            line: 1,
-            message: "empty file: expected a header with episode,step,x,y,yaw".into(),
-        });
-    };
-    let names: Vec<&str> = header.split(',').map(str::trim).collect();
-    let col = |n: &str| names.iter().position(|c| *c == n);
-    let mut need = [0usize; 5];
-    for (slot, n) in need.iter_mut().zip(["episode", "step", "x", "y", "yaw"]) {
-        *slot = col(n).ok_or_else(|| RenderError::TrajectoryFormat {
-            line: 1,
-            message: format!("header has no `{n}` column (need episode,step,x,y,yaw)"),
-        })?;
-    }
-    let goal_cols = col("goal_x").zip(col("goal_y"));
-    let mut traj = Trajectory::default();
-    for (i, line) in lines {
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        let get = |c: usize| -> Result<f64, RenderError> {
-            let s = fields.get(c).ok_or_else(|| RenderError::TrajectoryFormat {
-                line: i + 1,
-                message: format!("{} fields, header has {}", fields.len(), names.len()),
-            })?;
-            s.parse::<f64>().map_err(|_| RenderError::TrajectoryFormat {
-                line: i + 1,
-                message: format!("column `{}`: `{s}` is not a number", names[c]),
-            })
-        };
-        let episode = get(need[0])?;
-        let step = get(need[1])?;
-        if episode < 0.0 || episode.fract() != 0.0 || step < 0.0 || step.fract() != 0.0 {
-            return Err(RenderError::TrajectoryFormat {
-                line: i + 1,
-                message: "episode and step must be non-negative integers".into(),
-            });
-        }
-        let goal = match goal_cols {
-            Some((gx, gy)) => Some((get(gx)? as f32, get(gy)? as f32)),
-            None => None,
-        };
-        traj.episodes
-            .entry(episode as u64)
-            .or_default()
-            .push(TrajectoryPoint {
-                step: step as u64,
-                x: get(need[2])? as f32,
-                y: get(need[3])? as f32,
-                yaw: get(need[4])? as f32,
-                goal,
-            });
-    }
-    Ok(traj)
-}
-
-/// Header of the trajectory CSV written by [`trajectory_start_row`] and [`trajectory_row`].
-pub const TRAJECTORY_HEADER: &str =
-    "episode,step,x,y,yaw,goal_x,goal_y,reward,terminated,truncated,goal_reached";
-
-/// The row (no newline) of an episode's reset observation: step 0, reward 0.
-pub fn trajectory_start_row(episode: u64, obs: &Observation) -> String {
-    let p = obs.pose;
-    format!(
-        "{episode},0,{},{},{},{},{},0,0,0,0",
-        p.x, p.y, p.yaw, obs.goal.0, obs.goal.1
-    )
-}
-
-/// The row (no newline) of one step of an episode; `step` column = `step.info.step` (1 after the
-/// first step). Booleans are written 0/1.
-pub fn trajectory_row(episode: u64, step: &Step) -> String {
-    let (p, g) = (step.obs.pose, step.obs.goal);
-    format!(
-        "{episode},{},{},{},{},{},{},{},{},{},{}",
-        step.info.step,
-        p.x,
-        p.y,
-        p.yaw,
-        g.0,
-        g.1,
-        step.reward,
-        u8::from(step.terminated),
-        u8::from(step.truncated),
-        u8::from(step.info.goal_reached)
-    )
-}
-
-/// Reads a trajectory CSV file.
-pub fn read_trajectory(path: &Path) -> Result<Trajectory, RenderError> {
-    parse_trajectory(&std::fs::read_to_string(path)?)
 }
 
 const WALL: RGBColor = RGBColor(90, 90, 90);
@@ -629,68 +497,4 @@ fn wrap(s: &str, width: usize) -> Vec<String> {
         lines.push(cur);
     }
     lines
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn trajectory_csv_parses_columns_by_name() {
-        let t = parse_trajectory("step,episode,x,y,yaw,goal_x,goal_y,reward\n0,3,0.0,0.0,0.0,0.6,0.0,1.5\n1,3,0.03,0.0,0.1,0.6,0.0,1.4\n0,4,0,0,0,1,1,0\n").unwrap();
-        assert_eq!(t.episodes.len(), 2);
-        let e3 = &t.episodes[&3];
-        assert_eq!(e3.len(), 2);
-        assert_eq!(e3[1].step, 1);
-        assert_eq!(e3[1].x, 0.03);
-        assert_eq!(e3[1].goal, Some((0.6, 0.0)));
-        assert_eq!(t.episodes[&4][0].goal, Some((1.0, 1.0)));
-    }
-
-    #[test]
-    fn rows_written_by_the_helpers_read_back() {
-        let mut env = crate::Env::new(
-            crate::Scenario::builtin("dynamic").unwrap(),
-            EnvParams::default(),
-        );
-        let mut text = format!(
-            "{TRAJECTORY_HEADER}\n{}\n",
-            trajectory_start_row(4, &env.reset(4))
-        );
-        let mut poses = vec![env.observation().pose];
-        for _ in 0..20 {
-            let s = env.step(3);
-            text.push_str(&trajectory_row(4, &s));
-            text.push('\n');
-            poses.push(s.obs.pose);
-        }
-        let t = parse_trajectory(&text).unwrap();
-        let pts = &t.episodes[&4];
-        assert_eq!(pts.len(), 21);
-        for (k, (pt, pose)) in pts.iter().zip(&poses).enumerate() {
-            assert_eq!(pt.step, k as u64);
-            assert_eq!(
-                (pt.x, pt.y, pt.yaw),
-                (pose.x, pose.y, pose.yaw),
-                "f32 Display round-trips exactly"
-            );
-            assert_eq!(pt.goal, Some((0.6, 0.0)));
-        }
-    }
-
-    #[test]
-    fn trajectory_csv_errors_name_line_and_column() {
-        let e = parse_trajectory("episode,step,x,y\n")
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("`yaw`"), "{e}");
-        let e = parse_trajectory("episode,step,x,y,yaw\n0,0,0,0,0\n0,1,abc,0,0\n")
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("line 3") && e.contains("`x`"), "{e}");
-        let e = parse_trajectory("episode,step,x,y,yaw\n0,0,0,0\n")
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("line 2"), "{e}");
-    }
 }

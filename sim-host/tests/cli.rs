@@ -4,8 +4,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use policy_core::state::IDX_GOAL_BEARING;
-use sim_host::render::{TRAJECTORY_HEADER, trajectory_row, trajectory_start_row};
 use sim_host::reward::yaw_reward;
+use sim_host::rollout::{self, run_episode};
+use sim_host::trajectory::TrajectoryWriter;
 use sim_host::{Env, EnvParams, Scenario};
 
 fn bin() -> Command {
@@ -38,27 +39,30 @@ fn png_size(path: &Path) -> (u32, u32) {
 /// A trajectory CSV (README format, written by the library's helpers) from a greedy "face the
 /// goal" driver, two episodes.
 fn write_trajectory(scenario: &str, path: &Path) {
-    let mut env = Env::new(Scenario::builtin(scenario).unwrap(), EnvParams::default());
-    let mut csv = format!("{TRAJECTORY_HEADER}\n");
-    for episode in 0..2u64 {
-        let mut obs = env.reset(episode);
-        csv.push_str(&trajectory_start_row(episode, &obs));
-        csv.push('\n');
-        for _ in 0..150u32 {
+    let params = EnvParams {
+        max_steps: 150,
+        ..EnvParams::default()
+    };
+    let mut env = Env::new(Scenario::builtin(scenario).unwrap(), params);
+    let mut csv = TrajectoryWriter::create(path).unwrap();
+    for episode in 0..2u32 {
+        let face_the_goal = |obs: &sim_host::Observation| {
             let theta = obs.state[IDX_GOAL_BEARING];
             let action = (0..5)
                 .max_by(|&a, &b| yaw_reward(theta, a).total_cmp(&yaw_reward(theta, b)))
                 .unwrap();
-            let s = env.step(action);
-            csv.push_str(&trajectory_row(episode, &s));
-            csv.push('\n');
-            obs = s.obs.clone();
-            if s.terminated || s.truncated {
-                break;
-            }
-        }
+            Ok(rollout::Command::Action(action))
+        };
+        run_episode(
+            &mut env,
+            episode,
+            u64::from(episode),
+            face_the_goal,
+            |event| csv.record(episode, event),
+        )
+        .unwrap();
     }
-    std::fs::write(path, csv).unwrap();
+    csv.finish().unwrap();
 }
 
 #[test]

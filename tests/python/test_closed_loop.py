@@ -1,21 +1,14 @@
 """Closed loop over vcan0: `sim-host robot` (the TurtleBot3 in scenario (a)) and `firmware-demo`
-(the policy), compared with the non-bus evaluation `trainer-host eval` of the same model, seed and
-episodes.
-
-The bus adds no failures: the success rate (episodes without a collision) is the same, and the
-goals per episode are the same within the run-to-run spread (3 standard errors of the difference
-of the two means, at least 0.5 goals). They need not be equal: the bus carries ranges in whole
-mm (the LDS-01's resolution, SPEC section 8) and wheel speeds in 0.25 mrad/s, the model's int8
-input step is 1/127 of the range, and a closed loop of 500 steps turns the rare input that rounds
-the other way into a different path (measured in-process over 10 episodes of a trained model: 75
-goals without the bus quantisation, 80 with mm ranges alone, 78 with the wheel speeds alone, 71
-with both, no collision in any; pose and goal quantisation alone changed nothing). Both figures
-are printed. The model is $TURTLENAV_MODEL, else runs/default/policy.postcard when trained, else
-the committed trained model models/per-d2mqn-static.postcard.
+(the policy), compared with the non-bus evaluation of the same model, seed and episodes quantised
+exactly as the bus quantises: `trainer-host eval --bus-codec` runs firmware-demo's controller
+in-process on the frames `sim-host robot` sends (ranges in whole mm, odometry and goal in their
+bus units) and drives the world with its wheel command in 0.25 mrad/s. The bus itself then adds
+nothing: every episode reaches the same goals in the same steps, and the two trajectory files are
+identical byte for byte. The model is $TURTLENAV_MODEL, else runs/default/policy.postcard when
+trained, else the committed trained model models/per-d2mqn-static.postcard.
 """
 import csv
 import io
-import math
 import os
 import pathlib
 import re
@@ -72,25 +65,19 @@ def non_bus_eval(model_path, tmp_path):
         with open(report, "w") as out:
             subprocess.run(
                 [str(TRAINER), "eval", "--model", str(model_path), "--scenario", "static",
-                 "--seed", str(SEED), "--episodes", str(EPISODES), "--trajectory", str(trajectory)],
+                 "--seed", str(SEED), "--episodes", str(EPISODES), "--bus-codec",
+                 "--trajectory", str(trajectory)],
                 check=True, stdout=out)
     text = pathlib.Path(report).read_text()
-    line = next(l for l in text.splitlines() if l.startswith("eval/int8"))
+    line = next(l for l in text.splitlines() if l.startswith("eval/int8-bus-codec"))
     assert f"episodes {EPISODES} " in line, line
-    return line, FIGURES.search(line).groupdict(), goals_per_episode(pathlib.Path(trajectory).read_text())
-
-
-def spread_bound(a, b):
-    """3 standard errors of the difference of the means of samples a and b, at least 0.5."""
-    def var(x):
-        m = sum(x) / len(x)
-        return sum((v - m) ** 2 for v in x) / max(1, len(x) - 1)
-    return max(0.5, 3 * math.sqrt(var(a) / len(a) + var(b) / len(b)))
+    return line, FIGURES.search(line).groupdict(), pathlib.Path(trajectory).read_text()
 
 
 def test_closed_loop_matches_non_bus_eval(model, tmp_path):
     model_path, kind = model
-    eval_line, expected, eval_goals = non_bus_eval(model_path, tmp_path)
+    eval_line, expected, eval_trajectory = non_bus_eval(model_path, tmp_path)
+    eval_goals = goals_per_episode(eval_trajectory)
     fw = Firmware(model_path, tmp_path)
     trajectory = tmp_path / "bus-trajectory.csv"
     try:
@@ -117,9 +104,10 @@ def test_closed_loop_matches_non_bus_eval(model, tmp_path):
     assert sum(eval_goals) / EPISODES == pytest.approx(float(expected["goals"]), abs=0.01)
     print(f"goals per episode, non-bus {eval_goals}, bus {bus_goals}")
     assert sum(bus_goals) > 0, "no goal reached"
-    bound = spread_bound(bus_goals, eval_goals)
-    diff = (sum(bus_goals) - sum(eval_goals)) / EPISODES
-    assert abs(diff) <= bound, (diff, bound)
+    assert bus_goals == eval_goals, "the bus changed an episode"
+    assert got == expected, "the bus changed the figures"
+    assert goals_per_episode(trajectory.read_text()) == bus_goals
+    assert trajectory.read_text() == eval_trajectory, "the bus changed a path"
     # The firmware used every scan: no fault on a clean bus.
     log = fw.log()
     assert "dropped 0 " in log and "malformed frames 0" in log, log

@@ -13,11 +13,13 @@
 //! 20 greedy static episodes from seed 1000, and those models are scored (with the writer's time
 //! and the file size).
 
+use std::convert::Infallible;
 use std::path::Path;
 
 use policy_core::quant::WeightWidth;
 use policy_core::writer::{ModelMeta, QuantConfig, encode, quantise_with};
 use policy_core::{ActionTable, FloatNetwork, Model, Normalisation, STATE_LEN};
+use sim_host::rollout::{Command, Event, run_episode};
 use trainer_host::export::read_float_safetensors;
 
 /// Raw states of greedy f32 rollouts, `episodes` episodes from raw seed `first_seed`.
@@ -32,15 +34,15 @@ fn rollout_states(
     let mut env = sim_host::Env::new(scenario, sim_host::EnvParams::default());
     let mut states = Vec::new();
     for episode in 0..episodes {
-        let mut obs = env.reset(first_seed + episode);
-        loop {
-            states.push(obs.state);
-            let step = env.step(net.infer(norm, &obs.state).action);
-            if step.terminated || step.truncated {
-                break;
-            }
-            obs = step.obs;
-        }
+        let greedy = |obs: &sim_host::Observation| {
+            Ok::<_, Infallible>(Command::Action(net.infer(norm, &obs.state).action))
+        };
+        let record = |event: Event<'_>| {
+            states.extend(event.next_observation().map(|o| o.state));
+            Ok(())
+        };
+        let seed = first_seed + episode;
+        let Ok(_) = run_episode(&mut env, episode as u32, seed, greedy, record);
     }
     states
 }

@@ -112,6 +112,11 @@ pub struct EvalArgs {
     /// eval-SCENARIO.csv; "-" for none).
     #[arg(long)]
     pub trajectory: Option<PathBuf>,
+    /// Run the int8 model as the robot does over the CAN bus: observations go through the bus
+    /// frames (mm ranges, odometry, goal) into firmware-demo's controller, its wheel command
+    /// (0.25 mrad/s) drives the world. What `sim-host robot --clock lock-step` should reproduce.
+    #[arg(long, conflicts_with = "float")]
+    pub bus_codec: bool,
 }
 
 /// `plot`.
@@ -261,6 +266,7 @@ fn dispatch(cli: Cli, sub: Option<clap::ArgMatches>) -> anyhow::Result<()> {
                 seed: args.seed,
                 max_steps: args.max_steps,
                 trajectory: trajectory.clone(),
+                bus_codec: args.bus_codec,
             })?;
             println!("{report}");
             if let Some(t) = trajectory {

@@ -5,19 +5,18 @@
 //! collision; goals per episode; steps and seconds per goal = mean over goals reached of the steps
 //! since the episode start or the previous goal (seconds = steps x control period).
 
-use std::io::Write;
+use std::cell::Cell;
 use std::path::{Path, PathBuf};
 
+use firmware_demo::controller::{Controller, ControllerConfig, RxId};
 use policy_core::{FloatNetwork, Model, Normalisation, STATE_LEN};
+use sim_host::Observation;
+use sim_host::robot_frames::period_frames;
+use sim_host::rollout::{Command, Event, RolloutStats, eval_episode_seed, run_episode};
+use sim_host::trajectory::{TrajectoryError, TrajectoryWriter};
 
 use crate::export::{read_float_safetensors, safetensors_path};
-use crate::train::{TrainError, episode_seed};
-
-/// Seed offset of evaluation episodes (kept apart from training seeds).
-pub const EVAL_SEED: u64 = 0xE7A1;
-/// Columns of the trajectory CSV: sim-host's format (`sim-host render --trajectory` draws it),
-/// written with sim-host's own row functions.
-pub const TRAJECTORY_HEADER: &str = sim_host::render::TRAJECTORY_HEADER;
+use crate::train::TrainError;
 
 /// What to evaluate.
 #[derive(Clone, Debug)]
@@ -36,6 +35,11 @@ pub struct EvalOptions {
     pub max_steps: u32,
     /// Where to write trajectories (none: no file).
     pub trajectory: Option<PathBuf>,
+    /// Run the int8 policy as the robot does over the bus: each observation goes through the CAN
+    /// frames `sim-host robot` sends (ranges in mm, odometry, goal) into firmware-demo's
+    /// controller, and its wheel command (0.25 mrad/s) drives the world. A bus run of the same
+    /// model and seed (lock-step, no missed command) is then the same episodes, step for step.
+    pub bus_codec: bool,
 }
 
 /// The paper's figures for one evaluation.
@@ -53,8 +57,10 @@ pub struct EvalReport {
     pub seconds_per_goal: f64,
     /// Mean episode reward.
     pub mean_reward: f64,
-    /// Int8 or f32.
+    /// Int8, f32 or int8 through the bus codec.
     pub path: &'static str,
+    /// Goals reached in each episode.
+    pub goals: Vec<u32>,
 }
 
 impl std::fmt::Display for EvalReport {
@@ -99,6 +105,52 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
     }
 }
 
+fn trajectory_err(path: &Path) -> impl Fn(TrajectoryError) -> TrainError + '_ {
+    move |e| TrainError::Run {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    }
+}
+
+/// The firmware's controller run in-process on the frames the robot would send.
+struct BusCodec<'a> {
+    controller: Controller<Model<'a>>,
+    seq: u8,
+    now_us: u64,
+}
+
+impl<'a> BusCodec<'a> {
+    fn new(model: Model<'a>) -> Self {
+        Self {
+            controller: Controller::new(model, ControllerConfig::default(), 0),
+            seq: 0,
+            now_us: 0,
+        }
+    }
+
+    /// Sends one period's frames and returns the command that answers the scan.
+    fn command(&mut self, obs: &Observation, goal_id: u8) -> Result<Command, String> {
+        let frames = period_frames(obs, self.seq, goal_id)
+            .map_err(|e| format!("the robot cannot encode its observation: {e}"))?;
+        let mut answer = None;
+        for frame in frames {
+            let reply = self.controller.on_frame(
+                RxId::Standard(frame.id()),
+                &frame.encode(),
+                false,
+                self.now_us,
+            );
+            if let Some(r) = reply {
+                answer = Some(r.command);
+            }
+        }
+        let command = answer.ok_or("the controller did not answer a complete scan")?;
+        self.seq = self.seq.wrapping_add(1);
+        self.now_us += self.controller.period_us();
+        Ok(Command::Wheels(command.wheels()))
+    }
+}
+
 /// Runs the evaluation.
 pub fn eval(options: &EvalOptions) -> Result<EvalReport, TrainError> {
     let bytes = std::fs::read(&options.model).map_err(io(&options.model))?;
@@ -106,6 +158,14 @@ pub fn eval(options: &EvalOptions) -> Result<EvalReport, TrainError> {
         path: options.model.display().to_string(),
         reason: format!("not a policy-core model: {e}"),
     })?;
+    if options.float && options.bus_codec {
+        return Err(TrainError::Run {
+            path: options.model.display().to_string(),
+            reason: "the bus codec runs the integer model; it cannot be combined with --float"
+                .into(),
+        });
+    }
+    let mut bus = options.bus_codec.then(|| BusCodec::new(model));
     let policy = if options.float {
         let st = safetensors_path(&options.model);
         let (net, norm) = read_float_safetensors(&st).map_err(|reason| TrainError::Run {
@@ -125,60 +185,61 @@ pub fn eval(options: &EvalOptions) -> Result<EvalReport, TrainError> {
     let period = f64::from(params.control_period);
     let mut env = sim_host::Env::new(scenario, params);
     let mut trajectory = match &options.trajectory {
-        Some(path) => {
-            let f = std::fs::File::create(path).map_err(io(path))?;
-            let mut w = std::io::BufWriter::new(f);
-            writeln!(w, "{TRAJECTORY_HEADER}").map_err(io(path))?;
-            Some((w, path))
-        }
+        Some(path) => Some((
+            TrajectoryWriter::create(path).map_err(trajectory_err(path))?,
+            path,
+        )),
         None => None,
     };
-    let (mut collisions, mut goals, mut goal_steps, mut reward) = (0u32, 0u64, 0u64, 0.0f64);
+    let mut stats = RolloutStats::default();
+    let mut goals = Vec::new();
+    // The goal frame's id, as `sim-host robot` counts it: bumped on every goal reached.
+    let goal_id = Cell::new(0u8);
     for episode in 0..options.episodes {
-        let mut obs = env.reset(episode_seed(options.seed ^ EVAL_SEED, episode));
-        let mut since_goal = 0u64;
-        if let Some((w, path)) = &mut trajectory {
-            let row = sim_host::render::trajectory_start_row(u64::from(episode), &obs);
-            writeln!(w, "{row}").map_err(io(path))?;
-        }
-        loop {
-            let step = env.step(policy.act(&obs.state));
-            if let Some((w, path)) = &mut trajectory {
-                let row = sim_host::render::trajectory_row(u64::from(episode), &step);
-                writeln!(w, "{row}").map_err(io(path))?;
+        let controller = |obs: &Observation| match &mut bus {
+            Some(bus) => bus
+                .command(obs, goal_id.get())
+                .map_err(|reason| TrainError::Run {
+                    path: options.model.display().to_string(),
+                    reason,
+                }),
+            None => Ok(Command::Action(policy.act(&obs.state))),
+        };
+        let observer = |event: Event<'_>| {
+            if let Event::Step(step) = event
+                && step.info.goal_reached
+            {
+                goal_id.set(goal_id.get().wrapping_add(1));
             }
-            since_goal += 1;
-            reward += f64::from(step.reward);
-            if step.info.goal_reached {
-                goals += 1;
-                goal_steps += since_goal;
-                since_goal = 0;
+            match &mut trajectory {
+                Some((w, path)) => w.record(episode, event).map_err(trajectory_err(path)),
+                None => Ok(()),
             }
-            if step.terminated || step.truncated {
-                if step.info.collision {
-                    collisions += 1;
-                }
-                break;
-            }
-            obs = step.obs;
-        }
+        };
+        let seed = eval_episode_seed(options.seed, episode);
+        let e = run_episode(&mut env, episode, seed, controller, observer)?;
+        stats.add(&e);
+        goals.push(e.goals);
     }
-    if let Some((w, path)) = &mut trajectory {
-        w.flush().map_err(io(path))?;
+    if let Some((w, path)) = trajectory {
+        w.finish()
+            .map_err(trajectory_err(path))?
+            .into_inner()
+            .map_err(|e| io(path)(e.into_error()))?;
     }
-    let n = f64::from(options.episodes.max(1));
-    let steps_per_goal = if goals > 0 {
-        goal_steps as f64 / goals as f64
-    } else {
-        f64::NAN
-    };
+    let steps_per_goal = stats.steps_per_goal();
     Ok(EvalReport {
         episodes: options.episodes,
-        success_rate: f64::from(options.episodes - collisions) / n,
-        goals_per_episode: goals as f64 / n,
+        success_rate: stats.success_rate(),
+        goals_per_episode: stats.goals_per_episode(),
         steps_per_goal,
         seconds_per_goal: steps_per_goal * period,
-        mean_reward: reward / n,
-        path: if options.float { "f32" } else { "int8" },
+        mean_reward: stats.mean_reward(),
+        path: match (options.float, options.bus_codec) {
+            (true, _) => "f32",
+            (false, true) => "int8-bus-codec",
+            (false, false) => "int8",
+        },
+        goals,
     })
 }

@@ -6,16 +6,19 @@
 //! seeded episodes and every raw state it sees is a calibration state.
 
 use std::collections::HashMap;
+use std::convert::Infallible;
 use std::path::{Path, PathBuf};
 
 use policy_core::net::{FloatHead, FloatNetwork, HIDDEN1, HIDDEN2};
 use policy_core::{N_ACTIONS, Normalisation, STATE_LEN};
 use rand::SeedableRng;
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
+use sim_host::Observation;
+use sim_host::rollout::{Command, Event, episode_seed, run_episode};
 
 use crate::checkpoint::write_atomically;
 use crate::nets::{NetKind, QNet};
-use crate::train::{TrainError, episode_seed, load_online, make_env};
+use crate::train::{TrainError, load_online, make_env};
 
 /// Seed offset of calibration rollouts (kept apart from training and evaluation seeds).
 pub const CALIBRATION_SEED: u64 = 0xCA11_B8A7;
@@ -95,20 +98,21 @@ pub fn calibration_states(
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(CALIBRATION_SEED);
     let mut states = Vec::new();
     for episode in 0..episodes {
-        let mut obs = env.reset(episode_seed(CALIBRATION_SEED, episode));
-        loop {
-            states.push(obs.state);
+        let epsilon_greedy = |obs: &Observation| {
             let action = if rand::RngExt::random::<f64>(&mut rng) < 0.1 {
                 rand::RngExt::random_range(&mut rng, 0..N_ACTIONS)
             } else {
                 net.greedy(&norm.apply(&obs.state))
             };
-            let step = env.step(action);
-            if step.terminated || step.truncated {
-                break;
-            }
-            obs = step.obs;
-        }
+            Ok::<_, Infallible>(Command::Action(action))
+        };
+        // Every state the policy acts on.
+        let record = |event: Event<'_>| {
+            states.extend(event.next_observation().map(|o| o.state));
+            Ok(())
+        };
+        let seed = episode_seed(CALIBRATION_SEED, episode);
+        let Ok(_) = run_episode(env, episode, seed, epsilon_greedy, record);
     }
     states
 }

@@ -168,27 +168,17 @@ impl Learner {
         // delta = q(s, a) - y (line 16).
         let (q, cache) = self.online.forward_cached(&s);
         q.copy_data(&mut self.q_online, bsz * N_ACTIONS);
-        // The importance-weighted loss L = (1/B) sum_i w_i l(delta_i) (lines 17-18) and its
-        // gradient with respect to q(s_i, a_i): (w_i / B) l'(delta_i), where l = delta^2
-        // (l' = 2 delta) or Huber (l' = clamp(delta, -k, k)).
-        let inv_b = 1.0 / bsz as f64;
-        let k = self.huber_delta;
-        let (mut loss, mut abs_sum) = (0.0f64, 0.0f64);
-        self.dq.iter_mut().for_each(|g| *g = 0.0);
-        for i in 0..bsz {
-            let a = batch.actions[i];
-            let delta = f64::from(self.q_online[i * N_ACTIONS + a] - self.y[i]);
-            let w = f64::from(batch.weights[i]);
-            let (l, dl) = match self.loss {
-                LossKind::Mse => (delta * delta, 2.0 * delta),
-                LossKind::Huber if delta.abs() < k => (0.5 * delta * delta, delta),
-                LossKind::Huber => (k * (delta.abs() - 0.5 * k), k * delta.signum()),
-            };
-            loss += w * l;
-            abs_sum += delta.abs();
-            self.abs_td[i] = delta.abs() as f32;
-            self.dq[i * N_ACTIONS + a] = (w * dl * inv_b) as f32;
-        }
+        let stats = weighted_td_loss(
+            TdLoss {
+                kind: self.loss,
+                huber_delta: self.huber_delta,
+            },
+            &self.q_online,
+            &self.y,
+            batch,
+            &mut self.dq,
+            &mut self.abs_td,
+        );
         // New priorities |delta| + eps (line 12).
         self.replay
             .update_priorities(&self.batch.slots, &self.abs_td);
@@ -197,10 +187,54 @@ impl Learner {
         let dq = Tensor::from_slice(&self.dq).view([b, N_ACTIONS as i64]);
         self.online.backward(&s, &cache, &dq, &self.grad);
         self.adam.step(self.online.flat_mut(), self.grad.flat());
-        Some(UpdateStats {
-            loss: loss * inv_b,
-            mean_abs_td: abs_sum * inv_b,
-        })
+        Some(stats)
+    }
+}
+
+/// The TD loss function l and its threshold.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TdLoss {
+    /// Squared error or Huber.
+    pub kind: LossKind,
+    /// Huber threshold k.
+    pub huber_delta: f64,
+}
+
+/// The importance-weighted loss `L = (1/B) sum_i w_i l(delta_i)` of `delta_i = q(s_i, a_i) - y_i`
+/// (Algorithm 1, lines 16-18), with `l = delta^2` or Huber (`delta^2 / 2` inside `[-k, k]`,
+/// `k (|delta| - k / 2)` outside). Writes `dL/dq(s_i, a)` into `dq` (`(w_i / B) l'(delta_i)` at
+/// `a = a_i`, 0 elsewhere; `q` and `dq` row-major `[B, 5]`) and `|delta_i|` into `abs_td` (the new
+/// priorities' input, line 12).
+pub fn weighted_td_loss(
+    loss: TdLoss,
+    q: &[f32],
+    y: &[f32],
+    batch: &Batch,
+    dq: &mut [f32],
+    abs_td: &mut [f32],
+) -> UpdateStats {
+    let bsz = y.len();
+    let inv_b = 1.0 / bsz as f64;
+    let k = loss.huber_delta;
+    let (mut total, mut abs_sum) = (0.0f64, 0.0f64);
+    dq.iter_mut().for_each(|g| *g = 0.0);
+    for i in 0..bsz {
+        let a = batch.actions[i];
+        let delta = f64::from(q[i * N_ACTIONS + a] - y[i]);
+        let w = f64::from(batch.weights[i]);
+        let (l, dl) = match loss.kind {
+            LossKind::Mse => (delta * delta, 2.0 * delta),
+            LossKind::Huber if delta.abs() < k => (0.5 * delta * delta, delta),
+            LossKind::Huber => (k * (delta.abs() - 0.5 * k), k * delta.signum()),
+        };
+        total += w * l;
+        abs_sum += delta.abs();
+        abs_td[i] = delta.abs() as f32;
+        dq[i * N_ACTIONS + a] = (w * dl * inv_b) as f32;
+    }
+    UpdateStats {
+        loss: total * inv_b,
+        mean_abs_td: abs_sum * inv_b,
     }
 }
 
@@ -216,5 +250,168 @@ pub fn adam_params(config: &TrainConfig) -> AdamParams {
         beta1: 0.9,
         beta2: 0.999,
         eps: config.adam_eps,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+
+    use super::*;
+    use crate::config::Algo;
+
+    fn batch(actions: Vec<usize>, weights: Vec<f32>) -> Batch {
+        Batch {
+            actions,
+            weights,
+            ..Batch::default()
+        }
+    }
+
+    #[test]
+    fn the_weighted_loss_and_its_gradient_are_the_hand_computed_ones() {
+        // Two transitions: q(s0, 1) = 3 against y0 = 1 (delta 2), q(s1, 4) = -1 against y1 = 0.5
+        // (delta -1.5); importance weights 1 and 0.5.
+        let mut q = vec![0.0f32; 2 * N_ACTIONS];
+        q[1] = 3.0;
+        q[N_ACTIONS + 4] = -1.0;
+        let y = [1.0, 0.5];
+        let b = batch(vec![1, 4], vec![1.0, 0.5]);
+        let (mut dq, mut abs_td) = (vec![9.0f32; 2 * N_ACTIONS], vec![0.0f32; 2]);
+
+        let mse = TdLoss {
+            kind: LossKind::Mse,
+            huber_delta: 1.0,
+        };
+        let s = weighted_td_loss(mse, &q, &y, &b, &mut dq, &mut abs_td);
+        // L = (1 * 2^2 + 0.5 * 1.5^2) / 2 = 2.5625; dL/dq = w l'(delta) / B = 2, -0.75.
+        assert_eq!(s.loss, 2.5625);
+        assert_eq!(s.mean_abs_td, 1.75);
+        assert_eq!(abs_td, [2.0, 1.5]);
+        let mut want = vec![0.0f32; 2 * N_ACTIONS];
+        want[1] = 2.0;
+        want[N_ACTIONS + 4] = -0.75;
+        assert_eq!(dq, want, "only the taken actions get a gradient");
+
+        let huber = TdLoss {
+            kind: LossKind::Huber,
+            huber_delta: 1.0,
+        };
+        let s = weighted_td_loss(huber, &q, &y, &b, &mut dq, &mut abs_td);
+        // Both outside k = 1: l = |delta| - 1/2 = 1.5, 1.0; l' = sign(delta).
+        assert_eq!(s.loss, (1.0 * 1.5 + 0.5 * 1.0) / 2.0);
+        want[1] = 0.5;
+        want[N_ACTIONS + 4] = -0.25;
+        assert_eq!(dq, want);
+        let wide = TdLoss {
+            kind: LossKind::Huber,
+            huber_delta: 4.0,
+        };
+        let s = weighted_td_loss(wide, &q, &y, &b, &mut dq, &mut abs_td);
+        // Inside k = 4 Huber is half the squared error.
+        assert_eq!(s.loss, 2.5625 / 2.0);
+        assert_eq!((dq[1], dq[N_ACTIONS + 4]), (1.0, -0.375));
+    }
+
+    /// Q-values of `net` on the rows of `states` (row-major, `rows` x 28).
+    fn q_values(net: &QNet, states: &[f32], rows: usize) -> Vec<f32> {
+        let x = Tensor::from_slice(states).view([rows as i64, STATE_LEN as i64]);
+        let mut out = vec![0.0f32; rows * N_ACTIONS];
+        tch::no_grad(|| net.forward(&x)).copy_data(&mut out, rows * N_ACTIONS);
+        out
+    }
+
+    /// One PER-D2MQN update on a seeded buffer, recomputed by hand from the networks it started
+    /// with: the returned loss and mean |delta|, the gradient libtorch's backward pass produced
+    /// (against central finite differences of the hand loss), and the priorities written back.
+    #[test]
+    fn an_update_returns_the_loss_gradient_and_priorities_of_its_batch() {
+        let config = TrainConfig {
+            algo: Algo::PerD2mqn,
+            batch_size: 8,
+            buffer_size: 64,
+            learning_starts: 8,
+            loss: LossKind::Mse,
+            ..TrainConfig::default()
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut learner = Learner::new(&config, &mut rng);
+        // A target network that differs from the online one, as after some training.
+        learner.target = QNet::new(config.algo.spec().net, &mut rng);
+        for i in 0..32 {
+            let s: [f32; STATE_LEN] = core::array::from_fn(|_| rng.random_range(-1.0..1.0));
+            let next: [f32; STATE_LEN] = core::array::from_fn(|_| rng.random_range(-1.0..1.0));
+            let discount = if i % 5 == 0 { 0.0 } else { config.gamma as f32 };
+            learner.remember(
+                &s,
+                i % N_ACTIONS,
+                rng.random_range(-5.0..5.0),
+                discount,
+                &next,
+            );
+        }
+        let before = learner.online.to_vec();
+        let stats = learner.update(0.4, &mut rng).expect("a full batch");
+        let b = learner.batch.clone();
+        let bsz = config.batch_size;
+
+        // The hand computation, in f64 from the f32 Q-values.
+        let target_q = q_values(&learner.target, &b.states, 2 * bsz);
+        let y: Vec<f64> = (0..bsz)
+            .map(|i| {
+                f64::from(per_d2mqn::target(
+                    b.rewards[i],
+                    b.discounts[i],
+                    b.actions[i],
+                    &row(&target_q, i),
+                    &row(&target_q, bsz + i),
+                    learner.munchausen,
+                ))
+            })
+            .collect();
+        let hand_loss = |params: &[f32]| -> (f64, Vec<f64>) {
+            let net = QNet::from_flat(config.algo.spec().net, params);
+            let q = q_values(&net, &b.states[..bsz * STATE_LEN], bsz);
+            let deltas: Vec<f64> = (0..bsz)
+                .map(|i| f64::from(q[i * N_ACTIONS + b.actions[i]]) - y[i])
+                .collect();
+            let loss = (0..bsz)
+                .map(|i| f64::from(b.weights[i]) * deltas[i] * deltas[i])
+                .sum::<f64>()
+                / bsz as f64;
+            (loss, deltas)
+        };
+        let (loss, deltas) = hand_loss(&before);
+        let close =
+            |a: f64, b: f64, tol: f64| (a - b).abs() <= tol * a.abs().max(b.abs()).max(1e-3);
+        assert!(close(stats.loss, loss, 1e-5), "{} vs {loss}", stats.loss);
+        let mean_abs = deltas.iter().map(|d| d.abs()).sum::<f64>() / bsz as f64;
+        assert!(close(stats.mean_abs_td, mean_abs, 1e-5));
+
+        // Priorities |delta| + eps, raised to alpha in the sum tree.
+        let priorities = learner.replay.state().priorities;
+        for (slot, delta) in b.slots.iter().zip(&deltas) {
+            let want = (delta.abs() + config.per_eps).powf(config.per_alpha);
+            assert!(close(priorities[*slot], want, 1e-5), "slot {slot}");
+        }
+
+        // dL/dtheta against central differences, on the 12 largest gradient entries.
+        let mut grad = vec![0.0f32; before.len()];
+        learner.grad.flat().copy_data(&mut grad, before.len());
+        let mut order: Vec<usize> = (0..grad.len()).collect();
+        order.sort_by(|&i, &j| grad[j].abs().total_cmp(&grad[i].abs()));
+        for &j in &order[..12] {
+            let h = 1e-2;
+            let (mut plus, mut minus) = (before.clone(), before.clone());
+            plus[j] += h;
+            minus[j] -= h;
+            let numeric = (hand_loss(&plus).0 - hand_loss(&minus).0) / (2.0 * f64::from(h));
+            assert!(
+                close(f64::from(grad[j]), numeric, 2e-2),
+                "parameter {j}: backward {} vs finite difference {numeric}",
+                grad[j]
+            );
+        }
+        assert_ne!(learner.online.to_vec(), before, "Adam moved the parameters");
     }
 }

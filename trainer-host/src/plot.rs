@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
 
-use crate::train::{METRICS_FILE, TrainError};
+use crate::train::{TrainError, read_metrics};
 
 /// One run's episode rewards.
 #[derive(Clone, Debug)]
@@ -16,28 +16,9 @@ pub struct Curve {
     pub rewards: Vec<f64>,
 }
 
-/// Reads `RUN/metrics.csv`'s `train/reward` column.
+/// Reads `RUN/metrics.csv`'s episode rewards ([`crate::train::read_metrics`]).
 pub fn read_curve(run: &Path) -> Result<Curve, TrainError> {
-    let path = run.join(METRICS_FILE);
-    let bad = |reason: String| TrainError::Run {
-        path: path.display().to_string(),
-        reason,
-    };
-    let mut reader = csv::Reader::from_path(&path).map_err(|e| bad(e.to_string()))?;
-    let headers = reader.headers().map_err(|e| bad(e.to_string()))?.clone();
-    let col = headers
-        .iter()
-        .position(|h| h == "train/reward")
-        .ok_or_else(|| bad("no train/reward column".into()))?;
-    let mut rewards = Vec::new();
-    for record in reader.records() {
-        let record = record.map_err(|e| bad(crate::config::one_line(&e.to_string())))?;
-        let value: f64 = record
-            .get(col)
-            .and_then(|v| v.parse().ok())
-            .ok_or_else(|| bad(format!("row {}: bad reward", rewards.len() + 1)))?;
-        rewards.push(value);
-    }
+    let rewards = read_metrics(run)?.iter().map(|m| m.reward).collect();
     let label = run
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())

@@ -1,7 +1,7 @@
 //! The training loop (the paper's Algorithm 1), the run directory, metrics and resume.
 //!
 //! A run directory holds `config.toml` (the resolved [`TrainConfig`]), `metrics.csv` (one row per
-//! finished episode, [`METRICS_HEADER`]) and `checkpoint.safetensors` ([`crate::checkpoint`]).
+//! finished episode, [`EpisodeMetrics`]) and `checkpoint.safetensors` ([`crate::checkpoint`]).
 //! A resume restores the checkpoint exactly (networks, Adam, replay buffer with priorities,
 //! generator, counters), drops any metrics rows written after it (and a torn last line), and
 //! carries on at the next episode; every episode's environment seed depends only on the run seed
@@ -21,6 +21,7 @@ use crate::checkpoint::{
     self, CHECKPOINT_FILE, CHECKPOINT_VERSION, CheckpointState, CheckpointTensors,
 };
 use crate::config::{ConfigError, TrainConfig};
+use crate::csvio;
 use crate::learner::{Learner, adam_params};
 use crate::nets::{NetKind, QNet};
 use crate::replay::ReplayState;
@@ -30,9 +31,6 @@ use crate::schedules;
 pub const CONFIG_FILE: &str = "config.toml";
 /// Name of the metrics file in a run directory.
 pub const METRICS_FILE: &str = "metrics.csv";
-/// Columns of `metrics.csv`, grouped by prefix.
-pub const METRICS_HEADER: &str = "episode,train/steps,train/total_steps,train/reward,train/goals,\
-train/collision,train/truncated,train/epsilon,train/beta,loss/mean,loss/abs_td,time/wall_s";
 /// Episodes over which the progress display averages reward and goals.
 pub const ROLLING: usize = 20;
 
@@ -96,53 +94,55 @@ pub struct TrainOptions {
     pub progress: ProgressMode,
 }
 
-/// One finished episode.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+/// One finished episode: a row of `metrics.csv`, the file's one schema (written by [`train`],
+/// read by [`read_metrics`], [`repair_metrics`], `plot` and `compare`). Columns in field order,
+/// named by the `rename`s (grouped by prefix); floats with the decimals given.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EpisodeMetrics {
     /// Episode index (0-based).
     pub episode: u32,
     /// Steps in the episode.
+    #[serde(rename = "train/steps")]
     pub steps: u32,
     /// Environment steps so far.
+    #[serde(rename = "train/total_steps")]
     pub total_steps: u64,
     /// Sum of rewards.
+    #[serde(rename = "train/reward", serialize_with = "csvio::fixed::<4, _>")]
     pub reward: f64,
     /// Goals reached.
+    #[serde(rename = "train/goals")]
     pub goals: u32,
     /// Ended by a collision.
+    #[serde(rename = "train/collision", with = "csvio::bit")]
     pub collision: bool,
     /// Ended by the time limit.
+    #[serde(rename = "train/truncated", with = "csvio::bit")]
     pub truncated: bool,
     /// Epsilon used.
+    #[serde(rename = "train/epsilon", serialize_with = "csvio::fixed::<6, _>")]
     pub epsilon: f64,
     /// PER beta used.
+    #[serde(rename = "train/beta", serialize_with = "csvio::fixed::<6, _>")]
     pub beta: f64,
     /// Mean loss over the episode's updates (NaN when none).
+    #[serde(rename = "loss/mean", serialize_with = "csvio::fixed::<6, _>")]
     pub loss: f64,
     /// Mean |delta| over the episode's updates (NaN when none).
+    #[serde(rename = "loss/abs_td", serialize_with = "csvio::fixed::<6, _>")]
     pub abs_td: f64,
-    /// Training wall time when the episode ended, seconds.
+    /// Training wall time when the episode ended, seconds (cumulative over resumes).
+    #[serde(rename = "time/wall_s", serialize_with = "csvio::fixed::<3, _>")]
     pub wall_s: f64,
 }
 
-impl EpisodeMetrics {
-    fn csv_row(&self) -> String {
-        format!(
-            "{},{},{},{:.4},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.3}\n",
-            self.episode,
-            self.steps,
-            self.total_steps,
-            self.reward,
-            self.goals,
-            u8::from(self.collision),
-            u8::from(self.truncated),
-            self.epsilon,
-            self.beta,
-            self.loss,
-            self.abs_td,
-            self.wall_s
-        )
-    }
+/// Reads a run's `metrics.csv`: its episodes, in order.
+pub fn read_metrics(run: &Path) -> Result<Vec<EpisodeMetrics>, TrainError> {
+    let path = run.join(METRICS_FILE);
+    csvio::read(&path).map_err(|e| TrainError::Run {
+        path: path.display().to_string(),
+        reason: crate::config::one_line(&e.to_string()),
+    })
 }
 
 /// What a finished (or already finished) run reports.
@@ -156,16 +156,6 @@ pub struct TrainSummary {
     pub total_steps: u64,
     /// Training wall time in total, seconds.
     pub wall_s: f64,
-}
-
-/// The seed of episode `episode`'s environment (SplitMix64 of the run seed and the index).
-pub fn episode_seed(seed: u64, episode: u32) -> u64 {
-    let mut z = seed
-        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        .wrapping_add(u64::from(episode) + 1);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 /// The environment of a configuration: its scenario, `max_steps`, the rest SPEC defaults.
@@ -301,30 +291,31 @@ impl Progress {
     }
 }
 
-/// Keeps the header and the rows of episodes before `episodes_done` that are whole lines with
-/// every column, dropping later rows (episodes that will be run again) and a torn last line.
+/// Keeps the header and the rows of episodes before `episodes_done` that are whole lines of
+/// [`EpisodeMetrics`], byte for byte, dropping later rows (episodes that will be run again) and a
+/// torn last line.
 pub fn repair_metrics(path: &Path, episodes_done: u32) -> Result<(), TrainError> {
-    let text = match fs::read_to_string(path) {
+    let text = match fs::read(path) {
         Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
         Err(e) => return Err(io_err(path)(e)),
     };
-    let columns = METRICS_HEADER.split(',').count();
-    let mut out = format!("{METRICS_HEADER}\n");
-    let mut expected = 0u32;
-    for line in text.split_inclusive('\n').skip(1) {
-        let Some(line) = line.strip_suffix('\n') else {
-            break; // torn
-        };
-        let fields: Vec<&str> = line.split(',').collect();
-        let episode = fields.first().and_then(|f| f.parse::<u32>().ok());
-        if fields.len() != columns || episode != Some(expected) || expected >= episodes_done {
+    let mut reader = csv::Reader::from_reader(text.as_slice());
+    let headers = reader.headers().cloned().unwrap_or_default();
+    let start = reader.position().byte() as usize;
+    let (mut end, mut expected) = (start, 0u32);
+    let mut record = csv::StringRecord::new();
+    while expected < episodes_done && matches!(reader.read_record(&mut record), Ok(true)) {
+        let next = reader.position().byte() as usize;
+        let row = record.deserialize::<EpisodeMetrics>(Some(&headers));
+        // A row without its line end is torn (a kill mid-write), whatever it parses to.
+        if !text[..next].ends_with(b"\n") || row.map(|r| r.episode).ok() != Some(expected) {
             break;
         }
-        out.push_str(line);
-        out.push('\n');
-        expected += 1;
+        (end, expected) = (next, expected + 1);
     }
+    let mut out = csvio::header::<EpisodeMetrics>();
+    out.extend_from_slice(&text[start..end]);
     if expected != episodes_done {
         return Err(TrainError::Run {
             path: path.display().to_string(),
@@ -334,7 +325,7 @@ pub fn repair_metrics(path: &Path, episodes_done: u32) -> Result<(), TrainError>
             ),
         });
     }
-    checkpoint::write_atomically(path, out.as_bytes()).map_err(io_err(path))
+    checkpoint::write_atomically(path, &out).map_err(io_err(path))
 }
 
 /// Trains `config` into `options.out` (or resumes it). Returns when the run has all its
@@ -415,7 +406,7 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
         let cfg_path = out.join(CONFIG_FILE);
         checkpoint::write_atomically(&cfg_path, config.to_toml().as_bytes())
             .map_err(io_err(&cfg_path))?;
-        checkpoint::write_atomically(&metrics_path, format!("{METRICS_HEADER}\n").as_bytes())
+        checkpoint::write_atomically(&metrics_path, &csvio::header::<EpisodeMetrics>())
             .map_err(io_err(&metrics_path))?;
     }
 
@@ -446,7 +437,7 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
             f64::from(episode),
             f64::from(config.episodes),
         );
-        let obs = env.reset(episode_seed(config.seed, episode));
+        let obs = env.reset(sim_host::rollout::episode_seed(config.seed, episode));
         let mut state = norm.apply(&obs.state);
         let mut m = EpisodeMetrics {
             episode,
@@ -492,7 +483,7 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
         m.wall_s = wall_s;
         // One write per row: a kill leaves at most one torn last line, which resume drops.
         metrics_file
-            .write_all(m.csv_row().as_bytes())
+            .write_all(&csvio::rows([&m]))
             .map_err(io_err(&metrics_path))?;
         episodes_done = episode + 1;
         let last = episodes_done == config.episodes;
@@ -606,4 +597,72 @@ fn restore(
     rng.set_stream(state.rng_stream);
     rng.set_word_pos(word_pos);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn episode(episode: u32) -> EpisodeMetrics {
+        EpisodeMetrics {
+            episode,
+            steps: 89,
+            total_steps: 89 + u64::from(episode),
+            reward: -776.51606,
+            goals: 1,
+            collision: true,
+            truncated: false,
+            epsilon: 0.99,
+            beta: 0.4,
+            loss: 3040.2177824,
+            abs_td: 10.9209181,
+            wall_s: 0.0161,
+        }
+    }
+
+    #[test]
+    fn metrics_csv_bytes_and_round_trip() {
+        let rows = [
+            episode(0),
+            EpisodeMetrics {
+                loss: f64::NAN,
+                abs_td: f64::NAN,
+                collision: false,
+                truncated: true,
+                ..episode(1)
+            },
+        ];
+        let bytes = csvio::file(&rows);
+        assert_eq!(
+            String::from_utf8(bytes.clone()).unwrap(),
+            "episode,train/steps,train/total_steps,train/reward,train/goals,train/collision,\
+             train/truncated,train/epsilon,train/beta,loss/mean,loss/abs_td,time/wall_s\n\
+             0,89,89,-776.5161,1,1,0,0.990000,0.400000,3040.217782,10.920918,0.016\n\
+             1,89,90,-776.5161,1,0,1,0.990000,0.400000,NaN,NaN,0.016\n"
+        );
+        let dir = std::env::temp_dir().join(format!("metrics-csv-{}", std::process::id()));
+        fs::create_dir_all(&dir).unwrap();
+        fs::write(dir.join(METRICS_FILE), &bytes).unwrap();
+        let back = read_metrics(&dir).unwrap();
+        // What was written, read and written again, is the same bytes.
+        assert_eq!(csvio::file(&back), bytes);
+        assert_eq!((back[0].reward, back[0].wall_s), (-776.5161, 0.016));
+        assert!(back[1].loss.is_nan() && back[1].truncated && !back[1].collision);
+
+        // A resume at episode 1 keeps row 0 as it was and drops row 1 and a torn line.
+        let mut torn = bytes.clone();
+        torn.extend_from_slice(b"2,17,");
+        fs::write(dir.join(METRICS_FILE), &torn).unwrap();
+        repair_metrics(&dir.join(METRICS_FILE), 1).unwrap();
+        assert_eq!(
+            fs::read(dir.join(METRICS_FILE)).unwrap(),
+            csvio::file(&rows[..1])
+        );
+        // A last row without its line end is torn even when every column parses.
+        let whole = csvio::file(&rows);
+        fs::write(dir.join(METRICS_FILE), &whole[..whole.len() - 1]).unwrap();
+        let e = repair_metrics(&dir.join(METRICS_FILE), 2).unwrap_err();
+        assert!(e.to_string().contains("holds 1 whole rows"), "{e}");
+        fs::remove_dir_all(&dir).unwrap();
+    }
 }

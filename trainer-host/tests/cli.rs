@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 
 use policy_core::{FloatNetwork, Model, Normalisation};
 use rand::{RngExt, SeedableRng};
+use trainer_host::train::{EpisodeMetrics, read_metrics};
 
 mod common;
 use common::{BIN, easy_scenario, ok, run, scratch};
@@ -21,13 +22,18 @@ fn fails(args: &[&str]) -> String {
     err
 }
 
-fn metrics_rows(run: &Path) -> Vec<Vec<String>> {
+fn metrics_rows(run: &Path) -> Vec<EpisodeMetrics> {
     let text = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
     assert!(text.ends_with('\n'), "metrics.csv ends in a torn line");
-    text.lines()
-        .skip(1)
-        .map(|l| l.split(',').map(str::to_owned).collect())
-        .collect()
+    read_metrics(run).unwrap()
+}
+
+/// A row as `metrics.csv` writes it, byte for byte, but for the wall time (zeroed).
+fn without_wall(row: &EpisodeMetrics) -> Vec<u8> {
+    trainer_host::csvio::rows([&EpisodeMetrics {
+        wall_s: 0.0,
+        ..*row
+    }])
 }
 
 /// Reads the `eval` line's figure after `key`.
@@ -71,7 +77,7 @@ fn every_algorithm_trains_exports_evaluates_and_plots() {
         assert!(stdout.contains("3 episodes"), "{stdout}");
         let rows = metrics_rows(&out);
         assert_eq!(rows.len(), 3);
-        assert_eq!(rows[2][0], "2");
+        assert_eq!(rows[2].episode, 2);
         let config = std::fs::read_to_string(out.join("config.toml")).unwrap();
         assert!(config.contains(&format!("algo = \"{algo}\"")), "{config}");
         let model = out.join("policy.postcard").display().to_string();
@@ -95,7 +101,10 @@ fn every_algorithm_trains_exports_evaluates_and_plots() {
         }
         let traj = std::fs::read_to_string(out.join("eval-dynamic.csv")).unwrap();
         assert!(
-            traj.starts_with(&format!("{}\n0,0,", sim_host::render::TRAJECTORY_HEADER)),
+            traj.starts_with(&format!(
+                "{}\n0,0,",
+                sim_host::trajectory::TRAJECTORY_HEADER
+            )),
             "{traj:.80}"
         );
         runs.push(out_s);
@@ -197,63 +206,78 @@ fn sigkill_then_resume_continues_the_same_run() {
     let want = metrics_rows(Path::new(&reference));
     assert_eq!(got.len(), 24);
     for (i, (g, w)) in got.iter().zip(&want).enumerate() {
-        assert_eq!(g[0], i.to_string(), "episode column");
+        assert_eq!(g.episode as usize, i, "episode column");
         // Everything but the wall time matches the uninterrupted run.
-        assert_eq!(g[..g.len() - 1], w[..w.len() - 1], "episode {i}");
+        assert_eq!(without_wall(g), without_wall(w), "episode {i}");
     }
     // A finished run resumes to nothing new.
     let stdout = ok(&["train", "--out", &killed_s, "--resume", "-q"]);
     assert!(stdout.contains("(0 new)"), "{stdout}");
 }
 
-/// The learning run shared by the learning and int8-agreement tests.
-fn learned_model() -> &'static (PathBuf, String) {
-    static RUN: OnceLock<(PathBuf, String)> = OnceLock::new();
-    RUN.get_or_init(|| {
-        let dir = scratch("learn");
-        let out = dir.join("run").display().to_string();
-        ok(&[
-            // A short budget: faster epsilon decay, larger steps and target copies than the
-            // paper's 500-episode settings. Deterministic for its seed on one thread.
-            "train",
-            "--scenario",
-            &easy_scenario(),
-            "--algo",
-            "per-d2mqn",
-            "--episodes",
-            "30",
-            "--seed",
-            "3",
-            "--max-steps",
-            "150",
-            "--epsilon-decay",
-            "0.85",
-            "--lr",
-            "1e-3",
-            "--buffer-size",
-            "20000",
-            "--target-update",
-            "300",
-            "--out",
-            &out,
-            "-q",
-        ]);
-        let model = dir.join("policy.postcard");
-        let model_s = model.display().to_string();
-        ok(&["export", &out, "-o", &model_s]);
-        let report = ok(&[
-            "eval",
-            "--model",
-            &model_s,
-            "--scenario",
-            &easy_scenario(),
-            "--episodes",
-            "20",
-            "--max-steps",
-            "150",
-        ]);
-        (model, report)
+/// Seeds of the learning runs: the learning test checks every one, the agreement test the first.
+const LEARN_SEEDS: [u64; 3] = [3, 4, 5];
+
+/// The learning runs shared by the learning and int8-agreement tests: one per seed of
+/// [`LEARN_SEEDS`], run side by side; (model, eval report) each.
+fn learned_models() -> &'static [(PathBuf, String)] {
+    static RUNS: OnceLock<Vec<(PathBuf, String)>> = OnceLock::new();
+    RUNS.get_or_init(|| {
+        let runs: Vec<_> = LEARN_SEEDS
+            .iter()
+            .map(|&seed| std::thread::spawn(move || learn(seed)))
+            .collect();
+        runs.into_iter().map(|r| r.join().unwrap()).collect()
     })
+}
+
+/// A short PER-D2MQN run of `seed` in the easy scenario, exported and evaluated.
+fn learn(seed: u64) -> (PathBuf, String) {
+    let dir = scratch(&format!("learn-{seed}"));
+    let out = dir.join("run").display().to_string();
+    ok(&[
+        // A short budget: faster epsilon decay, larger steps and target copies than the
+        // paper's 500-episode settings. Deterministic for its seed on one thread. At 30-60
+        // episodes some seeds still circle in place (0 goals; measured on seeds 3-5); at 100
+        // each of them reaches goals (6.00, 1.35, 5.85 goals/episode).
+        "train",
+        "--scenario",
+        &easy_scenario(),
+        "--algo",
+        "per-d2mqn",
+        "--episodes",
+        "100",
+        "--seed",
+        &seed.to_string(),
+        "--max-steps",
+        "150",
+        "--epsilon-decay",
+        "0.85",
+        "--lr",
+        "1e-3",
+        "--buffer-size",
+        "20000",
+        "--target-update",
+        "300",
+        "--out",
+        &out,
+        "-q",
+    ]);
+    let model = dir.join("policy.postcard");
+    let model_s = model.display().to_string();
+    ok(&["export", &out, "-o", &model_s]);
+    let report = ok(&[
+        "eval",
+        "--model",
+        &model_s,
+        "--scenario",
+        &easy_scenario(),
+        "--episodes",
+        "20",
+        "--max-steps",
+        "150",
+    ]);
+    (model, report)
 }
 
 /// Goals per episode of a uniformly random policy in the easy scenario, same episode count.
@@ -280,15 +304,25 @@ fn random_policy_goals() -> f64 {
 }
 
 #[test]
-fn a_short_per_d2mqn_run_learns_to_reach_goals() {
-    let (_, report) = learned_model();
-    let learned = figure(report, "goals/episode");
+fn short_per_d2mqn_runs_of_every_seed_learn_to_reach_goals() {
     let random = random_policy_goals();
-    assert!(
-        learned >= 1.0 && learned >= 3.0 * random + 0.5,
-        "greedy policy after 30 episodes: {learned:.2} goals/episode; random policy: \
-         {random:.2} ({report})"
+    let learned: Vec<f64> = learned_models()
+        .iter()
+        .map(|(_, report)| figure(report, "goals/episode"))
+        .collect();
+    eprintln!(
+        "goals/episode after 100 episodes, seeds {LEARN_SEEDS:?}: {learned:?}; random {random:.2}"
     );
+    for ((_, report), (seed, goals)) in learned_models()
+        .iter()
+        .zip(LEARN_SEEDS.iter().zip(&learned))
+    {
+        assert!(
+            *goals >= 1.0 && *goals >= 3.0 * random + 0.5,
+            "seed {seed}: greedy policy after 100 episodes: {goals:.2} goals/episode; random \
+             policy: {random:.2} ({report})"
+        );
+    }
 }
 
 /// The integer export acts like its f32 network: the actions agree on at least 99% of the eval
@@ -297,7 +331,7 @@ fn a_short_per_d2mqn_run_learns_to_reach_goals() {
 /// fully trained committed model is checked in `tests/committed_model.rs`.
 #[test]
 fn int8_and_f32_actions_agree_on_eval_states() {
-    let (model_path, _) = learned_model();
+    let (model_path, _) = &learned_models()[0];
     let bytes = std::fs::read(model_path).unwrap();
     let model = Model::from_bytes(&bytes).unwrap();
     let (float, norm): (FloatNetwork, Normalisation) =
@@ -339,6 +373,10 @@ fn int8_and_f32_actions_agree_on_eval_states() {
     eprintln!("{msg}");
     assert!(total >= 1000, "too few eval states: {msg}");
     assert!(agree as f64 >= 0.99 * total as f64, "{msg}");
+    // Quantisation may flip near-ties only: a clear preference is always kept.
+    // (Measured 4462 of 10000 for seed 3: a third is a floor that keeps the check meaningful.)
+    assert!(clear >= total / 3, "too few clear-preference states: {msg}");
+    assert_eq!(clear_agree, clear, "{msg}");
     assert!(worst_loss <= 0.01, "{msg}");
 }
 

@@ -7,6 +7,8 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+use trainer_host::train::{EpisodeMetrics, read_metrics};
+
 mod common;
 use common::{BIN, easy_scenario, ok, scratch};
 
@@ -37,12 +39,22 @@ fn tiny<'a>(out: &'a str, scenario: &'a str, algos: &'a str, episodes: &'a str) 
     ]
 }
 
-fn metrics_rows(run: &Path) -> Vec<Vec<String>> {
-    let text = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
-    text.lines()
-        .skip(1)
-        .map(|l| l.split(',').map(str::to_owned).collect())
-        .collect()
+fn metrics_rows(run: &Path) -> Vec<EpisodeMetrics> {
+    read_metrics(run).unwrap()
+}
+
+/// `rows` as `metrics.csv` writes them, byte for byte.
+fn as_written(rows: &[EpisodeMetrics]) -> Vec<u8> {
+    trainer_host::csvio::rows(rows)
+}
+
+/// [`as_written`] with the wall time (the one column a rerun changes) zeroed.
+fn without_wall(rows: &[EpisodeMetrics]) -> Vec<u8> {
+    let rows: Vec<_> = rows
+        .iter()
+        .map(|r| EpisodeMetrics { wall_s: 0.0, ..*r })
+        .collect();
+    as_written(&rows)
 }
 
 fn mtime(path: &Path) -> std::time::SystemTime {
@@ -108,7 +120,7 @@ fn smoke_compare_writes_every_section_and_figure() {
         let run = out.join("runs/easy").join(algo).join("seed-1");
         let rows = metrics_rows(&run);
         assert_eq!(rows.len(), 3);
-        let free = rows.iter().filter(|r| r[5] == "0").count();
+        let free = rows.iter().filter(|r| !r.collision).count();
         let line = format!("| {algo} | 1 | {:.1} |", 100.0 * free as f64 / 3.0);
         assert!(report.contains(&line), "no {line:?} in:\n{report}");
         assert!(run.join("policy.postcard").exists());
@@ -155,9 +167,6 @@ fn transfer_run_starts_from_the_source_weights() {
     let scratch_run = metrics_rows(&out.join("runs/easy/duel-dqn/seed-1"));
     let transfer_run = metrics_rows(&out.join("transfer/static-to-easy/duel-dqn/seed-1"));
     assert_eq!(transfer_run.len(), 3);
-    let without_wall = |rows: &[Vec<String>]| -> Vec<Vec<String>> {
-        rows.iter().map(|r| r[..r.len() - 1].to_vec()).collect()
-    };
     assert_ne!(
         without_wall(&scratch_run),
         without_wall(&transfer_run),
@@ -245,8 +254,8 @@ fn compare_resumes_half_runs_and_skips_finished_ones() {
     let after = metrics_rows(&half);
     assert_eq!(after.len(), 3, "the half run was completed");
     assert_eq!(
-        after[..2],
-        before[..],
+        as_written(&after[..2]),
+        as_written(&before),
         "the half run was restarted, not resumed"
     );
     assert!(half.join("compare.json").exists());

@@ -47,7 +47,7 @@ pub fn replay<P: Policy>(
     let mut stats = ReplayStats::default();
     for record in rx {
         let mut clock = RecordClock(u64::from(record.t_us));
-        if can.rx.push(record.frame).is_err() {
+        if can.rx.push_back(record.frame).is_err() {
             continue; // the queue is emptied every turn: cannot happen
         }
         // `MemoryCan` never returns an error other than `WouldBlock`.
@@ -55,7 +55,7 @@ pub fn replay<P: Policy>(
         stats.received += u32::from(turn.received);
         stats.replies += u32::from(turn.replied);
         stats.transmit_dropped += turn.transmit_dropped;
-        while let Some(frame) = can.tx.pop() {
+        while let Some(frame) = can.tx.pop_front() {
             stats.sent += 1;
             on_sent(FrameRecord {
                 t_us: record.t_us,

@@ -11,32 +11,8 @@ use policy_core::net::{FloatHead, FloatNetwork, HIDDEN1, HIDDEN2, HeadKind, Norm
 use policy_core::state::{IDX_GOAL_BEARING, IDX_GOAL_DISTANCE, IDX_MIN_RANGE, wrap_angle};
 use policy_core::{ActionTable, LidarLimits, N_ACTIONS, N_RAYS, Pose, STATE_LEN, assemble_state};
 
-/// SplitMix64 (Steele et al. 2014): small, seeded, good enough for fixtures.
-pub struct Rng(u64);
-
-impl Rng {
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [lo, hi).
-    pub fn uniform(&mut self, lo: f32, hi: f32) -> f32 {
-        let u = (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32;
-        lo + (hi - lo) * u
-    }
-
-    pub fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n as u64) as usize
-    }
-}
+/// The fixtures' generator: policy-core's SplitMix64 (`new`, `next_u64`, `uniform`, `below`).
+pub use policy_core::splitmix::SplitMix64 as Rng;
 
 /// Fills `w` and `b` like PyTorch's `nn.Linear` default: U(-1/sqrt(fan_in), 1/sqrt(fan_in)).
 fn torch_init<const IN: usize, const OUT: usize>(

@@ -18,6 +18,7 @@ use firmware_demo_m7::replay::replay;
 use firmware_demo_m7::vectors::{FrameRecord, StateRecord, frames_header, states_header};
 use policy_core::can::{Frame, Goal, LidarSegment, Odometry, WheelCommandFrame};
 use policy_core::net::{FloatHead, HIDDEN1, HIDDEN2};
+use policy_core::splitmix::SplitMix64;
 use policy_core::writer::{ModelMeta, write_model};
 use policy_core::{
     ActionTable, FloatNetwork, HeadKind, LidarLimits, Model, N_ACTIONS, N_RAYS, Normalisation,
@@ -32,23 +33,8 @@ const SEED: u64 = 0x7B3_0006;
 /// Control period (s), SPEC section 1.
 const PERIOD_US: u32 = 200_000;
 
-/// splitmix64: a fixed, dependency-free generator (the vectors must not change with a crate).
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [lo, hi).
-    fn uniform(&mut self, lo: f32, hi: f32) -> f32 {
-        let u = (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32;
-        lo + (hi - lo) * u
-    }
-}
+/// SplitMix64 (policy-core's, fixed by its golden test: the vectors must not change with a crate).
+type Rng = SplitMix64;
 
 /// PyTorch's default `nn.Linear` init, U(-1/sqrt(in), 1/sqrt(in)), for weights and biases.
 fn seeded_network(rng: &mut Rng) -> FloatNetwork {
@@ -187,7 +173,7 @@ fn run() -> Result<(), Box<dyn Error>> {
     }
     let out = out.ok_or("--out DIR is required")?;
     std::fs::create_dir_all(&out)?;
-    let mut rng = Rng(SEED);
+    let mut rng = Rng::new(SEED);
 
     let model_bytes = match &model_path {
         Some(p) => std::fs::read(p)?,

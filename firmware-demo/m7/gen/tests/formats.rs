@@ -113,13 +113,13 @@ fn memory_can_is_a_fifo_with_a_bounded_transmit_queue() {
     let mut can = MemoryCan::<2, 1>::default();
     let a = BusFrame::from_raw(1, false, false, &[1]).unwrap();
     let b = BusFrame::from_raw(2, false, false, &[2]).unwrap();
-    can.rx.push(a).unwrap();
-    can.rx.push(b).unwrap();
-    assert_eq!(can.rx.push(a), Err(a));
+    can.rx.push_back(a).unwrap();
+    can.rx.push_back(b).unwrap();
+    assert_eq!(can.rx.push_back(a), Err(a));
     assert_eq!(can.receive().ok(), Some(a));
     assert_eq!(can.receive().ok(), Some(b));
     assert!(matches!(can.receive(), Err(nb::Error::WouldBlock)));
     assert!(can.transmit(&a).is_ok());
     assert!(matches!(can.transmit(&b), Err(nb::Error::WouldBlock)));
-    assert_eq!(can.tx.pop(), Some(a));
+    assert_eq!(can.tx.pop_front(), Some(a));
 }

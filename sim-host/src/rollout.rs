@@ -1,0 +1,211 @@
+//! Episodes, written once: the seed of every episode, the loop that runs a controller through one
+//! episode, and the figures of a set of episodes (SPEC section 7). Training, evaluation, export
+//! calibration and the robot on the bus all go through here, so "episode 3 of seed 1" is the same
+//! world everywhere.
+
+use policy_core::WheelCommand;
+use policy_core::splitmix::{GOLDEN_GAMMA, mix64};
+
+use crate::{Env, Observation, Step};
+
+/// Seed offset of evaluation episodes (kept apart from training seeds): evaluation episode `e` of
+/// run seed `s` is [`episode_seed`]`(s ^ EVAL_SEED, e)` ([`eval_episode_seed`]).
+pub const EVAL_SEED: u64 = 0xE7A1;
+
+/// The seed of episode `episode`'s environment: SplitMix64's finaliser of
+/// `run_seed * GOLDEN_GAMMA + episode + 1` (wrapping).
+pub const fn episode_seed(run_seed: u64, episode: u32) -> u64 {
+    mix64(
+        run_seed
+            .wrapping_mul(GOLDEN_GAMMA)
+            .wrapping_add(episode as u64 + 1),
+    )
+}
+
+/// The seed of evaluation episode `episode` of run seed `seed` (`trainer-host eval --seed`,
+/// `sim-host robot --seed`).
+pub const fn eval_episode_seed(seed: u64, episode: u32) -> u64 {
+    episode_seed(seed ^ EVAL_SEED, episode)
+}
+
+/// What a controller commands for one control period.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Command {
+    /// One of the action table's actions ([`Env::step`]).
+    Action(usize),
+    /// Wheel speeds, e.g. a command received from the bus ([`Env::step_command`]).
+    Wheels(WheelCommand),
+}
+
+/// What a rollout shows its observer, in order: the reset observation, then every step.
+#[derive(Clone, Copy, Debug)]
+pub enum Event<'a> {
+    /// The observation after the reset (step 0).
+    Reset(&'a Observation),
+    /// One step (its observation is the next state).
+    Step(&'a Step),
+}
+
+impl<'a> Event<'a> {
+    /// The observation the controller acts on next: the reset's, or a step's that did not end the
+    /// episode (calibration and agreement sets collect these).
+    pub fn next_observation(&self) -> Option<&'a Observation> {
+        match *self {
+            Event::Reset(obs) => Some(obs),
+            Event::Step(s) if !(s.terminated || s.truncated) => Some(&s.obs),
+            Event::Step(_) => None,
+        }
+    }
+}
+
+/// The outcome of one episode.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EpisodeStats {
+    /// Episode index.
+    pub episode: u32,
+    /// Steps taken.
+    pub steps: u32,
+    /// Goals reached.
+    pub goals: u32,
+    /// Ended in a collision.
+    pub collision: bool,
+    /// Steps since the episode start or the previous goal, summed over the goals reached.
+    pub goal_steps: u64,
+    /// Sum of the step rewards.
+    pub reward: f64,
+}
+
+/// Runs episode `episode` from a reset with `seed` until it terminates or is truncated. Each
+/// period `controller` picks the command for the current observation; `observer` sees the reset
+/// and every step. The first error of either ends the episode and is returned.
+pub fn run_episode<E>(
+    env: &mut Env,
+    episode: u32,
+    seed: u64,
+    mut controller: impl FnMut(&Observation) -> Result<Command, E>,
+    mut observer: impl FnMut(Event<'_>) -> Result<(), E>,
+) -> Result<EpisodeStats, E> {
+    let mut obs = env.reset(seed);
+    observer(Event::Reset(&obs))?;
+    let mut stats = EpisodeStats {
+        episode,
+        ..EpisodeStats::default()
+    };
+    let mut since_goal = 0u64;
+    loop {
+        let step = match controller(&obs)? {
+            Command::Action(a) => env.step(a),
+            Command::Wheels(w) => env.step_command(w),
+        };
+        observer(Event::Step(&step))?;
+        stats.steps += 1;
+        since_goal += 1;
+        stats.reward += f64::from(step.reward);
+        if step.info.goal_reached {
+            stats.goals += 1;
+            stats.goal_steps += since_goal;
+            since_goal = 0;
+        }
+        if step.terminated || step.truncated {
+            stats.collision = step.info.collision;
+            return Ok(stats);
+        }
+        obs = step.obs;
+    }
+}
+
+/// The paper's figures over a set of episodes (SPEC section 7): success rate = share of episodes
+/// without a collision; goals per episode; steps and seconds per goal = mean over the goals
+/// reached of the steps since the episode start or the previous goal.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RolloutStats {
+    /// Episodes counted.
+    pub episodes: u32,
+    /// Episodes that ended in a collision.
+    pub collisions: u32,
+    /// Goals reached in all.
+    pub goals: u64,
+    /// [`EpisodeStats::goal_steps`] summed.
+    pub goal_steps: u64,
+    /// Rewards summed.
+    pub reward: f64,
+}
+
+impl RolloutStats {
+    /// Adds one episode.
+    pub fn add(&mut self, e: &EpisodeStats) {
+        self.episodes += 1;
+        self.collisions += u32::from(e.collision);
+        self.goals += u64::from(e.goals);
+        self.goal_steps += e.goal_steps;
+        self.reward += e.reward;
+    }
+
+    fn per_episode(&self, total: f64) -> f64 {
+        total / f64::from(self.episodes.max(1))
+    }
+
+    /// Share of episodes without a collision (0 with no episode).
+    pub fn success_rate(&self) -> f64 {
+        self.per_episode(f64::from(self.episodes - self.collisions))
+    }
+
+    /// Goals per episode.
+    pub fn goals_per_episode(&self) -> f64 {
+        self.per_episode(self.goals as f64)
+    }
+
+    /// Mean steps per goal reached (NaN with no goal).
+    pub fn steps_per_goal(&self) -> f64 {
+        if self.goals == 0 {
+            f64::NAN
+        } else {
+            self.goal_steps as f64 / self.goals as f64
+        }
+    }
+
+    /// Mean episode reward.
+    pub fn mean_reward(&self) -> f64 {
+        self.per_episode(self.reward)
+    }
+}
+
+impl<'a> FromIterator<&'a EpisodeStats> for RolloutStats {
+    fn from_iter<I: IntoIterator<Item = &'a EpisodeStats>>(iter: I) -> Self {
+        let mut s = Self::default();
+        iter.into_iter().for_each(|e| s.add(e));
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn episode_seeds_are_splitmix64_of_the_run_seed_and_index() {
+        // SplitMix64 of (seed ^ 0xE7A1) and the episode index, computed independently (Python).
+        assert_eq!(eval_episode_seed(1, 0), 0xbb12_0e4d_133e_3d64);
+        assert_eq!(eval_episode_seed(1, 1), 0xd4ae_ca32_0645_2851);
+        assert_eq!(eval_episode_seed(7, 3), episode_seed(7 ^ EVAL_SEED, 3));
+    }
+
+    #[test]
+    fn stats_follow_the_papers_definitions() {
+        let e = |goals, goal_steps, collision| EpisodeStats {
+            steps: 500,
+            goals,
+            goal_steps,
+            collision,
+            reward: 10.0,
+            ..EpisodeStats::default()
+        };
+        let s: RolloutStats = [e(3, 150, false), e(1, 70, true)].iter().collect();
+        assert_eq!(s.success_rate(), 0.5);
+        assert_eq!(s.goals_per_episode(), 2.0);
+        assert_eq!(s.steps_per_goal(), 55.0);
+        assert_eq!(s.mean_reward(), 10.0);
+        assert!(RolloutStats::default().steps_per_goal().is_nan());
+        assert_eq!(RolloutStats::default().success_rate(), 0.0);
+    }
+}
