@@ -292,7 +292,7 @@ mod tests {
             step: 17,
             x: -0.5,
             y: 1.0,
-            yaw: 3.1415927,
+            yaw: 2.7182817,
             goal_x: Some(0.6),
             goal_y: Some(-1.2e-7),
             reward: -1000.0,
@@ -305,7 +305,7 @@ mod tests {
         let text = String::from_utf8(w.finish().unwrap()).unwrap();
         assert_eq!(
             text,
-            format!("{TRAJECTORY_HEADER}\n2,17,-0.5,1,3.1415927,0.6,-0.00000012,-1000,1,0,0\n")
+            format!("{TRAJECTORY_HEADER}\n2,17,-0.5,1,2.7182817,0.6,-0.00000012,-1000,1,0,0\n")
         );
     }
 

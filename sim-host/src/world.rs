@@ -1,23 +1,57 @@
-//! The world: a `rapier2d` [`ColliderSet`] built from a [`Scenario`] (walls as cuboids, cylinders and
-//! the robot as balls), the obstacles' motion on the simulated clock, and the 24-ray LIDAR.
+//! The world: a `rapier2d` scene built from a [`Scenario`], the obstacles' motion on the simulated
+//! clock, and the 24-ray LIDAR.
 //!
-//! # One source of truth, a fast hot path
-//! The colliders are built once from the scenario. The LIDAR does not go through rapier's query
-//! pipeline (~230 ns a ray, measured): [`World`] keeps a flat list of the colliders' parry shapes and
-//! poses ([`RayTarget`], read back from the colliders) and brute-forces parry's
-//! `RayCast::cast_local_ray` over it (~7 ns a shape and ray). When an obstacle moves, both its
-//! target and its collider are updated, so [`World::colliders`] always shows the current world.
+//! # The scene
+//! - The walls, and the cylinders whose motion is `static`, are colliders (cuboids, balls) on one
+//!   fixed rigid body, the room.
+//! - Every moving cylinder is a ball collider on its own position-based kinematic body. Orbits are
+//!   evaluated in closed form at the simulated time (no drift); random walks advance one period
+//!   along their heading and bounce.
+//! - The robot is a sensor ball on a position-based kinematic body. Its collider is disabled: it
+//!   follows the robot (for queries and pictures) but takes no part in collision detection, so
+//!   neither the walkers nor the LIDAR see it.
 //!
-//! The world is kinematic: nothing is pushed by contact forces, so no `PhysicsPipeline` is stepped.
-//! Random-walk obstacles are reflected off other shapes with parry's `contact` query.
+//! Nothing is pushed by forces, so there is no solver to run: the bodies are moved by pose, rapier
+//! carries every move to the bodies' colliders at once, and a rapier [`CollisionPipeline`] (broad
+//! phase and narrow phase, no dynamics) updates the broad phase's BVH and the contact manifolds
+//! whenever something reads them: after every move in a world with random walkers, or when the
+//! LIDAR casts through the query pipeline. (A world of orbits and static cylinders scanned by the
+//! brute force needs neither, and skips the pipeline: its cost would be most of such a step.)
+//! [`World::bodies`] and [`World::colliders`] always show the current world. The broad phase's
+//! BVH is built from the whole scene at the first step and then refitted as shapes move, without
+//! rapier's incremental re-optimisation, which ran on every step of these small worlds and cost
+//! about 6,000 instructions a step in scenario (c) (13% of the step), whose LIDAR does not even
+//! read the BVH.
+//!
+//! # Random walkers
+//! A walker's collider enables kinematic-fixed and kinematic-kinematic contacts (rapier computes
+//! neither by default). After the collision step that moved it, every contact of its narrow-phase
+//! manifolds at a distance <= 0 pushes it out along the contact normal (half the depth against
+//! another walker, which is pushed the other half) and mirrors its velocity if it moves into the
+//! other shape. Contacts are applied in the order of the other collider's index, so the bounce does
+//! not depend on the contact graph's history. Walkers that bounced are moved and the pipeline steps
+//! again before anything looks at the world.
+//!
+//! # LIDAR
+//! [`World::cast_rays`] has two casters that give identical ranges (tested on every scenario and on
+//! random worlds): [`RayCaster::QueryPipeline`], rapier's `QueryPipeline` over the broad phase's
+//! BVH, and [`RayCaster::BruteForce`], parry's ray casts over a flat copy of the colliders' shapes
+//! and poses ([`RayTarget`], refreshed from the [`ColliderSet`] after every move) with a
+//! bounding-circle cull. The brute force is faster in small worlds; [`RayCaster::Auto`] (the
+//! default) picks it up to [`AUTO_BRUTE_FORCE_MAX_SHAPES`] shapes (measured, docs/PERFORMANCE.md).
 
 use core::f32::consts::TAU;
+use core::fmt;
 
 use policy_core::state::{N_RAYS, Pose};
 use rand::RngExt;
 use rapier2d::parry::query::{self, Ray, RayCast};
 use rapier2d::parry::shape::{Ball, Cuboid, Shape};
-use rapier2d::prelude::{ColliderBuilder, ColliderHandle, ColliderSet};
+use rapier2d::prelude::{
+    ActiveCollisionTypes, BroadPhaseBvh, BvhOptimizationStrategy, ColliderBuilder, ColliderHandle,
+    ColliderSet, CollisionPipeline, IslandManager, NarrowPhase, QueryFilter, RigidBodyBuilder,
+    RigidBodyHandle, RigidBodySet,
+};
 
 use crate::scenario::{Motion, Scenario};
 
@@ -29,10 +63,31 @@ pub use rapier2d::math::{Pose as Pose2, Vector as Vec2};
 /// cleaned up to `range_min` (closer than the sensor can see).
 pub const MIN_HIT: f32 = 1e-4;
 
+/// Largest number of shapes the LIDAR sees (walls and cylinders) for which [`RayCaster::Auto`]
+/// uses the brute force; above it, the query pipeline. Measured by `cargo bench -p sim-host
+/// --bench scaling` on the 2-core Xeon sandbox (docs/PERFORMANCE.md, "Simulator scaling
+/// (Rapier)"): a whole world step (obstacles move, then the scan) costs the same both ways at
+/// about 148 shapes; a lone scan of a world at rest breaks even sooner, at about 84.
+pub const AUTO_BRUTE_FORCE_MAX_SHAPES: usize = 150;
+
+/// How [`World::cast_rays`] finds the nearest shape along each ray. Every caster gives the same
+/// ranges.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum RayCaster {
+    /// [`RayCaster::BruteForce`] for worlds of at most [`AUTO_BRUTE_FORCE_MAX_SHAPES`] shapes,
+    /// [`RayCaster::QueryPipeline`] above. Default.
+    #[default]
+    Auto,
+    /// parry's ray cast on every shape ([`World::targets`]) whose bounding circle the ray can reach.
+    BruteForce,
+    /// rapier's `QueryPipeline::cast_ray` over the broad phase's BVH.
+    QueryPipeline,
+}
+
 /// The shape of a ray target, kept concrete so the hot loop inlines parry's ray casts.
 #[derive(Clone, Debug)]
 pub enum TargetShape {
-    /// A cylinder (or the robot).
+    /// A cylinder.
     Ball(Ball),
     /// A wall.
     Cuboid(Cuboid),
@@ -47,12 +102,12 @@ impl TargetShape {
     }
 }
 
-/// One collider as the LIDAR sees it: its shape and its current pose.
+/// One collider as the brute-force LIDAR sees it: its shape and its current pose.
 #[derive(Clone, Debug)]
 pub struct RayTarget {
     /// The collider's shape.
     pub shape: TargetShape,
-    /// The collider's pose in the world.
+    /// The collider's pose in the world (a copy of the collider's, refreshed when it moves).
     pub pose: Pose2,
     /// The collider it mirrors.
     pub handle: ColliderHandle,
@@ -62,7 +117,7 @@ pub struct RayTarget {
 }
 
 impl RayTarget {
-    /// Time of impact of a world-frame ray with unit direction, if below `max`.
+    /// Time of impact of a world-frame ray with unit direction, if at most `max`.
     #[inline]
     fn cast(&self, ray: &Ray, max: f32) -> Option<f32> {
         let local = ray.inverse_transform_by(&self.pose);
@@ -73,124 +128,222 @@ impl RayTarget {
     }
 }
 
-/// Dynamic state of one obstacle.
+/// One cylinder of the scenario.
 #[derive(Clone, Debug)]
-struct Mover {
-    /// Index of the obstacle's target in `World::targets`.
+struct Obstacle {
+    /// Its collider (user data: the obstacle's index + 1).
+    collider: ColliderHandle,
+    /// Its kinematic body; `None` for a static cylinder (a collider on the room).
+    body: Option<RigidBodyHandle>,
+    /// Index of its ray target in `World::targets`.
     target: usize,
     start: [f32; 2],
     radius: f32,
     motion: Motion,
-    pos: [f32; 2],
     /// Random walk: heading (rad) and time left before the next heading draw (s).
     heading: f32,
     time_to_turn: f32,
 }
 
+/// rapier's [`CollisionPipeline`] holds only scratch buffers and is not `Clone`: a clone starts
+/// with fresh ones.
+struct Pipeline(CollisionPipeline);
+
+impl Clone for Pipeline {
+    fn clone(&self) -> Self {
+        Self(CollisionPipeline::new())
+    }
+}
+
+/// A contact of a walker found in the narrow phase: the other collider's index, the normal from
+/// the walker towards it, the signed distance, and whether the other is a walker too.
+type WalkerContact = (u32, Vec2, f32, bool);
+
 /// The simulated world of one environment.
-#[derive(Clone, Debug)]
+#[derive(Clone)]
 pub struct World {
+    bodies: RigidBodySet,
     colliders: ColliderSet,
+    broad_phase: BroadPhaseBvh,
+    narrow_phase: NarrowPhase,
+    /// Stays empty: the collision pipeline neither integrates nor puts bodies to sleep.
+    islands: IslandManager,
+    pipeline: Pipeline,
     wall_handles: Vec<ColliderHandle>,
     obstacle_handles: Vec<ColliderHandle>,
+    robot_body: RigidBodyHandle,
     robot_handle: ColliderHandle,
     robot_radius: f32,
     /// Walls then obstacles, in scenario order (the robot is not a ray target).
     targets: Vec<RayTarget>,
-    movers: Vec<Mover>,
+    obstacles: Vec<Obstacle>,
+    /// Whether some obstacle moves (else nothing but the robot ever changes).
+    any_mover: bool,
+    /// Whether some obstacle walks at random (its bounce reads the narrow phase).
+    any_walker: bool,
+    /// The caster of [`World::cast_rays`] (never `Auto`).
+    caster: RayCaster,
+    /// Scratch space for one walker's contacts.
+    contacts: Vec<WalkerContact>,
     /// Unit direction of each ray in the robot frame: ray i at i * 2 pi / 24, counter-clockwise.
     ray_dirs: [[f32; 2]; N_RAYS],
 }
 
-fn shape_of(colliders: &ColliderSet, h: ColliderHandle) -> (TargetShape, Pose2) {
-    let c = &colliders[h];
-    let shape = if let Some(b) = c.shape().as_ball() {
-        TargetShape::Ball(*b)
+impl fmt::Debug for World {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("World")
+            .field("walls", &self.wall_handles.len())
+            .field("obstacles", &self.obstacles)
+            .field("robot", self.bodies[self.robot_body].position())
+            .field("caster", &self.caster)
+            .finish_non_exhaustive()
+    }
+}
+
+fn target_of(colliders: &ColliderSet, handle: ColliderHandle) -> RayTarget {
+    let c = &colliders[handle];
+    let (shape, bound) = if let Some(b) = c.shape().as_ball() {
+        (TargetShape::Ball(*b), b.radius)
     } else if let Some(q) = c.shape().as_cuboid() {
-        TargetShape::Cuboid(*q)
+        (TargetShape::Cuboid(*q), q.half_extents.length())
     } else {
         unreachable!("World::new builds only balls and cuboids")
     };
-    (shape, *c.position())
+    RayTarget {
+        shape,
+        pose: *c.position(),
+        handle,
+        bound: bound * 1.0001 + 1e-5,
+    }
 }
 
 impl World {
-    /// Builds the colliders of `scenario` and the robot (a ball of `robot_radius`, m) at the start pose.
+    /// Builds the rapier scene of `scenario` and the robot (a ball of `robot_radius`, m) at the
+    /// start pose, with [`RayCaster::Auto`].
     pub fn new(scenario: &Scenario, robot_radius: f32) -> Self {
+        let mut bodies = RigidBodySet::new();
         let mut colliders = ColliderSet::new();
+        let room = bodies.insert(RigidBodyBuilder::fixed());
         let wall_handles: Vec<_> = scenario
             .walls
             .iter()
             .map(|w| {
                 let pose = Pose2::new(Vec2::new(w.center[0], w.center[1]), w.yaw);
-                colliders.insert(
+                colliders.insert_with_parent(
                     ColliderBuilder::cuboid(0.5 * w.size[0], 0.5 * w.size[1]).position(pose),
+                    room,
+                    &mut bodies,
                 )
             })
             .collect();
-        let obstacle_handles: Vec<_> = scenario
-            .obstacles
-            .iter()
-            .map(|o| {
-                colliders.insert(
-                    ColliderBuilder::ball(o.radius)
-                        .translation(Vec2::new(o.center[0], o.center[1])),
-                )
-            })
-            .collect();
-        let s = scenario.robot.start;
-        let robot_handle = colliders.insert(
-            ColliderBuilder::ball(robot_radius)
-                .position(Pose2::new(Vec2::new(s.x, s.y), s.yaw))
-                .sensor(true),
-        );
-
-        let targets: Vec<RayTarget> = wall_handles
-            .iter()
-            .chain(&obstacle_handles)
-            .map(|&handle| {
-                let (shape, pose) = shape_of(&colliders, handle);
-                let bound = match &shape {
-                    TargetShape::Ball(b) => b.radius,
-                    TargetShape::Cuboid(c) => c.half_extents.length(),
-                } * 1.0001
-                    + 1e-5;
-                RayTarget {
-                    shape,
-                    pose,
-                    handle,
-                    bound,
+        let mut obstacles = Vec::with_capacity(scenario.obstacles.len());
+        for (i, o) in scenario.obstacles.iter().enumerate() {
+            let center = Vec2::new(o.center[0], o.center[1]);
+            let ball = ColliderBuilder::ball(o.radius).user_data(i as u128 + 1);
+            let (collider, body) = match o.motion {
+                Motion::Static => (
+                    colliders.insert_with_parent(ball.translation(center), room, &mut bodies),
+                    None,
+                ),
+                Motion::Orbit { .. } | Motion::RandomWalk { .. } => {
+                    let ball = if matches!(o.motion, Motion::RandomWalk { .. }) {
+                        ball.active_collision_types(ActiveCollisionTypes::all())
+                    } else {
+                        ball
+                    };
+                    let body = bodies
+                        .insert(RigidBodyBuilder::kinematic_position_based().translation(center));
+                    (
+                        colliders.insert_with_parent(ball, body, &mut bodies),
+                        Some(body),
+                    )
                 }
-            })
-            .collect();
-        let movers = scenario
-            .obstacles
-            .iter()
-            .enumerate()
-            .map(|(i, o)| Mover {
+            };
+            obstacles.push(Obstacle {
+                collider,
+                body,
                 target: wall_handles.len() + i,
                 start: o.center,
                 radius: o.radius,
                 motion: o.motion.clone(),
-                pos: o.center,
                 heading: 0.0,
                 time_to_turn: f32::INFINITY,
-            })
-            .collect();
+            });
+        }
+        let s = scenario.robot.start;
+        let robot_body = bodies.insert(
+            RigidBodyBuilder::kinematic_position_based()
+                .pose(Pose2::new(Vec2::new(s.x, s.y), s.yaw)),
+        );
+        let robot_handle = colliders.insert_with_parent(
+            ColliderBuilder::ball(robot_radius)
+                .sensor(true)
+                .enabled(false),
+            robot_body,
+            &mut bodies,
+        );
+        let obstacle_handles: Vec<_> = obstacles.iter().map(|o| o.collider).collect();
         let ray_dirs = core::array::from_fn(|i| {
             let a = i as f32 * TAU / N_RAYS as f32;
             [a.cos(), a.sin()]
         });
-        Self {
+        let mut world = Self {
+            bodies,
             colliders,
+            broad_phase: BroadPhaseBvh::with_optimization_strategy(BvhOptimizationStrategy::None),
+            narrow_phase: NarrowPhase::new(),
+            islands: IslandManager::new(),
+            pipeline: Pipeline(CollisionPipeline::new()),
             wall_handles,
             obstacle_handles,
+            robot_body,
             robot_handle,
             robot_radius,
-            targets,
-            movers,
+            targets: Vec::new(),
+            any_mover: obstacles.iter().any(|o| o.body.is_some()),
+            any_walker: obstacles
+                .iter()
+                .any(|o| matches!(o.motion, Motion::RandomWalk { .. })),
+            obstacles,
+            caster: RayCaster::BruteForce,
+            contacts: Vec::new(),
             ray_dirs,
+        };
+        world.detect_collisions();
+        world.targets = world
+            .wall_handles
+            .iter()
+            .chain(&world.obstacle_handles)
+            .map(|&h| target_of(&world.colliders, h))
+            .collect();
+        world.set_ray_caster(RayCaster::Auto);
+        world
+    }
+
+    /// Chooses the caster of [`World::cast_rays`]; `Auto` is resolved here, by shape count.
+    pub fn set_ray_caster(&mut self, caster: RayCaster) {
+        self.caster = match caster {
+            RayCaster::Auto if self.targets.len() <= AUTO_BRUTE_FORCE_MAX_SHAPES => {
+                RayCaster::BruteForce
+            }
+            RayCaster::Auto => RayCaster::QueryPipeline,
+            c => c,
+        };
+        if self.caster == RayCaster::QueryPipeline {
+            // The BVH may lag behind the colliders (see `update_scene`).
+            self.detect_collisions();
         }
+    }
+
+    /// The caster [`World::cast_rays`] uses (`BruteForce` or `QueryPipeline`, never `Auto`).
+    pub fn ray_caster(&self) -> RayCaster {
+        self.caster
+    }
+
+    /// The rapier rigid bodies: the room (fixed), one kinematic body per moving cylinder, the
+    /// robot's (kinematic).
+    pub fn bodies(&self) -> &RigidBodySet {
+        &self.bodies
     }
 
     /// The rapier colliders (walls, obstacles at their current positions, the robot).
@@ -213,41 +366,50 @@ impl World {
         self.robot_handle
     }
 
-    /// What the LIDAR sees: walls then obstacles.
+    /// What the brute-force LIDAR sees: walls then obstacles.
     pub fn targets(&self) -> &[RayTarget] {
         &self.targets
     }
 
     /// Current centre of obstacle `i` (m), scenario order.
     pub fn obstacle_position(&self, i: usize) -> [f32; 2] {
-        self.movers[i].pos
+        let p = self.colliders[self.obstacles[i].collider].translation();
+        [p.x, p.y]
     }
 
     /// Number of obstacles.
     pub fn n_obstacles(&self) -> usize {
-        self.movers.len()
+        self.obstacles.len()
     }
 
     /// Puts the obstacles back at their start positions; random walkers draw a heading and a turn time.
     pub fn reset(&mut self, rng: &mut impl rand::Rng) {
-        for i in 0..self.movers.len() {
-            let m = &mut self.movers[i];
-            m.pos = m.start;
-            if let Motion::RandomWalk { turn_interval, .. } = m.motion {
-                m.heading = rng.random_range(0.0..TAU);
-                m.time_to_turn = draw_interval(rng, turn_interval);
+        for o in &mut self.obstacles {
+            let Some(body) = o.body else { continue };
+            self.bodies[body].set_translation(Vec2::new(o.start[0], o.start[1]), false);
+            if let Motion::RandomWalk { turn_interval, .. } = o.motion {
+                o.heading = rng.random_range(0.0..TAU);
+                o.time_to_turn = draw_interval(rng, turn_interval);
             }
-            self.sync_mover(i);
+        }
+        if self.any_mover {
+            self.update_scene();
+            self.sync_targets();
         }
     }
 
     /// Moves the obstacles to simulated time `time` (s since reset), `dt` (s) after the last call.
     ///
-    /// Orbits are evaluated in closed form at `time` (no drift); random walks advance by `dt`.
+    /// Orbits are evaluated in closed form at `time` (no drift); random walks advance by `dt`,
+    /// then bounce off what they touch (module docs).
     pub fn advance(&mut self, time: f64, dt: f32, rng: &mut impl rand::Rng) {
-        for i in 0..self.movers.len() {
-            let m = &self.movers[i];
-            match m.motion {
+        if !self.any_mover {
+            return;
+        }
+        for o in &mut self.obstacles {
+            let Some(body) = o.body else { continue };
+            let body = &mut self.bodies[body];
+            let pos = match o.motion {
                 Motion::Static => continue,
                 Motion::Orbit {
                     center,
@@ -256,110 +418,183 @@ impl World {
                     let a = angular_speed as f64 * time;
                     let (s, c) = a.sin_cos();
                     let (dx, dy) = (
-                        (m.start[0] - center[0]) as f64,
-                        (m.start[1] - center[1]) as f64,
+                        (o.start[0] - center[0]) as f64,
+                        (o.start[1] - center[1]) as f64,
                     );
-                    let pos = [
+                    Vec2::new(
                         (center[0] as f64 + c * dx - s * dy) as f32,
                         (center[1] as f64 + s * dx + c * dy) as f32,
-                    ];
-                    self.movers[i].pos = pos;
+                    )
                 }
                 Motion::RandomWalk {
                     speed,
                     turn_interval,
-                } => self.random_walk(i, speed, turn_interval, dt, rng),
-            }
-            self.sync_mover(i);
+                } => {
+                    o.time_to_turn -= dt;
+                    while o.time_to_turn <= 0.0 {
+                        o.heading = rng.random_range(0.0..TAU);
+                        o.time_to_turn += draw_interval(rng, turn_interval);
+                    }
+                    body.translation() + heading_velocity(o.heading, speed) * dt
+                }
+            };
+            body.set_translation(pos, false);
+        }
+        self.update_scene();
+        if self.any_walker && self.bounce_walkers() {
+            self.detect_collisions();
+        }
+        self.sync_targets();
+    }
+
+    /// Carries the bodies' moves to their colliders, and to the broad and narrow phases when
+    /// something reads them: random walkers' bounces, or the query-pipeline LIDAR.
+    fn update_scene(&mut self) {
+        if self.any_walker || self.caster == RayCaster::QueryPipeline {
+            self.detect_collisions();
+        } else {
+            self.bodies
+                .propagate_modified_body_positions_to_colliders(&mut self.colliders);
         }
     }
 
-    fn random_walk(
-        &mut self,
-        i: usize,
-        speed: f32,
-        turn_interval: [f32; 2],
-        dt: f32,
-        rng: &mut impl rand::Rng,
-    ) {
-        let m = &mut self.movers[i];
-        m.time_to_turn -= dt;
-        while m.time_to_turn <= 0.0 {
-            m.heading = rng.random_range(0.0..TAU);
-            m.time_to_turn += draw_interval(rng, turn_interval);
-        }
-        let (s, c) = m.heading.sin_cos();
-        let mut vel = Vec2::new(c * speed, s * speed);
-        let mut pos = Vec2::new(m.pos[0], m.pos[1]) + vel * dt;
-        let ball = Ball::new(m.radius);
-        let own = m.target;
-        for (k, t) in self.targets.iter().enumerate() {
-            if k == own {
+    /// One step of rapier's collision pipeline: the bodies' moves reach their colliders, the
+    /// broad phase's BVH and the narrow phase's contact manifolds.
+    fn detect_collisions(&mut self) {
+        self.pipeline.0.step(
+            0.0,
+            &mut self.islands,
+            &mut self.broad_phase,
+            &mut self.narrow_phase,
+            &mut self.bodies,
+            &mut self.colliders,
+            &(),
+            &(),
+        );
+    }
+
+    /// Pushes every random walker out of what it penetrates and mirrors its velocity (module
+    /// docs). Returns whether any walker moved.
+    fn bounce_walkers(&mut self) -> bool {
+        let mut moved = false;
+        for i in 0..self.obstacles.len() {
+            let o = &self.obstacles[i];
+            let (Some(body), Motion::RandomWalk { speed, .. }) = (o.body, &o.motion) else {
                 continue;
-            }
-            if (t.pose.translation - pos).length() > t.bound + m.radius {
-                continue; // bounding circles apart: no contact
-            }
-            let here = Pose2::from_translation(pos);
-            // Unsupported cannot happen for ball/ball and ball/cuboid.
-            if let Ok(Some(contact)) = query::contact(&here, &ball, &t.pose, t.shape.as_dyn(), 0.0)
-                && contact.dist <= 0.0
-            {
-                let n = contact.normal1; // from this obstacle towards the other shape
-                pos += n * contact.dist; // push out of the penetration
-                let vn = vel.dot(n);
-                if vn > 0.0 {
-                    vel -= n * (2.0 * vn); // mirror reflection
+            };
+            let me = o.collider;
+            self.contacts.clear();
+            for pair in self.narrow_phase.contact_pairs_with(me) {
+                let (other, flip) = if pair.collider1 == me {
+                    (pair.collider2, 1.0)
+                } else {
+                    (pair.collider1, -1.0)
+                };
+                let walker = match self.colliders[other].user_data {
+                    0 => false,
+                    k => matches!(
+                        self.obstacles[k as usize - 1].motion,
+                        Motion::RandomWalk { .. }
+                    ),
+                };
+                for m in pair.manifolds() {
+                    if let Some(deepest) = m.find_deepest_contact()
+                        && deepest.dist <= 0.0
+                    {
+                        let index = other.into_raw_parts().0;
+                        self.contacts
+                            .push((index, m.data.normal * flip, deepest.dist, walker));
+                    }
                 }
             }
+            let mut vel = heading_velocity(o.heading, *speed);
+            let mut pos = self.bodies[body].translation();
+            if !self.contacts.is_empty() {
+                self.contacts.sort_by_key(|c| c.0);
+                for &(_, n, dist, walker) in &self.contacts {
+                    // Push out of the penetration (half of it against another walker).
+                    pos += n * if walker { 0.5 * dist } else { dist };
+                    let vn = vel.dot(n);
+                    if vn > 0.0 {
+                        vel -= n * (2.0 * vn); // mirror reflection
+                    }
+                }
+                self.bodies[body].set_translation(pos, false);
+                moved = true;
+            }
+            self.obstacles[i].heading = vel.y.atan2(vel.x);
         }
-        let m = &mut self.movers[i];
-        m.pos = [pos.x, pos.y];
-        m.heading = vel.y.atan2(vel.x);
+        moved
     }
 
-    fn sync_mover(&mut self, i: usize) {
-        let m = &self.movers[i];
-        let p = Vec2::new(m.pos[0], m.pos[1]);
-        let t = &mut self.targets[m.target];
-        t.pose = Pose2::from_translation(p);
-        if let Some(c) = self.colliders.get_mut(t.handle) {
-            c.set_translation(p);
+    /// Copies the moving obstacles' collider poses into their ray targets.
+    fn sync_targets(&mut self) {
+        for o in &self.obstacles {
+            if o.body.is_some() {
+                self.targets[o.target].pose = *self.colliders[o.collider].position();
+            }
         }
     }
 
-    /// Moves the robot's collider (kept for queries and pictures; the LIDAR ignores it).
+    /// Moves the robot's body and its (disabled) collider, kept for queries and pictures; the LIDAR
+    /// and the walkers do not see it.
     pub fn set_robot_pose(&mut self, pose: Pose) {
-        if let Some(c) = self.colliders.get_mut(self.robot_handle) {
-            c.set_position(Pose2::new(Vec2::new(pose.x, pose.y), pose.yaw));
-        }
+        self.bodies[self.robot_body]
+            .set_position(Pose2::new(Vec2::new(pose.x, pose.y), pose.yaw), false);
+        self.bodies
+            .propagate_modified_body_positions_to_colliders(&mut self.colliders);
     }
 
     /// True range (m) of each ray from `pose` to the nearest shape, or `range_max` where nothing is
-    /// hit within `range_max` (no return). No noise; hits are at least [`MIN_HIT`].
+    /// hit closer than `range_max` (no return). No noise; hits are at least [`MIN_HIT`]. Uses the
+    /// world's caster ([`World::set_ray_caster`]).
     pub fn cast_rays(&self, pose: Pose, range_max: f32, out: &mut [f32; N_RAYS]) -> [bool; N_RAYS] {
         let (s, c) = pose.yaw.sin_cos();
         let origin = Vec2::new(pose.x, pose.y);
+        let ray =
+            |d: &[f32; 2]| Ray::new(origin, Vec2::new(c * d[0] - s * d[1], s * d[0] + c * d[1]));
         let mut hit = [false; N_RAYS];
-        for (i, d) in self.ray_dirs.iter().enumerate() {
-            let dir = Vec2::new(c * d[0] - s * d[1], s * d[0] + c * d[1]);
-            let ray = Ray::new(origin, dir);
-            let mut best = range_max;
-            for t in &self.targets {
-                // Bounding-circle cull: skip a shape whose circle lies behind the ray, beside it,
-                // or beyond the best hit so far. Conservative, so the result is the same.
-                let v = t.pose.translation - origin;
-                let along = v.dot(dir);
-                let beside2 = v.length_squared() - along * along;
-                if along + t.bound < 0.0 || beside2 > t.bound * t.bound || along - t.bound > best {
-                    continue;
+        if self.caster == RayCaster::BruteForce {
+            for (i, d) in self.ray_dirs.iter().enumerate() {
+                let ray = ray(d);
+                let mut best = range_max;
+                for t in &self.targets {
+                    // Bounding-circle cull: skip a shape whose circle lies behind the ray, beside
+                    // it, or beyond the best hit so far. Conservative, so the result is the same.
+                    let v = t.pose.translation - origin;
+                    let along = v.dot(ray.dir);
+                    let beside2 = v.length_squared() - along * along;
+                    if along + t.bound < 0.0
+                        || beside2 > t.bound * t.bound
+                        || along - t.bound > best
+                    {
+                        continue;
+                    }
+                    if let Some(toi) = t.cast(&ray, best) {
+                        best = toi;
+                    }
                 }
-                if let Some(toi) = t.cast(&ray, best) {
-                    best = toi;
-                    hit[i] = true;
+                // Like the query pipeline's, a hit must be closer than `range_max`.
+                hit[i] = best < range_max;
+                out[i] = if hit[i] { best.max(MIN_HIT) } else { range_max };
+            }
+        } else {
+            let query = self.broad_phase.as_query_pipeline(
+                self.narrow_phase.query_dispatcher(),
+                &self.bodies,
+                &self.colliders,
+                QueryFilter::new().exclude_collider(self.robot_handle),
+            );
+            for (i, d) in self.ray_dirs.iter().enumerate() {
+                // `cast_ray` reports only hits closer than `range_max`.
+                match query.cast_ray(&ray(d), range_max, true) {
+                    Some((_, toi)) => {
+                        hit[i] = true;
+                        out[i] = toi.max(MIN_HIT);
+                    }
+                    None => out[i] = range_max,
                 }
             }
-            out[i] = if hit[i] { best.max(MIN_HIT) } else { range_max };
         }
         hit
     }
@@ -373,8 +608,8 @@ impl World {
     /// Distance (m) from obstacle `i` to the nearest other shape (walls and obstacles); negative
     /// when they overlap. For checks and tests.
     pub fn obstacle_clearance(&self, i: usize) -> f32 {
-        let m = &self.movers[i];
-        self.disc_clearance(m.pos, m.radius, m.target)
+        let o = &self.obstacles[i];
+        self.disc_clearance(self.obstacle_position(i), o.radius, o.target)
     }
 
     fn disc_clearance(&self, center: [f32; 2], radius: f32, skip: usize) -> f32 {
@@ -392,6 +627,12 @@ impl World {
             )
             .fold(f32::INFINITY, f32::min)
     }
+}
+
+/// Velocity (m/s) of a walker at `speed` along `heading` (rad).
+fn heading_velocity(heading: f32, speed: f32) -> Vec2 {
+    let (s, c) = heading.sin_cos();
+    Vec2::new(c * speed, s * speed)
 }
 
 fn draw_interval(rng: &mut impl rand::Rng, [a, b]: [f32; 2]) -> f32 {
