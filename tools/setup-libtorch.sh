@@ -15,9 +15,9 @@
 # Environment: TURTLENAV_CACHE overrides the cache root
 # (default ${XDG_CACHE_HOME:-$HOME/.cache}/turtlenav).
 set -euo pipefail
-cd "$(dirname "$0")/.."
-
-log() { printf '[setup-libtorch] %s\n' "$*" >&2; }
+# shellcheck source=lib.sh
+. "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
+cd "$TURTLENAV_ROOT"
 
 torch_version=2.15.0
 cache_root=${TURTLENAV_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/turtlenav}
@@ -27,18 +27,14 @@ link=.deps/libtorch
 if [[ ! -f "$cache/.complete" ]]; then
   mkdir -p "$cache_root"
   tmp=$(mktemp -d "$cache_root/.torch-$torch_version.XXXXXX")
-  trap 'rm -rf "$tmp"' EXIT
+  at_exit rm -rf "$tmp"
   log "downloading torch==$torch_version and its CUDA runtime wheels into $cache (about 550 MB)"
   python3 -m pip install --quiet --no-deps --no-compile --target "$tmp" \
     "torch==$torch_version" 'nvidia-cuda-runtime==13.2.86.*' 'nvidia-cuda-cupti==13.2.86.*'
-  [[ -f "$tmp/torch/lib/libtorch_cpu.so" ]] || {
-    log "error: the torch wheel has no torch/lib/libtorch_cpu.so"
-    exit 1
-  }
+  [[ -f "$tmp/torch/lib/libtorch_cpu.so" ]] || die "the torch wheel has no torch/lib/libtorch_cpu.so"
   touch "$tmp/.complete"
   rm -rf "$cache"
-  mv "$tmp" "$cache"
-  trap - EXIT
+  mv "$tmp" "$cache" # the clean-up at exit then finds nothing to remove
   log "installed $cache"
 fi
 

@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # Installs everything the project needs, idempotently: rustup targets and components, Debian
-# packages, libtorch, Python packages. Safe to run again; fast when all is in place.
+# packages, libtorch. Safe to run again; fast when all is in place. (The bus tests' Python venv:
+# tools/vcan/setup-python.sh; cargo-fuzz: tools/fuzz.sh, each on first use.)
 set -euo pipefail
-cd "$(dirname "$0")/.."
-
-log() { printf '[setup] %s\n' "$*" >&2; }
+# shellcheck source=lib.sh
+. "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
+cd "$TURTLENAV_ROOT"
+log_tag=setup
 
 # Rust: the Cortex-M7 target (policy-core no_std build, firmware) and the lint tools.
 installed_targets=$(rustup target list --installed)
@@ -26,16 +28,9 @@ debian_packages=(pkg-config libfontconfig1-dev fonts-dejavu-core)
 debian_packages+=(qemu-system-x86 busybox-static kmod)
 # The Cortex-M7 firmware under QEMU (tools/qemu/): mps2-an500, and gcc for the TCG plugin.
 debian_packages+=(qemu-system-arm gcc)
-missing=()
-for pkg in "${debian_packages[@]}"; do
-  dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q 'install ok installed' || missing+=("$pkg")
-done
-if ((${#missing[@]})); then
-  log "installing Debian packages: ${missing[*]}"
-  export DEBIAN_FRONTEND=noninteractive
-  apt-get update -qq
-  apt-get install -y -qq --no-install-recommends "${missing[@]}"
-fi
+# The lint of the shell scripts in tools/ (tools/test.sh).
+debian_packages+=(shellcheck)
+need_debian_packages "${debian_packages[@]}"
 
 # libtorch (from the PyPI torch wheel) for trainer-host.
 if [[ -x tools/setup-libtorch.sh ]]; then

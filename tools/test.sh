@@ -1,12 +1,28 @@
 #!/usr/bin/env bash
 # The whole test suite, as CI runs it (.ci/run calls this). Installs what it needs first.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+# shellcheck source=lib.sh
+. "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
+cd "$TURTLENAV_ROOT"
 
-step() { printf '\n==> %s\n' "$*" >&2; }
+step() { printf '\n==> %s   (%d s into the suite)\n' "$*" "$SECONDS" >&2; }
 
 step "set-up"
 tools/setup.sh
+
+step "shell scripts: bash -n, shellcheck, tools/lib.sh's tests"
+mapfile -t scripts < <(find tools -name '*.sh' | sort)
+for script in "${scripts[@]}"; do bash -n "$script"; done
+shellcheck "${scripts[@]}" # tools/.shellcheckrc: follow sourced files (tools/lib.sh)
+log "${#scripts[@]} scripts clean"
+tools/lib-test.sh
+
+step "docs/results/check_report.py (the report's tables against its CSV files)"
+# It exits 1 on a mismatch; the count line also proves that it found cells to check.
+report_check=$(python3 docs/results/check_report.py)
+echo "$report_check"
+grep -qE '^[1-9][0-9]* cells checked, 0 mismatches' <<<"$report_check" ||
+  die "check_report.py checked no cell"
 
 step "cargo fmt --check"
 cargo fmt --all --check
@@ -17,8 +33,17 @@ cargo clippy --workspace --all-targets -- -D warnings
 step "no_std checks"
 tools/check-nostd.sh
 
+step "sim-host's library without its CLI and SocketCAN robot (what trainer-host and Python use)"
+cargo clippy -p sim-host --no-default-features --lib -- -D warnings
+if cargo tree -p sim-host --no-default-features -e normal --prefix none | grep -E '^(socketcan|clap|anyhow) '; then
+  die "sim-host's library pulls the CLI or bus dependencies above"
+fi
+
 step "cargo test"
 cargo test --workspace
+
+step "fuzzing: ${FUZZ_SECONDS:-60} s per target (policy-core/fuzz)"
+tools/fuzz.sh "${FUZZ_SECONDS:-60}"
 
 step "Cortex-M7 firmware under QEMU"
 tools/qemu/run-m7.sh

@@ -8,7 +8,10 @@
 # temporary folder renamed into place, and later runs reuse it.
 # Usage: tools/bench/update_bench.sh [UPDATES [REPEATS]]
 set -euo pipefail
-cd "$(dirname "$0")/../.."
+# shellcheck source=../lib.sh
+. "$(dirname "${BASH_SOURCE[0]}")/../lib.sh"
+cd "$TURTLENAV_ROOT"
+log_tag=bench
 
 updates=${1:-2000}
 repeats=${2:-5}
@@ -17,13 +20,12 @@ pydir="$cache_root/torch-2.15.0-python"
 if [[ ! -f "$pydir/.complete" ]]; then
   mkdir -p "$cache_root"
   tmp=$(mktemp -d "$cache_root/.torch-python.XXXXXX")
-  trap 'rm -rf "$tmp"' EXIT
-  printf '[bench] installing torch==2.15.0 with its dependencies into %s\n' "$pydir" >&2
+  at_exit rm -rf "$tmp"
+  log "installing torch==2.15.0 with its dependencies into $pydir"
   python3 -m pip install --quiet --no-compile --target "$tmp" torch==2.15.0
   touch "$tmp/.complete"
   rm -rf "$pydir"
-  mv "$tmp" "$pydir"
-  trap - EXIT
+  mv "$tmp" "$pydir" # the clean-up at exit then finds nothing to remove
 fi
 
 cargo build --release -p trainer-host

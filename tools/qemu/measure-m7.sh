@@ -5,14 +5,15 @@
 # sizes of the firmware ELF; stack high-water marks (painted stack, reported by the firmware).
 # Runs tools/qemu/run-m7.sh first (vectors, checks). Prints a Markdown table.
 set -euo pipefail
-cd "$(dirname "$0")/../.."
+# shellcheck source=../lib.sh
+. "$(dirname "${BASH_SOURCE[0]}")/../lib.sh"
+cd "$TURTLENAV_ROOT"
 m7=firmware-demo/m7
 elf=$m7/target/thumbv7em-none-eabihf/release/firmware-demo-m7
 work=$m7/target/measure
 mkdir -p "$work"
-log() { printf '[measure-m7] %s\n' "$*" >&2; }
 
-command -v gcc >/dev/null || { log "gcc is needed for the plugin (tools/setup.sh installs it)"; exit 1; }
+need_debian_packages gcc # for the plugin
 gcc -O2 -Wall -Wextra -Werror -shared -fPIC -fvisibility=hidden \
   -o "$work/insn-count.so" tools/qemu/insn-count.c
 
@@ -22,7 +23,7 @@ tools/qemu/run-m7.sh
 range_of() {
   local addr size
   read -r addr size < <(nm -S -C "$1" | awk -v n="$2" '$4 == n { print $1, $2 }')
-  [[ -n "$addr" ]] || { log "no symbol $2 in $1"; exit 1; }
+  [[ -n "$addr" ]] || die "no symbol $2 in $1"
   printf '%x-%x' $((16#$addr)) $((16#$addr + 16#$size))
 }
 
@@ -40,8 +41,7 @@ measure() {
     -plugin "$work/insn-count.so,fn=$fn,caller=$caller" -d plugin \
     -kernel "$work/$name.elf" >"$work/$name.txt" 2>&1 || {
     cat "$work/$name.txt" >&2
-    log "FAIL: $name firmware"
-    exit 1
+    die "the $name firmware failed under the plugin"
   }
 }
 measure portable --features portable-kernel

@@ -7,32 +7,31 @@
 # host tests (vector formats, in-memory bus) on the two crates, which the workspace's lints and
 # tests do not see. Idempotent set-up; safe to run again.
 #
-# Model: $M7_MODEL if set (a model file, or `seeded`), else runs/default/policy.postcard if present
-# (an exported policy), else the committed trained model models/per-d2mqn-static.postcard (what CI
-# uses: runs/ is not committed), else policy-core's writer from fixed seeded weights.
+# Model: $M7_MODEL if set (a model file, or `seeded`: policy-core's writer from fixed seeded
+# weights), else the tools' default model (tools/lib.sh `default_model`: $TURTLENAV_MODEL, else
+# runs/default/policy.postcard if a training run exported one, else the committed trained model
+# models/per-d2mqn-static.postcard, what CI uses: runs/ is not committed).
 set -euo pipefail
-cd "$(dirname "$0")/../.."
+# shellcheck source=../lib.sh
+. "$(dirname "${BASH_SOURCE[0]}")/../lib.sh"
+cd "$TURTLENAV_ROOT"
 m7=firmware-demo/m7
 target=thumbv7em-none-eabihf
 elf=$m7/target/$target/release/firmware-demo-m7
-log() { printf '[run-m7] %s\n' "$*" >&2; }
 
 # Set-up: the rustup target and QEMU.
-rustup target list --installed | grep -qx "$target" || rustup target add "$target"
-if ! command -v qemu-system-arm >/dev/null; then
-  log "installing qemu-system-arm"
-  export DEBIAN_FRONTEND=noninteractive
-  apt-get update -qq
-  apt-get install -y -qq --no-install-recommends qemu-system-arm
-fi
+grep -qx "$target" <<<"$(rustup target list --installed)" || rustup target add "$target"
+need_debian_packages qemu-system-arm
 
 model_args=()
-model=${M7_MODEL:-}
-if [[ -z "$model" && -f runs/default/policy.postcard ]]; then model=runs/default/policy.postcard; fi
-if [[ -z "$model" && -f models/per-d2mqn-static.postcard ]]; then model=models/per-d2mqn-static.postcard; fi
-if [[ "$model" == seeded ]]; then model=; fi
-if [[ -n "$model" ]]; then model_args=(--model "$model"); fi
-log "writing vectors (model: ${model:-seeded weights})"
+model=${M7_MODEL:-$(default_model)}
+if [[ "$model" == seeded ]]; then
+  log "writing vectors (model: seeded weights)"
+else
+  [[ -f "$model" ]] || die "no model file $model"
+  model_args=(--model "$model")
+  log "writing vectors (model: $model, $(describe_model "$model"))"
+fi
 cargo run --release --quiet --manifest-path "$m7/gen/Cargo.toml" --target-dir "$m7/target" -- \
   --out "$m7/vectors" "${model_args[@]}"
 
@@ -54,7 +53,7 @@ run_firmware() {
 
 # The check must be able to fail: one wrong expected action, then one wrong expected frame byte.
 tampered=$(mktemp -d)
-trap 'rm -rf "$tampered"' EXIT
+at_exit rm -rf "$tampered"
 cp "$m7"/vectors/* "$tampered"/
 python3 - "$tampered" <<'PY'
 import sys, pathlib

@@ -17,11 +17,13 @@
 # (TCG) unless the CPU has vmx/svm: /dev/kvm on our machines is nested virtualisation that a stock
 # kernel hangs on. TURTLENAV_GUEST_CPUS sets the guest's CPU count (default: the host's, at most 4).
 set -euo pipefail
+# shellcheck source=../lib.sh
+. "$(dirname "${BASH_SOURCE[0]}")/../lib.sh"
+log_tag=vcan-guest
 
-here=$(cd "$(dirname "$0")" && pwd)
+here=$TURTLENAV_ROOT/tools/vcan
 cache=${TURTLENAV_CACHE:-$HOME/.cache/turtlenav}/vcan
 timeout_s=600
-log() { printf '[vcan-guest] %s\n' "$*" >&2; }
 
 while (($#)); do
   case $1 in
@@ -33,33 +35,30 @@ done
 (($#)) || { echo "usage: $0 [--timeout SECONDS] -- COMMAND [ARGS...]" >&2; exit 2; }
 
 # --- set-up (idempotent) -----------------------------------------------------------------------
-need=()
-command -v qemu-system-x86_64 >/dev/null || need+=(qemu-system-x86)
-[[ -x /bin/busybox ]] || need+=(busybox-static)
-command -v depmod >/dev/null || need+=(kmod)
-if ((${#need[@]})); then
-  log "installing Debian packages: ${need[*]}"
-  export DEBIAN_FRONTEND=noninteractive
-  apt-get update -qq
-  apt-get install -y -qq --no-install-recommends "${need[@]}" >/dev/null
-fi
+need_debian_packages qemu-system-x86 busybox-static kmod
 
 mkdir -p "$cache"
 # The kernel package that linux-image-amd64 points at, pinned once per cache (re-resolved when
 # the archive no longer has it and it is not extracted yet).
 resolve_kernel() {
-  apt-cache depends linux-image-amd64 2>/dev/null | awk '/Depends: linux-image-[0-9]/ {print $2; exit}'
+  # (awk reads to the end: an early exit could kill apt-cache with SIGPIPE, a failure under
+  # pipefail.)
+  apt-cache depends linux-image-amd64 2>/dev/null |
+    awk '/Depends: linux-image-[0-9]/ && !found { print $2; found = 1 }'
 }
+# Called as a condition, where `set -e` is off: every step returns on failure itself.
 fetch_kernel() { # $1: package; extracts it into $cache/$1 and runs depmod
-  local pkg=$1 kroot=$cache/$1 deb
-  rm -rf "$kroot"
-  mkdir -p "$kroot"
+  local pkg=$1 kroot=$cache/$1 debs
+  rm -rf "$kroot" || return 1
+  mkdir -p "$kroot" || return 1
   (cd "$cache" && apt-get download "$pkg" >/dev/null 2>&1) || return 1
-  deb=$(ls "$cache"/"${pkg}"_*.deb | head -1)
-  dpkg-deb -x "$deb" "$kroot"
-  depmod -b "$kroot" "${pkg#linux-image-}" # the .deb ships no modules.dep
-  rm -f "$deb"
-  touch "$kroot/.done"
+  debs=("$cache/${pkg}"_*.deb)
+  at_exit rm -f "${debs[@]}" # also when the extraction fails half-way (about 100 MB)
+  [[ -f ${debs[0]} ]] || return 1
+  dpkg-deb -x "${debs[0]}" "$kroot" || return 1
+  depmod -b "$kroot" "${pkg#linux-image-}" || return 1 # the .deb ships no modules.dep
+  rm -f "${debs[@]}"
+  touch "$kroot/.done" # a half-extracted kernel has none and is fetched again
 }
 pkg=$(cat "$cache/kernel-package" 2>/dev/null || true)
 if [[ -z $pkg || ! -f $cache/$pkg/.done ]]; then
@@ -68,8 +67,8 @@ if [[ -z $pkg || ! -f $cache/$pkg/.done ]]; then
   if [[ -z $pkg ]] || ! fetch_kernel "$pkg"; then
     apt-get update -qq
     pkg=$(resolve_kernel)
-    [[ -n $pkg ]] || { log "cannot resolve linux-image-amd64"; exit 1; }
-    fetch_kernel "$pkg" || { log "cannot download $pkg"; exit 1; }
+    [[ -n $pkg ]] || die "cannot resolve linux-image-amd64"
+    fetch_kernel "$pkg" || die "cannot download $pkg"
   fi
   echo "$pkg" >"$cache/kernel-package"
 fi
@@ -86,14 +85,16 @@ add_module() { # $1: path relative to $moddir
   local rel=$1 dep
   [[ -n ${seen[$rel]:-} ]] && return
   seen[$rel]=1
-  for dep in $(awk -v m="$rel:" '$1 == m { $1 = ""; print }' "$moddir/modules.dep"); do
+  local -a deps
+  read -ra deps < <(awk -v m="$rel:" '$1 == m { $1 = ""; print }' "$moddir/modules.dep") || true
+  for dep in "${deps[@]}"; do
     add_module "$dep"
   done
   order+=("$rel")
 }
 for name in "${wanted[@]}"; do
   rel=$(awk -F: -v n="/${name//-/[-_]}.ko" '$1 ~ n"$" {print $1; exit}' "$moddir/modules.dep")
-  [[ -n $rel ]] || { log "module $name not in $pkg"; exit 1; }
+  [[ -n $rel ]] || die "module $name not in $pkg"
   add_module "$rel"
 done
 
@@ -102,6 +103,8 @@ initrd=$cache/initrd-$stamp.cpio.gz
 if [[ ! -f $initrd ]]; then
   log "building initramfs"
   stage=$(mktemp -d)
+  at_exit rm -rf "$stage"
+  at_exit rm -f "$initrd.tmp"
   mkdir -p "$stage"/{bin,proc,sys,dev,modules}
   cp /bin/busybox "$stage/bin/busybox"
   cp "$here/init.sh" "$stage/init"
@@ -113,13 +116,12 @@ if [[ ! -f $initrd ]]; then
   done
   (cd "$stage" && find . | busybox cpio -o -H newc 2>/dev/null | gzip -1) >"$initrd.tmp"
   mv "$initrd.tmp" "$initrd"
-  rm -rf "$stage"
   find "$cache" -maxdepth 1 -name 'initrd-*.cpio.gz' ! -name "$(basename "$initrd")" -delete
 fi
 
 # --- run -----------------------------------------------------------------------------------------
 share=$(mktemp -d)
-trap 'rm -rf "$share"' EXIT
+at_exit rm -rf "$share"
 {
   printf 'export WORKDIR=%q\n' "$PWD"
   while IFS='=' read -r name _; do

@@ -1,4 +1,5 @@
 #!/bin/busybox sh
+# shellcheck shell=dash
 # /init of the throw-away vcan guest (see tools/vcan/guest.sh). Runs as PID 1 from the initramfs:
 # loads the virtio, 9p, overlay and CAN modules, builds the root as the host's root (read-only, 9p)
 # under a tmpfs overlay, mounts the working directory read-write at its host path, brings up vcan0,
@@ -28,6 +29,7 @@ mkdir -p /ovl/upper /ovl/work
 mount -t overlay overlay -o lowerdir=/host,upperdir=/ovl/upper,workdir=/ovl/work /newroot ||
   fail "overlay mount failed"
 
+# shellcheck source=/dev/null
 . /share/env # WORKDIR and the exported environment, written by guest.sh
 mount -t tmpfs tmpfs /newroot/tmp # before the working directory, which may lie under /tmp
 mkdir -p "/newroot$WORKDIR" /newroot/run/vcan-guest
@@ -40,6 +42,7 @@ mkdir -p /newroot/dev/pts /newroot/dev/shm
 mount -t devpts devpts /newroot/dev/pts
 mount -t tmpfs tmpfs /newroot/dev/shm
 
+# shellcheck disable=SC2016 # expanded by the chroot's sh, from the sourced environment
 chroot /newroot /bin/sh -c '
   ip link set lo up &&
   ip link add dev vcan0 type vcan &&

@@ -3,16 +3,17 @@
 # of its interpreter: a venv under $TURTLENAV_CACHE (default ~/.cache/turtlenav) holding the pinned
 # versions of tools/vcan/requirements.txt. Fast when they are already in place.
 set -euo pipefail
-here=$(cd "$(dirname "$0")" && pwd)
+# shellcheck source=../lib.sh
+. "$(dirname "${BASH_SOURCE[0]}")/../lib.sh"
 venv=${TURTLENAV_CACHE:-$HOME/.cache/turtlenav}/pyvenv
-req=$here/requirements.txt
+req=$TURTLENAV_ROOT/tools/vcan/requirements.txt
 if [[ ! -x $venv/bin/python ]]; then
   python3 -m venv "$venv" >&2
 fi
 stamp=$venv/.requirements.sha256
 want=$(sha256sum "$req" | cut -d' ' -f1)
 if [[ ! -f $stamp || $(cat "$stamp") != "$want" ]]; then
-  printf '[setup-python] installing %s into %s\n' "$(tr '\n' ' ' <"$req")" "$venv" >&2
+  log "installing $(tr '\n' ' ' <"$req")into $venv"
   "$venv/bin/python" -m pip install -q --disable-pip-version-check -r "$req" >&2
   echo "$want" >"$stamp"
 fi
