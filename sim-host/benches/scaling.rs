@@ -43,16 +43,20 @@ fn main() {
     );
     println!("| scenario | shapes | env steps/s | caster (Auto) |");
     println!("|---|---:|---:|---|");
-    for name in ["static", "dynamic", "complex"] {
-        let sc = Scenario::builtin(name).expect("builtin scenario");
-        let env = steps as f64
+    // Env steps/s of `Env::step` in `sc` with the default caster, and the caster `Auto` picks.
+    let env_rate = |sc: &Scenario| {
+        let rate = steps as f64
             / fastest(|| {
                 timed(|| {
-                    bench_env(&sc, &params, steps);
+                    bench_env(sc, &params, steps);
                 })
                 .seconds()
             });
-        let auto = World::new(&sc, params.robot_radius).ray_caster();
+        (rate, World::new(sc, params.robot_radius).ray_caster())
+    };
+    for name in ["static", "dynamic", "complex"] {
+        let sc = Scenario::builtin(name).expect("builtin scenario");
+        let (env, auto) = env_rate(&sc);
         println!(
             "| {name} | {} | {env:.0} | {} |",
             shapes(&sc),
@@ -75,14 +79,7 @@ fn main() {
         let world = |c| steps as f64 / fastest(|| bench_world(&sc, &params, c, steps).seconds());
         let brute = world(RayCaster::BruteForce);
         let query = world(RayCaster::QueryPipeline);
-        let env = steps as f64
-            / fastest(|| {
-                timed(|| {
-                    bench_env(&sc, &params, steps);
-                })
-                .seconds()
-            });
-        let auto = World::new(&sc, params.robot_radius).ray_caster();
+        let (env, auto) = env_rate(&sc);
         println!(
             "| {n} | {} | {brute:.0} | {query:.0} | {env:.0} ({}) |",
             shapes(&sc),

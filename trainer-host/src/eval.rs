@@ -59,8 +59,6 @@ pub struct EvalReport {
     pub mean_reward: f64,
     /// Int8, f32 or int8 through the bus codec.
     pub path: &'static str,
-    /// Goals reached in each episode.
-    pub goals: Vec<u32>,
 }
 
 impl std::fmt::Display for EvalReport {
@@ -192,7 +190,6 @@ pub fn eval(options: &EvalOptions) -> Result<EvalReport, TrainError> {
         None => None,
     };
     let mut stats = RolloutStats::default();
-    let mut goals = Vec::new();
     // The goal frame's id, as `sim-host robot` counts it: bumped on every goal reached.
     let goal_id = Cell::new(0u8);
     for episode in 0..options.episodes {
@@ -217,9 +214,7 @@ pub fn eval(options: &EvalOptions) -> Result<EvalReport, TrainError> {
             }
         };
         let seed = eval_episode_seed(options.seed, episode);
-        let e = run_episode(&mut env, episode, seed, controller, observer)?;
-        stats.add(&e);
-        goals.push(e.goals);
+        stats.add(&run_episode(&mut env, episode, seed, controller, observer)?);
     }
     if let Some((w, path)) = trajectory {
         w.finish()
@@ -240,6 +235,5 @@ pub fn eval(options: &EvalOptions) -> Result<EvalReport, TrainError> {
             (false, true) => "int8-bus-codec",
             (false, false) => "int8",
         },
-        goals,
     })
 }
