@@ -9,7 +9,7 @@ use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use policy_core::state::{N_RAYS, Pose};
 
-use crate::env::EnvParams;
+use crate::env::{Env, EnvParams};
 use crate::goals::admissible_grid;
 use crate::scenario::{GoalRule, Motion, Scenario, wall_corners};
 use crate::trajectory::Trajectory;
@@ -107,6 +107,60 @@ pub fn render(
     draw_legend(&legend_area, scenario, trajectory, &legend, size)?;
     root.present().map_err(draw_err)?;
     Ok(())
+}
+
+/// The environment as it is now, as `size` x `size` RGB pixels (row-major, 3 bytes a pixel): walls,
+/// cylinders where they are, the current goal, the robot and its last LIDAR scan. No text, so it
+/// needs no font and costs about a millisecond (the Python env's `render()`).
+pub fn render_frame(env: &Env, size: u32) -> Result<Vec<u8>, RenderError> {
+    let size = size.max(16);
+    let mut pixels = vec![0u8; size as usize * size as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, (size, size)).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err)?;
+        let scenario = env.scenario();
+        let (x0, y0, x1, y1) = scenario.bounds();
+        let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+        let half = 0.5 * (x1 - x0).max(y1 - y0) + 0.05;
+        let mut chart = ChartBuilder::on(&root)
+            .build_cartesian_2d((cx - half)..(cx + half), (cy - half)..(cy + half))
+            .map_err(draw_err)?;
+        chart
+            .draw_series(scenario.walls.iter().map(|w| {
+                let corners: Vec<(f32, f32)> =
+                    wall_corners(w).iter().map(|c| (c[0], c[1])).collect();
+                Polygon::new(corners, WALL.filled())
+            }))
+            .map_err(draw_err)?;
+        let world = env.world();
+        chart
+            .draw_series(scenario.obstacles.iter().enumerate().map(|(i, o)| {
+                let color = match o.motion {
+                    Motion::Static => CYL_STATIC,
+                    Motion::Orbit { .. } => CYL_ORBIT,
+                    Motion::RandomWalk { .. } => CYL_WALK,
+                };
+                let [x, y] = world.obstacle_position(i);
+                Polygon::new(circle_pts((x, y), o.radius, 48), color.filled())
+            }))
+            .map_err(draw_err)?;
+        let obs = env.observation();
+        let pose = obs.pose;
+        chart
+            .draw_series(obs.ranges.iter().enumerate().map(|(i, &r)| {
+                let a = pose.yaw + i as f32 * core::f32::consts::TAU / N_RAYS as f32;
+                let end = (pose.x + r * a.cos(), pose.y + r * a.sin());
+                PathElement::new(vec![(pose.x, pose.y), end], RAY.mix(0.5).stroke_width(1))
+            }))
+            .map_err(draw_err)?;
+        let goal_ring = circle_pts(obs.goal, env.params().goal_radius, 32);
+        chart
+            .draw_series([Polygon::new(goal_ring, GOAL.mix(0.5).filled())])
+            .map_err(draw_err)?;
+        draw_robot(&mut chart, pose, env.params().robot_radius)?;
+        root.present().map_err(draw_err)?;
+    }
+    Ok(pixels)
 }
 
 fn draw_map(

@@ -15,4 +15,5 @@ pub mod nets;
 pub mod plot;
 pub mod replay;
 pub mod schedules;
+pub mod tensorboard;
 pub mod train;

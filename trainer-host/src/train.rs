@@ -1,7 +1,9 @@
 //! The training loop (the paper's Algorithm 1), the run directory, metrics and resume.
 //!
 //! A run directory holds `config.toml` (the resolved [`TrainConfig`]), `metrics.csv` (one row per
-//! finished episode, [`EpisodeMetrics`]) and `checkpoint.safetensors` ([`crate::checkpoint`]).
+//! finished episode, [`EpisodeMetrics`]), the same rows as TensorBoard scalars
+//! (`events.out.tfevents.*`, [`crate::tensorboard`]) and `checkpoint.safetensors`
+//! ([`crate::checkpoint`]).
 //! A resume restores the checkpoint exactly (networks, Adam, replay buffer with priorities,
 //! generator, counters), drops any metrics rows written after it (and a torn last line), and
 //! carries on at the next episode; every episode's environment seed depends only on the run seed
@@ -26,6 +28,7 @@ use crate::learner::{Learner, adam_params};
 use crate::nets::{NetKind, QNet};
 use crate::replay::ReplayState;
 use crate::schedules;
+use crate::tensorboard::{EventFileWriter, TensorBoardError};
 
 /// Name of the resolved configuration in a run directory.
 pub const CONFIG_FILE: &str = "config.toml";
@@ -47,6 +50,9 @@ pub enum TrainError {
     /// The checkpoint could not be read or written.
     #[error(transparent)]
     Checkpoint(#[from] checkpoint::CheckpointError),
+    /// The TensorBoard event file could not be written.
+    #[error(transparent)]
+    TensorBoard(#[from] TensorBoardError),
     /// The run directory is not in the state the command needs.
     #[error("run {path}: {reason}")]
     Run {
@@ -410,6 +416,13 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
             .map_err(io_err(&metrics_path))?;
     }
 
+    // The event file holds the rows metrics.csv kept (none for a new run), then the new ones.
+    let kept = if options.resume {
+        read_metrics(out)?
+    } else {
+        Vec::new()
+    };
+    let mut events = EventFileWriter::create(out, &kept, wall_before)?;
     let started = Instant::now();
     let start_episode = episodes_done;
     let mut metrics_file = fs::OpenOptions::new()
@@ -485,6 +498,7 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
         metrics_file
             .write_all(&csvio::rows([&m]))
             .map_err(io_err(&metrics_path))?;
+        events.append(&m)?;
         episodes_done = episode + 1;
         let last = episodes_done == config.episodes;
         progress.episode(&m, config.episodes, last);

@@ -1,0 +1,61 @@
+"""turtlenav: a fast, deterministic TurtleBot3 navigation world and the robot's policy runtime.
+
+>>> import gymnasium, turtlenav
+>>> env = gymnasium.make("turtlenav/Static-v0")      # or turtlenav.make("static", max_steps=300)
+>>> obs, info = env.reset(seed=1)
+>>> obs, reward, terminated, truncated, info = env.step(2)
+>>> policy = turtlenav.Policy.load("models/per-d2mqn-static.postcard")  # doctest: +SKIP
+>>> policy.act(obs[None])                                               # doctest: +SKIP
+
+Registered ids: ``turtlenav/Static-v0``, ``turtlenav/Dynamic-v0``, ``turtlenav/Complex-v0``
+(the paper's scenarios (a), (b), (c)); ``gymnasium.make_vec(id, num_envs=8,
+vectorization_mode="vector_entry_point")`` gives the threaded `TurtleNavVectorEnv`.
+"""
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
+from typing import Any
+
+import gymnasium
+
+from ._turtlenav import N_ACTIONS, STATE_LEN, Policy, builtin_scenarios
+from .env import TurtleNavEnv
+from .vector import TurtleNavVectorEnv
+
+try:
+    __version__ = version("turtlenav")
+except PackageNotFoundError:  # imported from a source tree
+    __version__ = "0+unknown"
+
+__all__ = [
+    "N_ACTIONS",
+    "STATE_LEN",
+    "Policy",
+    "TurtleNavEnv",
+    "TurtleNavVectorEnv",
+    "builtin_scenarios",
+    "make",
+    "make_vec",
+]
+
+
+def make(scenario: str = "static", **kwargs: Any) -> TurtleNavEnv:
+    """A `TurtleNavEnv` (unwrapped: no Gymnasium checker or order wrappers in the loop)."""
+    return TurtleNavEnv(scenario, **kwargs)
+
+
+def make_vec(scenario: str = "static", num_envs: int = 8, **kwargs: Any) -> TurtleNavVectorEnv:
+    """A `TurtleNavVectorEnv` of ``num_envs`` environments stepped on Rust threads."""
+    return TurtleNavVectorEnv(scenario, num_envs, **kwargs)
+
+
+for _name in builtin_scenarios():
+    _id = f"turtlenav/{_name.capitalize()}-v0"
+    if _id not in gymnasium.registry:
+        gymnasium.register(
+            id=_id,
+            entry_point="turtlenav.env:TurtleNavEnv",
+            vector_entry_point="turtlenav.vector:TurtleNavVectorEnv",
+            kwargs={"scenario": _name},
+        )

@@ -1,0 +1,643 @@
+//! `turtlenav._turtlenav`: the Rust half of the `turtlenav` Python package (py/python/turtlenav
+//! is the other half: the Gymnasium classes, which call these).
+//!
+//! - [`Simulator`]: one sim-host [`Env`] with Gymnasium's seeding rule (below); `step` returns
+//!   Gymnasium's 5-tuple built here, so a Python step costs one call.
+//! - [`VectorSimulator`]: sim-host's [`VecEnv`] (its worker threads step with the GIL released)
+//!   with Gymnasium's next-step autoreset.
+//! - [`Policy`]: an exported `.postcard` model run by policy-core, the robot's integer code.
+//!
+//! # Seeds
+//! `reset(seed)` starts episode 0 of run seed `seed`; each `reset(None)` after it starts the next
+//! episode. Episode `k` of run seed `s` is the world of sim-host's
+//! [`episode_seed`]`(s, k)`, the same world as episode `k` of `trainer-host train --seed s`.
+//! An environment reset with `None` before any seed draws its run seed from the OS's entropy.
+
+use std::collections::hash_map::RandomState;
+use std::hash::BuildHasher;
+use std::sync::Mutex;
+
+use numpy::PyUntypedArrayMethods;
+use numpy::ndarray::{Array2, Array3};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
+use policy_core::{Model, N_ACTIONS, STATE_LEN};
+use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::intern;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use sim_host::goals::admissible_grid;
+use sim_host::rollout::episode_seed;
+use sim_host::{Env, EnvParams, GoalRule, Observation, Scenario, Step, VecEnv, load_scenario};
+
+/// Gymnasium's seeding rule for one environment (module docs, "Seeds").
+#[derive(Clone, Copy, Debug)]
+struct EpisodeSeeds {
+    run_seed: u64,
+    /// The episode started by the last reset; `None` before the first.
+    episode: Option<u32>,
+}
+
+impl EpisodeSeeds {
+    fn from_entropy() -> Self {
+        Self {
+            run_seed: RandomState::new().hash_one(std::process::id()),
+            episode: None,
+        }
+    }
+
+    /// The environment seed of the episode a `reset(seed)` starts.
+    fn next(&mut self, seed: Option<u64>) -> u64 {
+        let episode = match seed {
+            Some(s) => {
+                self.run_seed = s;
+                0
+            }
+            None => self.episode.map_or(0, |e| e.wrapping_add(1)),
+        };
+        self.episode = Some(episode);
+        episode_seed(self.run_seed, episode)
+    }
+}
+
+fn value_error(e: impl std::fmt::Display) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+/// The scenario (a built-in name or a TOML path) and the parameters (JSON of sim-host's
+/// `EnvParams`, every field optional; `None`: all defaults).
+fn load(scenario: &str, params_json: Option<&str>) -> PyResult<(Scenario, EnvParams)> {
+    let scenario = load_scenario(scenario).map_err(value_error)?;
+    let params = match params_json {
+        None => EnvParams::default(),
+        Some(json) => serde_json::from_str(json)
+            .map_err(|e| PyValueError::new_err(format!("env parameters: {e}")))?,
+    };
+    if !(params.max_steps > 0 && params.control_period.is_finite() && params.control_period > 0.0) {
+        return Err(PyValueError::new_err(
+            "env parameters: max_steps must be > 0 and control_period a positive number of seconds",
+        ));
+    }
+    Ok((scenario, params))
+}
+
+/// No goal can be farther from the robot than this (m): the farthest goal the scenario can draw
+/// from the start, plus the longest path an episode can drive (`max_steps` periods at full speed).
+fn goal_distance_bound(env: &Env) -> f32 {
+    let scenario = env.scenario();
+    let start = scenario.robot.start;
+    let goals = match &scenario.goals {
+        GoalRule::Grid { .. } => admissible_grid(&scenario.goals, &scenario.obstacles),
+        GoalRule::List { x, y, .. } => x.iter().zip(y).map(|(&x, &y)| [x, y]).collect(),
+    };
+    let farthest = goals
+        .iter()
+        .map(|g| (g[0] - start.x).hypot(g[1] - start.y))
+        .fold(0.0f32, f32::max);
+    let p = env.params();
+    farthest + p.max_steps as f32 * p.control_period * p.actions.linear.abs()
+}
+
+fn action_index(action: i64) -> PyResult<usize> {
+    usize::try_from(action)
+        .ok()
+        .filter(|&a| a < N_ACTIONS)
+        .ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "action {action} is not one of 0..{N_ACTIONS} (paper Table 1)"
+            ))
+        })
+}
+
+/// What an info dict holds, for a step or a reset (where the step terms are zero).
+#[derive(Clone, Copy, Debug, Default)]
+struct InfoRow {
+    goal_reached: bool,
+    collision: bool,
+    goal_distance: f64,
+    x: f64,
+    y: f64,
+    yaw: f64,
+    reward_yaw: f64,
+    reward_distance: f64,
+    reward_obstacle: f64,
+    reward_terminal: f64,
+    step: i64,
+    goals: i64,
+}
+
+impl InfoRow {
+    fn of_step(s: &Step) -> Self {
+        let i = &s.info;
+        Self {
+            goal_reached: i.goal_reached,
+            collision: i.collision,
+            goal_distance: i.distance.into(),
+            x: i.pose.x.into(),
+            y: i.pose.y.into(),
+            yaw: i.pose.yaw.into(),
+            reward_yaw: i.terms.yaw.into(),
+            reward_distance: i.terms.distance.into(),
+            reward_obstacle: i.terms.obstacle.into(),
+            reward_terminal: i.terms.terminal.into(),
+            step: i.step.into(),
+            goals: i.goals.into(),
+        }
+    }
+
+    fn of_reset(obs: &Observation) -> Self {
+        Self {
+            goal_distance: obs.state[policy_core::state::IDX_GOAL_DISTANCE].into(),
+            x: obs.pose.x.into(),
+            y: obs.pose.y.into(),
+            yaw: obs.pose.yaw.into(),
+            ..Self::default()
+        }
+    }
+
+    fn to_dict<'py>(self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item(intern!(py, "goal_reached"), self.goal_reached)?;
+        d.set_item(intern!(py, "collision"), self.collision)?;
+        d.set_item(intern!(py, "goal_distance"), self.goal_distance)?;
+        d.set_item(intern!(py, "x"), self.x)?;
+        d.set_item(intern!(py, "y"), self.y)?;
+        d.set_item(intern!(py, "yaw"), self.yaw)?;
+        d.set_item(intern!(py, "reward_yaw"), self.reward_yaw)?;
+        d.set_item(intern!(py, "reward_distance"), self.reward_distance)?;
+        d.set_item(intern!(py, "reward_obstacle"), self.reward_obstacle)?;
+        d.set_item(intern!(py, "reward_terminal"), self.reward_terminal)?;
+        d.set_item(intern!(py, "step"), self.step)?;
+        d.set_item(intern!(py, "goals"), self.goals)?;
+        Ok(d)
+    }
+}
+
+/// Gymnasium's vector info: per key an array over the environments and a `_key` mask (every
+/// environment reports every key, so the masks are all true), as `SyncVectorEnv` builds it.
+fn vector_info<'py>(py: Python<'py>, rows: &[InfoRow]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let mask = || PyArray1::from_vec(py, vec![true; rows.len()]);
+    macro_rules! column {
+        ($($field:ident),*) => {$(
+            let key = stringify!($field);
+            let values: Vec<_> = rows.iter().map(|r| r.$field).collect();
+            d.set_item(key, PyArray1::from_vec(py, values))?;
+            d.set_item(format!("_{key}"), mask())?;
+        )*};
+    }
+    column!(
+        goal_reached,
+        collision,
+        goal_distance,
+        x,
+        y,
+        yaw,
+        reward_yaw,
+        reward_distance,
+        reward_obstacle,
+        reward_terminal,
+        step,
+        goals
+    );
+    Ok(d)
+}
+
+fn state_array<'py>(py: Python<'py>, obs: &Observation) -> Bound<'py, PyArray1<f32>> {
+    PyArray1::from_slice(py, &obs.state)
+}
+
+/// One TurtleBot3 in one scenario (module docs).
+#[pyclass(module = "turtlenav._turtlenav")]
+struct Simulator {
+    env: Env,
+    seeds: EpisodeSeeds,
+}
+
+#[pymethods]
+impl Simulator {
+    /// `scenario`: a built-in name (static, dynamic, complex) or a scenario TOML path;
+    /// `params_json`: sim-host `EnvParams` as JSON (missing fields take SPEC.md's defaults).
+    #[new]
+    #[pyo3(signature = (scenario, params_json=None))]
+    fn new(scenario: &str, params_json: Option<&str>) -> PyResult<Self> {
+        let (scenario, params) = load(scenario, params_json)?;
+        Ok(Self {
+            env: Env::new(scenario, params),
+            seeds: EpisodeSeeds::from_entropy(),
+        })
+    }
+
+    /// Starts an episode: `(state, info)`.
+    #[pyo3(signature = (seed=None))]
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seed: Option<u64>,
+    ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>)> {
+        let obs = self.env.reset(self.seeds.next(seed));
+        Ok((state_array(py, &obs), InfoRow::of_reset(&obs).to_dict(py)?))
+    }
+
+    /// One control period: `(state, reward, terminated, truncated, info)`.
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        action: i64,
+    ) -> PyResult<(
+        Bound<'py, PyArray1<f32>>,
+        f64,
+        bool,
+        bool,
+        Bound<'py, PyDict>,
+    )> {
+        let s = self.env.step(action_index(action)?);
+        Ok((
+            state_array(py, &s.obs),
+            s.reward.into(),
+            s.terminated,
+            s.truncated,
+            InfoRow::of_step(&s).to_dict(py)?,
+        ))
+    }
+
+    /// The world now as a `(size, size, 3)` uint8 RGB picture.
+    #[pyo3(signature = (size=400))]
+    fn render<'py>(&self, py: Python<'py>, size: u32) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        let pixels = sim_host::render::render_frame(&self.env, size).map_err(value_error)?;
+        let side = size.max(16) as usize;
+        let image = Array3::from_shape_vec((side, side, 3), pixels).map_err(value_error)?;
+        Ok(image.into_pyarray(py))
+    }
+
+    /// The scenario's name.
+    #[getter]
+    fn scenario_name(&self) -> String {
+        self.env.scenario().name().to_string()
+    }
+
+    /// The parameters in use, as JSON (every field, defaults included).
+    #[getter]
+    fn params_json(&self) -> PyResult<String> {
+        serde_json::to_string(self.env.params()).map_err(value_error)
+    }
+
+    /// The largest goal distance the state can show (m), for the observation space.
+    #[getter]
+    fn goal_distance_bound(&self) -> f32 {
+        goal_distance_bound(&self.env)
+    }
+
+    /// The seed of the run whose episodes `reset(None)` steps through.
+    #[getter]
+    fn run_seed(&self) -> u64 {
+        self.seeds.run_seed
+    }
+}
+
+/// N environments stepped together on Rust threads (module docs).
+#[pyclass(module = "turtlenav._turtlenav")]
+struct VectorSimulator {
+    /// A `Mutex` makes the class `Sync` (its worker channels are not); Python's own borrow
+    /// checks already serialise calls.
+    envs: Mutex<VecEnv>,
+    seeds: Vec<EpisodeSeeds>,
+    /// Environments whose last step ended their episode: the next step resets them instead.
+    autoreset: Vec<bool>,
+}
+
+type Batch<'py> = (
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyDict>,
+);
+
+fn states_array<'py>(py: Python<'py>, obs: &[&Observation]) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let flat: Vec<f32> = obs.iter().flat_map(|o| o.state).collect();
+    let a = Array2::from_shape_vec((obs.len(), STATE_LEN), flat).map_err(value_error)?;
+    Ok(a.into_pyarray(py))
+}
+
+#[pymethods]
+impl VectorSimulator {
+    /// `n` environments of `scenario` on up to `threads` threads (0: one per core, at most n).
+    #[new]
+    #[pyo3(signature = (scenario, n, params_json=None, threads=0))]
+    fn new(scenario: &str, n: usize, params_json: Option<&str>, threads: usize) -> PyResult<Self> {
+        if n == 0 {
+            return Err(PyValueError::new_err("num_envs must be at least 1"));
+        }
+        let (scenario, params) = load(scenario, params_json)?;
+        let threads = match threads {
+            0 => std::thread::available_parallelism().map_or(1, |p| p.get()),
+            t => t,
+        };
+        Ok(Self {
+            envs: Mutex::new(VecEnv::new(scenario, params, n, threads)),
+            seeds: vec![EpisodeSeeds::from_entropy(); n],
+            autoreset: vec![false; n],
+        })
+    }
+
+    /// Resets every environment; `seeds[i]` (or `None`) as a single environment's `reset`.
+    #[pyo3(signature = (seeds=None))]
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seeds: Option<Vec<Option<u64>>>,
+    ) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyDict>)> {
+        let n = self.seeds.len();
+        let seeds = seeds.unwrap_or_else(|| vec![None; n]);
+        if seeds.len() != n {
+            return Err(PyValueError::new_err(format!(
+                "{} seeds for {n} environments",
+                seeds.len()
+            )));
+        }
+        let env_seeds: Vec<u64> = self
+            .seeds
+            .iter_mut()
+            .zip(&seeds)
+            .map(|(s, &seed)| s.next(seed))
+            .collect();
+        let envs = self.envs.get_mut().map_err(value_error)?;
+        let obs = py.detach(|| envs.reset(&env_seeds));
+        self.autoreset.fill(false);
+        let rows: Vec<InfoRow> = obs.iter().map(InfoRow::of_reset).collect();
+        let refs: Vec<&Observation> = obs.iter().collect();
+        Ok((states_array(py, &refs)?, vector_info(py, &rows)?))
+    }
+
+    /// Steps every environment (next-step autoreset: an environment whose episode ended on the
+    /// previous call is reset instead, with reward 0 and both flags false, its action ignored).
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: PyReadonlyArray1<'py, i64>,
+    ) -> PyResult<Batch<'py>> {
+        let n = self.seeds.len();
+        let actions = actions.as_slice().map_err(value_error)?;
+        if actions.len() != n {
+            return Err(PyValueError::new_err(format!(
+                "{} actions for {n} environments",
+                actions.len()
+            )));
+        }
+        let mut indices = Vec::with_capacity(n);
+        for (&a, &reset) in actions.iter().zip(&self.autoreset) {
+            // An environment being reset ignores its action (Gymnasium's rule), even a bad one.
+            indices.push(if reset { 0 } else { action_index(a)? });
+        }
+        let resets: Vec<(usize, u64)> = (0..n)
+            .filter(|&i| self.autoreset[i])
+            .map(|i| (i, self.seeds[i].next(None)))
+            .collect();
+        let envs = self.envs.get_mut().map_err(value_error)?;
+        let (steps, reset_obs) = py.detach(|| {
+            // Stepping an environment that is then reset changes nothing: a reset reseeds and
+            // rebuilds all of its state.
+            let steps = envs.step(&indices);
+            let reset_obs: Vec<(usize, Observation)> = resets
+                .iter()
+                .map(|&(i, seed)| (i, envs.reset_one(i, seed)))
+                .collect();
+            (steps, reset_obs)
+        });
+        let mut obs: Vec<&Observation> = steps.iter().map(|s| &s.obs).collect();
+        let mut rewards: Vec<f64> = steps.iter().map(|s| s.reward.into()).collect();
+        let mut terminated: Vec<bool> = steps.iter().map(|s| s.terminated).collect();
+        let mut truncated: Vec<bool> = steps.iter().map(|s| s.truncated).collect();
+        let mut rows: Vec<InfoRow> = steps.iter().map(InfoRow::of_step).collect();
+        for (i, o) in &reset_obs {
+            obs[*i] = o;
+            rewards[*i] = 0.0;
+            terminated[*i] = false;
+            truncated[*i] = false;
+            rows[*i] = InfoRow::of_reset(o);
+        }
+        for i in 0..n {
+            self.autoreset[i] = terminated[i] || truncated[i];
+        }
+        Ok((
+            states_array(py, &obs)?,
+            PyArray1::from_vec(py, rewards),
+            PyArray1::from_vec(py, terminated),
+            PyArray1::from_vec(py, truncated),
+            vector_info(py, &rows)?,
+        ))
+    }
+
+    /// Environment `i` now as a `(size, size, 3)` uint8 RGB picture.
+    #[pyo3(signature = (i, size=400))]
+    fn render<'py>(
+        &mut self,
+        py: Python<'py>,
+        i: usize,
+        size: u32,
+    ) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        if i >= self.seeds.len() {
+            return Err(PyValueError::new_err(format!("no environment {i}")));
+        }
+        let envs = self.envs.get_mut().map_err(value_error)?;
+        let pixels = envs
+            .with_env(i, |e| sim_host::render::render_frame(e, size))
+            .map_err(value_error)?;
+        let side = size.max(16) as usize;
+        let image = Array3::from_shape_vec((side, side, 3), pixels).map_err(value_error)?;
+        Ok(image.into_pyarray(py))
+    }
+
+    /// The largest goal distance the state can show (m).
+    #[getter]
+    fn goal_distance_bound(&mut self) -> PyResult<f32> {
+        let envs = self.envs.get_mut().map_err(value_error)?;
+        Ok(envs.with_env(0, |e| goal_distance_bound(e)))
+    }
+
+    /// The parameters in use, as JSON.
+    #[getter]
+    fn params_json(&mut self) -> PyResult<String> {
+        let envs = self.envs.get_mut().map_err(value_error)?;
+        envs.with_env(0, |e| serde_json::to_string(e.params()))
+            .map_err(value_error)
+    }
+
+    /// Number of environments.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.seeds.len()
+    }
+
+    /// Threads that step (the caller's included).
+    #[getter]
+    fn threads(&mut self) -> PyResult<usize> {
+        Ok(self.envs.get_mut().map_err(value_error)?.threads())
+    }
+}
+
+self_cell::self_cell!(
+    /// A model file's bytes and the validated [`Model`] that borrows them.
+    struct LoadedModel {
+        owner: Vec<u8>,
+        #[covariant]
+        dependent: Model,
+    }
+);
+
+/// An exported policy (`trainer-host export`), run by policy-core's integer code: the same
+/// actions the robot's firmware computes.
+#[pyclass(module = "turtlenav._turtlenav", frozen)]
+struct Policy {
+    model: LoadedModel,
+    origin: String,
+}
+
+impl Policy {
+    fn from_owned(bytes: Vec<u8>, origin: String) -> PyResult<Self> {
+        let model = LoadedModel::try_new(bytes, |b| Model::from_bytes(b))
+            .map_err(|e| PyValueError::new_err(format!("{origin}: not a usable model: {e}")))?;
+        Ok(Self { model, origin })
+    }
+
+    fn model(&self) -> &Model<'_> {
+        self.model.borrow_dependent()
+    }
+
+    /// The rows of `states` (`(n, 28)` or one `(28,)` state) as fixed arrays.
+    fn rows(states: &Bound<'_, PyAny>) -> PyResult<Vec<[f32; STATE_LEN]>> {
+        let wrong = || {
+            PyValueError::new_err(format!(
+                "states must have shape (n, {STATE_LEN}) or ({STATE_LEN},)"
+            ))
+        };
+        if let Ok(a) = states.extract::<PyReadonlyArray2<'_, f32>>() {
+            if a.shape()[1] != STATE_LEN {
+                return Err(wrong());
+            }
+            let a = a.as_array();
+            return Ok(a
+                .rows()
+                .into_iter()
+                .map(|r| core::array::from_fn(|i| r[i]))
+                .collect());
+        }
+        if let Ok(a) = states.extract::<PyReadonlyArray1<'_, f32>>() {
+            let a = a.as_array();
+            if a.len() != STATE_LEN {
+                return Err(wrong());
+            }
+            return Ok(vec![core::array::from_fn(|i| a[i])]);
+        }
+        Err(PyValueError::new_err(format!(
+            "states must be a float32 NumPy array of shape (n, {STATE_LEN}) or ({STATE_LEN},)"
+        )))
+    }
+}
+
+#[pymethods]
+impl Policy {
+    /// Reads and validates a model file; a bad file raises `ValueError` naming it and the fault.
+    #[staticmethod]
+    fn load(path: std::path::PathBuf) -> PyResult<Self> {
+        let bytes = std::fs::read(&path)
+            .map_err(|e| PyOSError::new_err(format!("{}: {e}", path.display())))?;
+        Self::from_owned(bytes, path.display().to_string())
+    }
+
+    /// A model from the bytes of a model file.
+    #[staticmethod]
+    fn from_bytes(bytes: Vec<u8>) -> PyResult<Self> {
+        Self::from_owned(bytes, "model bytes".to_string())
+    }
+
+    /// Greedy actions (int64, `(n,)`) for raw states (float32, `(n, 28)`, as the env returns them).
+    fn act<'py>(
+        &self,
+        py: Python<'py>,
+        states: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        let rows = Self::rows(states)?;
+        let model = *self.model();
+        let actions: Vec<i64> =
+            py.detach(|| rows.iter().map(|s| model.infer(s).action as i64).collect());
+        Ok(PyArray1::from_vec(py, actions))
+    }
+
+    /// Q values (float32, `(n, 5)`) for raw states, dequantised from the integer network.
+    fn q_values<'py>(
+        &self,
+        py: Python<'py>,
+        states: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let rows = Self::rows(states)?;
+        let model = *self.model();
+        let q: Vec<f32> = py.detach(|| rows.iter().flat_map(|s| model.infer(s).q).collect());
+        let a = Array2::from_shape_vec((rows.len(), N_ACTIONS), q).map_err(value_error)?;
+        Ok(a.into_pyarray(py))
+    }
+
+    /// Where the model came from (the exporter's provenance string).
+    #[getter]
+    fn provenance(&self) -> String {
+        self.model().provenance().to_string()
+    }
+
+    /// `"dueling"` or `"plain"`.
+    #[getter]
+    fn head_kind(&self) -> &'static str {
+        match self.model().head_kind() {
+            policy_core::HeadKind::Dueling => "dueling",
+            policy_core::HeadKind::Plain => "plain",
+        }
+    }
+
+    /// The integer kernel this CPU runs (`Portable`, `Avx2`, ...).
+    #[getter]
+    fn kernel(&self) -> String {
+        format!("{:?}", self.model().kernel())
+    }
+
+    /// Seconds per control period the model was trained for.
+    #[getter]
+    fn control_period(&self) -> f32 {
+        self.model().control_period()
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Policy({:?}, {})", self.origin, self.head_kind())
+    }
+}
+
+/// Names of the built-in scenarios.
+#[pyfunction]
+fn builtin_scenarios() -> Vec<&'static str> {
+    sim_host::scenario::BUILTIN
+        .iter()
+        .map(|(name, _)| *name)
+        .collect()
+}
+
+/// The trainer's input normalisation `(scale, offset)`, float32 `(28,)` each (policy-core's
+/// `Normalisation::default_for_lds01`: every value into [0, 1], the bearing into (-1, 1]).
+#[pyfunction]
+fn trainer_normalisation(py: Python<'_>) -> (Bound<'_, PyArray1<f32>>, Bound<'_, PyArray1<f32>>) {
+    let n = policy_core::Normalisation::default_for_lds01();
+    (
+        PyArray1::from_slice(py, &n.scale),
+        PyArray1::from_slice(py, &n.offset),
+    )
+}
+
+#[pymodule]
+fn _turtlenav(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Simulator>()?;
+    m.add_class::<VectorSimulator>()?;
+    m.add_class::<Policy>()?;
+    m.add_function(wrap_pyfunction!(builtin_scenarios, m)?)?;
+    m.add_function(wrap_pyfunction!(trainer_normalisation, m)?)?;
+    m.add("STATE_LEN", STATE_LEN)?;
+    m.add("N_ACTIONS", N_ACTIONS)?;
+    Ok(())
+}

@@ -1,0 +1,83 @@
+"""`turtlenav.Policy`: the robot's integer runtime from Python, checked against trainer-host eval."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import turtlenav
+
+EVAL_SEED = 0xE7A1  # sim-host's rollout::EVAL_SEED: eval episode k of seed s is episode k of s ^ it
+
+
+def test_greedy_rollout_reproduces_trainer_host_eval(tmp_path: Path, trainer_host: Path, model: Path) -> None:
+    episodes, seed = 3, 1
+    trajectory = tmp_path / "eval.csv"
+    subprocess.run(
+        [trainer_host, "eval", "--model", model, "--scenario", "static", "--seed", str(seed),
+         "--episodes", str(episodes), "--trajectory", trajectory],
+        check=True, capture_output=True,
+    )
+    with trajectory.open() as f:
+        rows = list(csv.DictReader(f))
+    policy = turtlenav.Policy.load(model)
+    env = turtlenav.make("static")
+    ours = []
+    obs, _ = env.reset(seed=seed ^ EVAL_SEED)
+    for episode in range(episodes):
+        if episode:
+            obs, _ = env.reset()
+        done = False
+        while not done:
+            action = int(policy.act(obs)[0])
+            obs, reward, terminated, truncated, info = env.step(action)
+            done = terminated or truncated
+            ours.append((episode, info["step"], np.float32(info["x"]), np.float32(info["y"]), np.float32(reward)))
+    step_rows = [r for r in rows if int(r["step"]) > 0]
+    assert len(step_rows) == len(ours) > episodes
+    for r, (episode, step, x, y, reward) in zip(step_rows, ours):
+        assert (int(r["episode"]), int(r["step"])) == (episode, step)
+        # The CSV holds f32 values printed to round-trip exactly.
+        assert (np.float32(r["x"]), np.float32(r["y"]), np.float32(r["reward"])) == (x, y, reward)
+
+
+def test_batch_actions_are_the_argmax_of_q(model: Path) -> None:
+    policy = turtlenav.Policy.load(model)
+    assert policy.head_kind == "dueling"
+    assert policy.control_period == pytest.approx(0.2)
+    envs = turtlenav.make_vec("static", num_envs=16)
+    states, _ = envs.reset(seed=4)
+    actions = policy.act(states)
+    q = policy.q_values(states)
+    assert actions.shape == (16,) and actions.dtype == np.int64
+    assert q.shape == (16, 5)
+    assert np.array_equal(actions, np.argmax(q, axis=1))
+    assert np.array_equal(policy.act(states[3]), actions[3:4])
+
+
+def test_bad_model_files_are_refused(tmp_path: Path, model: Path) -> None:
+    good = model.read_bytes()
+    flipped = bytearray(good)
+    flipped[len(good) // 2] ^= 0x40
+    bad = tmp_path / "flipped.postcard"
+    bad.write_bytes(bytes(flipped))
+    with pytest.raises(ValueError, match=r"flipped.postcard: not a usable model: .*checksum"):
+        turtlenav.Policy.load(bad)
+    with pytest.raises(ValueError, match="not a usable model"):
+        turtlenav.Policy.from_bytes(good[:-3])
+    with pytest.raises(ValueError, match="magic"):
+        turtlenav.Policy.from_bytes(b"ELF\x7f" + good[4:])
+    with pytest.raises(OSError, match="missing.postcard"):
+        turtlenav.Policy.load(tmp_path / "missing.postcard")
+
+
+def test_bad_states_are_refused(model: Path) -> None:
+    policy = turtlenav.Policy.load(model)
+    with pytest.raises(ValueError, match=r"shape \(n, 28\)"):
+        policy.act(np.zeros((2, 27), dtype=np.float32))
+    with pytest.raises(ValueError, match="float32"):
+        policy.act(np.zeros((2, 28), dtype=np.float64))
