@@ -113,6 +113,25 @@ need_debian_packages() {
     >/dev/null
 }
 
+# --- Python ------------------------------------------------------------------------------------
+
+# Prints the interpreter of the venv NAME under $TURTLENAV_CACHE (default ~/.cache/turtlenav),
+# creating it and installing the pinned REQUIREMENTS file into it when the file changed since the
+# last install (a stamp of its SHA-256 in the venv). Fast when all is in place.
+python_venv() {
+  local name=$1 requirements=$2 venv stamp want
+  venv=${TURTLENAV_CACHE:-$HOME/.cache/turtlenav}/$name
+  [[ -x $venv/bin/python ]] || python3 -m venv "$venv" >&2
+  stamp=$venv/.requirements.sha256
+  want=$(sha256sum "$requirements" | cut -d' ' -f1)
+  if [[ ! -f $stamp || $(cat "$stamp") != "$want" ]]; then
+    log "installing $(grep -v '^#' "$requirements" | tr '\n' ' ')into $venv"
+    "$venv/bin/python" -m pip install -q --disable-pip-version-check -r "$requirements" >&2
+    echo "$want" >"$stamp"
+  fi
+  echo "$venv/bin/python"
+}
+
 # --- the model and the bus -----------------------------------------------------------------------
 
 # Prints the absolute path of the model file that the bus demo, the bus tests, the latency bench

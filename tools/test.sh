@@ -42,6 +42,9 @@ fi
 step "cargo test"
 cargo test --workspace
 
+step "Python package turtlenav (py/): wheel, check_env, vector env, Policy, TensorBoard reader"
+tools/py/test.sh
+
 step "fuzzing: ${FUZZ_SECONDS:-60} s per target (policy-core/fuzz)"
 tools/fuzz.sh "${FUZZ_SECONDS:-60}"
 

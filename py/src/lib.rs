@@ -17,9 +17,9 @@ use std::collections::hash_map::RandomState;
 use std::hash::BuildHasher;
 use std::sync::Mutex;
 
-use numpy::PyUntypedArrayMethods;
 use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{PyArrayMethods, PyUntypedArrayMethods};
 use policy_core::{Model, N_ACTIONS, STATE_LEN};
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::intern;
@@ -172,17 +172,18 @@ impl InfoRow {
     }
 }
 
-/// Gymnasium's vector info: per key an array over the environments and a `_key` mask (every
-/// environment reports every key, so the masks are all true), as `SyncVectorEnv` builds it.
+/// Gymnasium's vector info: per key an array over the environments and a `_key` mask, as
+/// `SyncVectorEnv` builds it. Every environment reports every key, so every mask is all true:
+/// one read-only mask array serves all keys (a vector step makes 13 arrays instead of 24).
 fn vector_info<'py>(py: Python<'py>, rows: &[InfoRow]) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    let mask = || PyArray1::from_vec(py, vec![true; rows.len()]);
+    let mask = PyArray1::from_vec(py, vec![true; rows.len()]);
+    mask.readwrite().make_nonwriteable();
     macro_rules! column {
         ($($field:ident),*) => {$(
-            let key = stringify!($field);
             let values: Vec<_> = rows.iter().map(|r| r.$field).collect();
-            d.set_item(key, PyArray1::from_vec(py, values))?;
-            d.set_item(format!("_{key}"), mask())?;
+            d.set_item(intern!(py, stringify!($field)), PyArray1::from_vec(py, values))?;
+            d.set_item(intern!(py, concat!("_", stringify!($field))), &mask)?;
         )*};
     }
     column!(

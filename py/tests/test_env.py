@@ -131,5 +131,6 @@ def test_render_shows_the_world() -> None:
     for _ in range(20):
         env.step(0)
     assert not np.array_equal(picture, env.render())  # the robot and the walkers moved
-    assert turtlenav.make("static").render() is None
+    with pytest.warns(UserWarning, match="render_mode"):
+        assert turtlenav.make("static").render() is None
     assert turtlenav.make("static").render(mode="rgb_array").shape == (400, 400, 3)

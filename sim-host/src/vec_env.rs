@@ -5,11 +5,16 @@
 //! spawned per step costs more than stepping 32 environments). Each environment has its own
 //! generator, so results do not depend on the number of threads: 1 thread and 4 give bit-identical
 //! steps.
+//!
+//! A step of 8 environments takes about 20 us, and waking a sleeping thread takes tens of
+//! microseconds in a VM, so caller and workers hand over through [`Signal`]: a counter each side
+//! spins on for up to [`SPIN`] before it sleeps on a condition variable.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::sync::mpsc::{Receiver, Sender, channel};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
 use crate::env::{Env, EnvParams, Observation, Step};
 use crate::scenario::Scenario;
@@ -29,8 +34,57 @@ impl Chunk {
     }
 }
 
+/// How long a side of a [`Signal`] spins before it sleeps: longer than the Python side of a
+/// vector step (so a worker is awake for the next one), short enough that an idle `VecEnv` costs
+/// no CPU.
+const SPIN: Duration = Duration::from_micros(200);
+
+/// One worker's handshake with the caller. The caller bumps `started` to hand over a step; the
+/// worker sets `finished` to the same value when its chunk is done.
+#[derive(Default)]
+struct Signal {
+    started: AtomicU64,
+    finished: AtomicU64,
+    /// A step panicked in the worker.
+    panicked: AtomicBool,
+    /// The `VecEnv` is dropped: the worker ends.
+    stop: AtomicBool,
+    sleep: Mutex<()>,
+    wake: Condvar,
+}
+
+impl Signal {
+    /// Wakes whoever sleeps on this signal (after the caller stored what it waits for). Taking the
+    /// lock orders this after a sleeper's last check, so no wake-up is lost.
+    fn notify(&self) {
+        drop(self.sleep.lock().unwrap_or_else(|e| e.into_inner()));
+        self.wake.notify_all();
+    }
+
+    /// Returns once `ready` holds: checking for [`SPIN`] (yielding the core between checks, so a
+    /// loaded machine runs the thread being waited for), then sleeping between checks.
+    fn wait(&self, ready: impl Fn() -> bool) {
+        let start = Instant::now();
+        while start.elapsed() < SPIN {
+            if ready() {
+                return;
+            }
+            std::thread::yield_now();
+        }
+        let mut guard = self.sleep.lock().unwrap_or_else(|e| e.into_inner());
+        while !ready() {
+            // The timeout only bounds the cost of a bug; `notify` is what wakes.
+            guard = self
+                .wake
+                .wait_timeout(guard, Duration::from_millis(50))
+                .unwrap_or_else(|e| e.into_inner())
+                .0;
+        }
+    }
+}
+
 struct Worker {
-    go: Option<Sender<()>>,
+    signal: Arc<Signal>,
     handle: Option<JoinHandle<()>>,
 }
 
@@ -39,8 +93,8 @@ pub struct VecEnv {
     chunks: Vec<Arc<Mutex<Chunk>>>,
     /// Workers for chunks 1.. (chunk 0 runs on the caller's thread).
     workers: Vec<Worker>,
-    /// Each worker reports here when its chunk is done (`false` if a step panicked).
-    done: Receiver<bool>,
+    /// Steps handed to the workers so far (the value of their signals' `started`).
+    generation: u64,
     /// Environment i is `chunks[i / chunk_len].envs[i % chunk_len]`.
     chunk_len: usize,
     n: usize,
@@ -73,24 +127,32 @@ impl VecEnv {
             })));
             envs = rest;
         }
-        let (done_tx, done) = channel();
         let workers = chunks
             .iter()
             .skip(1)
             .map(|chunk| {
-                let (go, go_rx) = channel::<()>();
-                let chunk = Arc::clone(chunk);
-                let done_tx = done_tx.clone();
+                let signal = Arc::new(Signal::default());
+                let (chunk, sig) = (Arc::clone(chunk), Arc::clone(&signal));
                 let handle = std::thread::spawn(move || {
-                    while go_rx.recv().is_ok() {
-                        let ok = catch_unwind(AssertUnwindSafe(|| lock(&chunk).run())).is_ok();
-                        if done_tx.send(ok).is_err() {
+                    let mut seen = 0;
+                    loop {
+                        sig.wait(|| {
+                            sig.started.load(Ordering::Acquire) != seen
+                                || sig.stop.load(Ordering::Acquire)
+                        });
+                        if sig.stop.load(Ordering::Acquire) {
                             break;
                         }
+                        seen = sig.started.load(Ordering::Acquire);
+                        if catch_unwind(AssertUnwindSafe(|| lock(&chunk).run())).is_err() {
+                            sig.panicked.store(true, Ordering::Release);
+                        }
+                        sig.finished.store(seen, Ordering::Release);
+                        sig.notify();
                     }
                 });
                 Worker {
-                    go: Some(go),
+                    signal,
                     handle: Some(handle),
                 }
             })
@@ -98,7 +160,7 @@ impl VecEnv {
         VecEnv {
             chunks,
             workers,
-            done,
+            generation: 0,
             chunk_len,
             n,
         }
@@ -158,18 +220,22 @@ impl VecEnv {
             let len = c.envs.len();
             c.actions.copy_from_slice(&actions[from..from + len]);
         }
+        self.generation += 1;
+        let generation = self.generation;
         for w in &self.workers {
-            w.go.as_ref()
-                .expect("worker alive")
-                .send(())
-                .expect("a VecEnv worker exited");
+            w.signal.started.store(generation, Ordering::Release);
+            w.signal.notify();
         }
         if let Some(first) = self.chunks.first() {
             lock(first).run();
         }
-        for _ in &self.workers {
-            let ok = self.done.recv().expect("a VecEnv worker exited");
-            assert!(ok, "an environment step panicked in a VecEnv worker");
+        for w in &self.workers {
+            let s = &w.signal;
+            s.wait(|| s.finished.load(Ordering::Acquire) == generation);
+            assert!(
+                !s.panicked.load(Ordering::Acquire),
+                "an environment step panicked in a VecEnv worker"
+            );
         }
         let mut out = Vec::with_capacity(self.n);
         for chunk in &self.chunks {
@@ -181,8 +247,9 @@ impl VecEnv {
 
 impl Drop for VecEnv {
     fn drop(&mut self) {
-        for w in &mut self.workers {
-            w.go.take(); // closing the channel ends the worker's loop
+        for w in &self.workers {
+            w.signal.stop.store(true, Ordering::Release);
+            w.signal.notify();
         }
         for w in &mut self.workers {
             if let Some(h) = w.handle.take() {
