@@ -177,12 +177,12 @@ impl InfoRow {
 /// one read-only mask array serves all keys (a vector step makes 13 arrays instead of 24).
 fn vector_info<'py>(py: Python<'py>, rows: &[InfoRow]) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    let mask = PyArray1::from_vec(py, vec![true; rows.len()]);
+    let mask = PyArray1::from_slice(py, &vec![true; rows.len()]);
     mask.readwrite().make_nonwriteable();
     macro_rules! column {
         ($($field:ident),*) => {$(
             let values: Vec<_> = rows.iter().map(|r| r.$field).collect();
-            d.set_item(intern!(py, stringify!($field)), PyArray1::from_vec(py, values))?;
+            d.set_item(intern!(py, stringify!($field)), PyArray1::from_slice(py, &values))?;
             d.set_item(intern!(py, concat!("_", stringify!($field))), &mask)?;
         )*};
     }
@@ -318,7 +318,8 @@ type Batch<'py> = (
 fn states_array<'py>(py: Python<'py>, obs: &[&Observation]) -> PyResult<Bound<'py, PyArray2<f32>>> {
     let flat: Vec<f32> = obs.iter().flat_map(|o| o.state).collect();
     let a = Array2::from_shape_vec((obs.len(), STATE_LEN), flat).map_err(value_error)?;
-    Ok(a.into_pyarray(py))
+    // A copy into NumPy's own memory: one object, cheaper than wrapping the Vec (two).
+    Ok(PyArray2::from_array(py, &a))
 }
 
 #[pymethods]
@@ -423,9 +424,9 @@ impl VectorSimulator {
         }
         Ok((
             states_array(py, &obs)?,
-            PyArray1::from_vec(py, rewards),
-            PyArray1::from_vec(py, terminated),
-            PyArray1::from_vec(py, truncated),
+            PyArray1::from_slice(py, &rewards),
+            PyArray1::from_slice(py, &terminated),
+            PyArray1::from_slice(py, &truncated),
             vector_info(py, &rows)?,
         ))
     }
