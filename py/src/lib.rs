@@ -172,35 +172,109 @@ impl InfoRow {
     }
 }
 
-/// Gymnasium's vector info: per key an array over the environments and a `_key` mask, as
-/// `SyncVectorEnv` builds it. Every environment reports every key, so every mask is all true:
-/// one read-only mask array serves all keys (a vector step makes 13 arrays instead of 24).
-fn vector_info<'py>(py: Python<'py>, rows: &[InfoRow]) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    let mask = PyArray1::from_slice(py, &vec![true; rows.len()]);
-    mask.readwrite().make_nonwriteable();
-    macro_rules! column {
-        ($($field:ident),*) => {$(
-            let values: Vec<_> = rows.iter().map(|r| r.$field).collect();
-            d.set_item(intern!(py, stringify!($field)), PyArray1::from_slice(py, &values))?;
-            d.set_item(intern!(py, concat!("_", stringify!($field))), &mask)?;
-        )*};
+/// Gymnasium's vector info as `SyncVectorEnv` builds it: per key an array over the environments
+/// and a `_key` mask. Every environment reports every key, so every mask is all true, and one
+/// read-only mask array serves all keys. The arrays are allocated first and filled later, so a
+/// vector step can allocate them while its worker threads step.
+macro_rules! info_columns {
+    ($($field:ident: $t:ty),* $(,)?) => {
+        struct InfoColumns<'py> {
+            $($field: Bound<'py, PyArray1<$t>>,)*
+        }
+
+        impl<'py> InfoColumns<'py> {
+            fn new(py: Python<'py>, n: usize) -> Self {
+                Self { $($field: PyArray1::zeros(py, n, false),)* }
+            }
+
+            fn into_dict(self, py: Python<'py>, rows: &[InfoRow]) -> PyResult<Bound<'py, PyDict>> {
+                let d = PyDict::new(py);
+                let mask = PyArray1::from_slice(py, &vec![true; rows.len()]);
+                mask.readwrite().make_nonwriteable();
+                $(
+                    fill(&self.$field, rows.iter().map(|r| r.$field))?;
+                    d.set_item(intern!(py, stringify!($field)), self.$field)?;
+                    d.set_item(intern!(py, concat!("_", stringify!($field))), &mask)?;
+                )*
+                Ok(d)
+            }
+        }
+    };
+}
+
+info_columns!(
+    goal_reached: bool,
+    collision: bool,
+    goal_distance: f64,
+    x: f64,
+    y: f64,
+    yaw: f64,
+    reward_yaw: f64,
+    reward_distance: f64,
+    reward_obstacle: f64,
+    reward_terminal: f64,
+    step: i64,
+    goals: i64,
+);
+
+/// Writes `values` into an array that [`BatchArrays::new`] made in this call.
+fn fill<T: numpy::Element>(
+    array: &Bound<'_, PyArray1<T>>,
+    values: impl Iterator<Item = T>,
+) -> PyResult<()> {
+    // SAFETY: the array was allocated by this module during this call and no Python code has
+    // seen it yet, so nothing else can read or write its memory (it is contiguous: we made it).
+    // NumPy's run-time borrow flags would cost ~800 instructions per array, 14k per vector step.
+    let slice = unsafe { array.as_slice_mut() }.map_err(value_error)?;
+    for (d, v) in slice.iter_mut().zip(values) {
+        *d = v;
     }
-    column!(
-        goal_reached,
-        collision,
-        goal_distance,
-        x,
-        y,
-        yaw,
-        reward_yaw,
-        reward_distance,
-        reward_obstacle,
-        reward_terminal,
-        step,
-        goals
-    );
-    Ok(d)
+    Ok(())
+}
+
+/// The arrays a vector step returns (see [`InfoColumns`]).
+struct BatchArrays<'py> {
+    states: Bound<'py, PyArray2<f32>>,
+    rewards: Bound<'py, PyArray1<f64>>,
+    terminated: Bound<'py, PyArray1<bool>>,
+    truncated: Bound<'py, PyArray1<bool>>,
+    info: InfoColumns<'py>,
+}
+
+impl<'py> BatchArrays<'py> {
+    fn new(py: Python<'py>, n: usize) -> Self {
+        Self {
+            states: PyArray2::zeros(py, [n, STATE_LEN], false),
+            rewards: PyArray1::zeros(py, n, false),
+            terminated: PyArray1::zeros(py, n, false),
+            truncated: PyArray1::zeros(py, n, false),
+            info: InfoColumns::new(py, n),
+        }
+    }
+
+    /// Fills the arrays with one row per environment: its observation, reward, flags and info.
+    fn into_batch(
+        self,
+        py: Python<'py>,
+        rows: &[(&Observation, f64, bool, bool, InfoRow)],
+    ) -> PyResult<Batch<'py>> {
+        // SAFETY: as in `fill`: made by `new` in this call, not yet seen by Python.
+        let states = unsafe { self.states.as_slice_mut() }.map_err(value_error)?;
+        for (dst, (obs, ..)) in states.chunks_exact_mut(STATE_LEN).zip(rows) {
+            dst.copy_from_slice(&obs.state);
+        }
+        fill(&self.rewards, rows.iter().map(|r| r.1))?;
+        fill(&self.terminated, rows.iter().map(|r| r.2))?;
+        fill(&self.truncated, rows.iter().map(|r| r.3))?;
+        let info: Vec<InfoRow> = rows.iter().map(|r| r.4).collect();
+        Ok((
+            self.states,
+            self.rewards,
+            self.terminated,
+            self.truncated,
+            self.info.into_dict(py, &info)?,
+        ))
+    }
 }
 
 fn state_array<'py>(py: Python<'py>, obs: &Observation) -> Bound<'py, PyArray1<f32>> {
@@ -315,13 +389,6 @@ type Batch<'py> = (
     Bound<'py, PyDict>,
 );
 
-fn states_array<'py>(py: Python<'py>, obs: &[&Observation]) -> PyResult<Bound<'py, PyArray2<f32>>> {
-    let flat: Vec<f32> = obs.iter().flat_map(|o| o.state).collect();
-    let a = Array2::from_shape_vec((obs.len(), STATE_LEN), flat).map_err(value_error)?;
-    // A copy into NumPy's own memory: one object, cheaper than wrapping the Vec (two).
-    Ok(PyArray2::from_array(py, &a))
-}
-
 #[pymethods]
 impl VectorSimulator {
     /// `n` environments of `scenario` on up to `threads` threads (0: one per core, at most n).
@@ -367,20 +434,28 @@ impl VectorSimulator {
         let envs = self.envs.get_mut().map_err(value_error)?;
         let obs = py.detach(|| envs.reset(&env_seeds));
         self.autoreset.fill(false);
-        let rows: Vec<InfoRow> = obs.iter().map(InfoRow::of_reset).collect();
-        let refs: Vec<&Observation> = obs.iter().collect();
-        Ok((states_array(py, &refs)?, vector_info(py, &rows)?))
+        let rows: Vec<_> = obs
+            .iter()
+            .map(|o| (o, 0.0, false, false, InfoRow::of_reset(o)))
+            .collect();
+        let (states, .., info) = BatchArrays::new(py, n).into_batch(py, &rows)?;
+        Ok((states, info))
     }
 
     /// Steps every environment (next-step autoreset: an environment whose episode ended on the
     /// previous call is reset instead, with reward 0 and both flags false, its action ignored).
-    fn step<'py>(
-        &mut self,
-        py: Python<'py>,
-        actions: PyReadonlyArray1<'py, i64>,
-    ) -> PyResult<Batch<'py>> {
+    /// `actions`: an int64 array of shape `(n,)` (what `action_space.sample()` gives; read in
+    /// place) or any sequence of `n` integers.
+    fn step<'py>(&mut self, py: Python<'py>, actions: &Bound<'py, PyAny>) -> PyResult<Batch<'py>> {
         let n = self.seeds.len();
-        let actions = actions.as_slice().map_err(value_error)?;
+        let actions: Vec<i64> = match actions.extract::<PyReadonlyArray1<'py, i64>>() {
+            Ok(a) => a.as_slice().map_err(value_error)?.to_vec(),
+            Err(_) => actions.extract().map_err(|_| {
+                PyValueError::new_err(format!(
+                    "actions must be {n} integers (one per environment)"
+                ))
+            })?,
+        };
         if actions.len() != n {
             return Err(PyValueError::new_err(format!(
                 "{} actions for {n} environments",
@@ -397,38 +472,41 @@ impl VectorSimulator {
             .map(|i| (i, self.seeds[i].next(None)))
             .collect();
         let envs = self.envs.get_mut().map_err(value_error)?;
-        let (steps, reset_obs) = py.detach(|| {
-            // Stepping an environment that is then reset changes nothing: a reset reseeds and
-            // rebuilds all of its state.
-            let steps = envs.step(&indices);
-            let reset_obs: Vec<(usize, Observation)> = resets
-                .iter()
-                .map(|&(i, seed)| (i, envs.reset_one(i, seed)))
-                .collect();
-            (steps, reset_obs)
-        });
-        let mut obs: Vec<&Observation> = steps.iter().map(|s| &s.obs).collect();
-        let mut rewards: Vec<f64> = steps.iter().map(|s| s.reward.into()).collect();
-        let mut terminated: Vec<bool> = steps.iter().map(|s| s.terminated).collect();
-        let mut truncated: Vec<bool> = steps.iter().map(|s| s.truncated).collect();
-        let mut rows: Vec<InfoRow> = steps.iter().map(InfoRow::of_step).collect();
+        let pending = envs.start_step(&indices);
+        // Allocated while the worker threads step (only the caller's chunk waits for this).
+        let arrays = BatchArrays::new(py, n);
+        let steps = py.detach(|| pending.finish());
+        // Stepping an environment that is then reset changes nothing: a reset reseeds and
+        // rebuilds all of its state.
+        let reset_obs: Vec<(usize, Observation)> = if resets.is_empty() {
+            Vec::new()
+        } else {
+            py.detach(|| {
+                resets
+                    .iter()
+                    .map(|&(i, seed)| (i, envs.reset_one(i, seed)))
+                    .collect()
+            })
+        };
+        let mut rows: Vec<_> = steps
+            .iter()
+            .map(|s| {
+                (
+                    &s.obs,
+                    f64::from(s.reward),
+                    s.terminated,
+                    s.truncated,
+                    InfoRow::of_step(s),
+                )
+            })
+            .collect();
         for (i, o) in &reset_obs {
-            obs[*i] = o;
-            rewards[*i] = 0.0;
-            terminated[*i] = false;
-            truncated[*i] = false;
-            rows[*i] = InfoRow::of_reset(o);
+            rows[*i] = (o, 0.0, false, false, InfoRow::of_reset(o));
         }
-        for i in 0..n {
-            self.autoreset[i] = terminated[i] || truncated[i];
+        for (flag, row) in self.autoreset.iter_mut().zip(&rows) {
+            *flag = row.2 || row.3;
         }
-        Ok((
-            states_array(py, &obs)?,
-            PyArray1::from_slice(py, &rewards),
-            PyArray1::from_slice(py, &terminated),
-            PyArray1::from_slice(py, &truncated),
-            vector_info(py, &rows)?,
-        ))
+        arrays.into_batch(py, &rows)
     }
 
     /// Environment `i` now as a `(size, size, 3)` uint8 RGB picture.

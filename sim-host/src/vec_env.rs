@@ -11,7 +11,7 @@
 //! spins on for up to [`SPIN`] before it sleeps on a condition variable.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -34,13 +34,19 @@ impl Chunk {
     }
 }
 
-/// How long a side of a [`Signal`] spins before it sleeps: longer than the Python side of a
-/// vector step (so a worker is awake for the next one), short enough that an idle `VecEnv` costs
-/// no CPU.
+/// How long a side of a [`Signal`] busy-waits before it yields: the other side usually answers
+/// within microseconds.
+const SPIN_HOT: Duration = Duration::from_micros(10);
+/// How long a side of a [`Signal`] keeps checking (yielding its core between checks, so that a
+/// loaded machine runs the thread being waited for) before it sleeps: longer than the Python side
+/// of a vector step, so a worker is awake for the next one; short enough that an idle `VecEnv`
+/// costs no CPU.
 const SPIN: Duration = Duration::from_micros(200);
 
 /// One worker's handshake with the caller. The caller bumps `started` to hand over a step; the
-/// worker sets `finished` to the same value when its chunk is done.
+/// worker sets `finished` to the same value when its chunk is done. The counters and `sleepers`
+/// are `SeqCst`: a side that stores a counter and then finds no sleeper can skip the wake-up
+/// system call, because a sleeper registers before its last check.
 #[derive(Default)]
 struct Signal {
     started: AtomicU64,
@@ -49,22 +55,34 @@ struct Signal {
     panicked: AtomicBool,
     /// The `VecEnv` is dropped: the worker ends.
     stop: AtomicBool,
+    /// Threads asleep (or about to sleep) on `wake`.
+    sleepers: AtomicUsize,
     sleep: Mutex<()>,
     wake: Condvar,
 }
 
 impl Signal {
-    /// Wakes whoever sleeps on this signal (after the caller stored what it waits for). Taking the
-    /// lock orders this after a sleeper's last check, so no wake-up is lost.
+    /// Wakes whoever sleeps on this signal (call after storing what it waits for).
     fn notify(&self) {
-        drop(self.sleep.lock().unwrap_or_else(|e| e.into_inner()));
-        self.wake.notify_all();
+        if self.sleepers.load(Ordering::SeqCst) > 0 {
+            // Taking the lock orders this after the sleeper's last check: no wake-up is lost.
+            drop(self.sleep.lock().unwrap_or_else(|e| e.into_inner()));
+            self.wake.notify_all();
+        }
     }
 
-    /// Returns once `ready` holds: checking for [`SPIN`] (yielding the core between checks, so a
-    /// loaded machine runs the thread being waited for), then sleeping between checks.
+    /// Returns once `ready` holds: busy-waiting for [`SPIN_HOT`], yielding until [`SPIN`], then
+    /// sleeping until notified.
     fn wait(&self, ready: impl Fn() -> bool) {
         let start = Instant::now();
+        while start.elapsed() < SPIN_HOT {
+            for _ in 0..32 {
+                if ready() {
+                    return;
+                }
+                std::hint::spin_loop();
+            }
+        }
         while start.elapsed() < SPIN {
             if ready() {
                 return;
@@ -72,6 +90,7 @@ impl Signal {
             std::thread::yield_now();
         }
         let mut guard = self.sleep.lock().unwrap_or_else(|e| e.into_inner());
+        self.sleepers.fetch_add(1, Ordering::SeqCst);
         while !ready() {
             // The timeout only bounds the cost of a bug; `notify` is what wakes.
             guard = self
@@ -80,6 +99,7 @@ impl Signal {
                 .unwrap_or_else(|e| e.into_inner())
                 .0;
         }
+        self.sleepers.fetch_sub(1, Ordering::SeqCst);
     }
 }
 
@@ -137,17 +157,17 @@ impl VecEnv {
                     let mut seen = 0;
                     loop {
                         sig.wait(|| {
-                            sig.started.load(Ordering::Acquire) != seen
-                                || sig.stop.load(Ordering::Acquire)
+                            sig.started.load(Ordering::SeqCst) != seen
+                                || sig.stop.load(Ordering::SeqCst)
                         });
                         if sig.stop.load(Ordering::Acquire) {
                             break;
                         }
-                        seen = sig.started.load(Ordering::Acquire);
+                        seen = sig.started.load(Ordering::SeqCst);
                         if catch_unwind(AssertUnwindSafe(|| lock(&chunk).run())).is_err() {
                             sig.panicked.store(true, Ordering::Release);
                         }
-                        sig.finished.store(seen, Ordering::Release);
+                        sig.finished.store(seen, Ordering::SeqCst);
                         sig.notify();
                     }
                 });
@@ -213,6 +233,16 @@ impl VecEnv {
     /// # Panics
     /// If `actions.len() != self.len()`.
     pub fn step(&mut self, actions: &[usize]) -> Vec<Step> {
+        self.start_step(actions).finish()
+    }
+
+    /// Hands the workers their chunks of a step and returns at once; [`PendingStep::finish`] steps
+    /// the caller's chunk, waits for the workers and gives the results. What the caller does in
+    /// between overlaps the workers (the Python module allocates its output arrays there).
+    ///
+    /// # Panics
+    /// If `actions.len() != self.len()`.
+    pub fn start_step(&mut self, actions: &[usize]) -> PendingStep<'_> {
         assert_eq!(actions.len(), self.n, "one action per environment");
         for (k, chunk) in self.chunks.iter().enumerate() {
             let from = k * self.chunk_len;
@@ -221,17 +251,23 @@ impl VecEnv {
             c.actions.copy_from_slice(&actions[from..from + len]);
         }
         self.generation += 1;
-        let generation = self.generation;
         for w in &self.workers {
-            w.signal.started.store(generation, Ordering::Release);
+            w.signal.started.store(self.generation, Ordering::SeqCst);
             w.signal.notify();
         }
+        PendingStep {
+            envs: self,
+            finished: false,
+        }
+    }
+
+    fn finish_step(&mut self) -> Vec<Step> {
         if let Some(first) = self.chunks.first() {
             lock(first).run();
         }
         for w in &self.workers {
             let s = &w.signal;
-            s.wait(|| s.finished.load(Ordering::Acquire) == generation);
+            s.wait(|| s.finished.load(Ordering::SeqCst) == self.generation);
             assert!(
                 !s.panicked.load(Ordering::Acquire),
                 "an environment step panicked in a VecEnv worker"
@@ -245,10 +281,35 @@ impl VecEnv {
     }
 }
 
+/// A step whose worker chunks run ([`VecEnv::start_step`]). Dropped without
+/// [`finish`](PendingStep::finish), it finishes the step and drops the results, so the workers
+/// and the caller's chunk never part ways.
+#[must_use = "finish() gives the step's results"]
+pub struct PendingStep<'a> {
+    envs: &'a mut VecEnv,
+    finished: bool,
+}
+
+impl PendingStep<'_> {
+    /// Steps the caller's chunk, waits for the workers; results in environment order.
+    pub fn finish(mut self) -> Vec<Step> {
+        self.finished = true;
+        self.envs.finish_step()
+    }
+}
+
+impl Drop for PendingStep<'_> {
+    fn drop(&mut self) {
+        if !self.finished {
+            self.envs.finish_step();
+        }
+    }
+}
+
 impl Drop for VecEnv {
     fn drop(&mut self) {
         for w in &self.workers {
-            w.signal.stop.store(true, Ordering::Release);
+            w.signal.stop.store(true, Ordering::SeqCst);
             w.signal.notify();
         }
         for w in &mut self.workers {
@@ -265,5 +326,31 @@ impl std::fmt::Debug for VecEnv {
             .field("n", &self.n)
             .field("threads", &self.threads())
             .finish()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn states(steps: &[Step]) -> Vec<[f32; policy_core::STATE_LEN]> {
+        steps.iter().map(|s| s.obs.state).collect()
+    }
+
+    #[test]
+    fn a_pending_step_dropped_unfinished_still_steps_every_environment() {
+        let scenario = Scenario::builtin("dynamic").unwrap();
+        let mut dropped = VecEnv::new(scenario.clone(), EnvParams::default(), 5, 2);
+        let mut finished = VecEnv::new(scenario, EnvParams::default(), 5, 2);
+        let actions = [0, 1, 2, 3, 4];
+        drop(dropped.start_step(&actions));
+        let first = finished.start_step(&actions).finish();
+        assert_eq!(first.len(), 5);
+        for _ in 0..50 {
+            assert_eq!(
+                states(&dropped.step(&actions)),
+                states(&finished.step(&actions))
+            );
+        }
     }
 }

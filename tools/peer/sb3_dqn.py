@@ -48,7 +48,7 @@ import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import gymnasium
 import numpy as np
@@ -225,11 +225,13 @@ def make_env() -> gymnasium.Env:
     return NormaliseState(gymnasium.make(ENV_ID))
 
 
-def evaluate(model: DQN, seed: int, episodes: int) -> dict[str, Any]:
-    """Greedy episodes of ``trainer-host eval --seed seed`` and sim-host ``RolloutStats``'s
-    figures: success rate = share of episodes without a collision; goals per episode; steps per
-    goal = steps since the start or the previous goal, over the goals reached; mean reward."""
-    env = make_env()
+def evaluate(
+    act: Callable[[np.ndarray], int], env: gymnasium.Env, seed: int, episodes: int
+) -> dict[str, Any]:
+    """Greedy episodes of ``trainer-host eval --seed seed`` (``act`` picks the action of an
+    observation of ``env``) and sim-host ``RolloutStats``'s figures: success rate = share of
+    episodes without a collision; goals per episode; steps per goal = steps since the start or
+    the previous goal, over the goals reached; mean reward."""
     collisions = goals = goal_steps = 0
     reward = 0.0
     started = time.perf_counter()
@@ -237,8 +239,7 @@ def evaluate(model: DQN, seed: int, episodes: int) -> dict[str, Any]:
         obs, _ = env.reset(seed=seed ^ EVAL_SEED) if k == 0 else env.reset()
         since_goal = 0
         while True:
-            action, _ = model.predict(obs, deterministic=True)
-            obs, r, terminated, truncated, info = env.step(int(action))
+            obs, r, terminated, truncated, info = env.step(act(obs))
             reward += float(r)
             since_goal += 1
             if info["goal_reached"]:
@@ -258,9 +259,13 @@ def evaluate(model: DQN, seed: int, episodes: int) -> dict[str, Any]:
     }
 
 
-def our_total_steps(seed: int, algo: str = "dqn") -> int:
-    """``train/total_steps`` of the last episode of our 500-episode run of ``algo`` and ``seed``."""
-    with (OUR_RUNS / f"{algo}/seed-{seed}/metrics.csv").open() as f:
+def our_total_steps(seed: int, algo: str = "dqn") -> int | None:
+    """``train/total_steps`` of the last episode of our 500-episode run of ``algo`` and ``seed``
+    (``None`` where no such run is committed)."""
+    path = OUR_RUNS / f"{algo}/seed-{seed}/metrics.csv"
+    if not path.exists():
+        return None
+    with path.open() as f:
         return int(list(csv.DictReader(f))[-1]["train/total_steps"])
 
 
@@ -297,13 +302,17 @@ def run_seed(config: PeerConfig, out: Path) -> dict[str, Any]:
     started = time.perf_counter()
     model.learn(total_timesteps=config.total_steps, callback=log)
     train_wall_s = time.perf_counter() - started
+
+    def greedy(obs: np.ndarray) -> int:
+        return int(model.predict(obs, deterministic=True)[0])
+
     result = {
         "seed": config.seed,
         "train_steps": int(model.num_timesteps),
         "train_episodes_finished": len(log.episodes),
         "train_wall_s": round(train_wall_s, 3),
         "train_steps_per_s": round(model.num_timesteps / train_wall_s, 1),
-        "eval": evaluate(model, config.seed, config.eval_episodes),
+        "eval": evaluate(greedy, make_env(), config.seed, config.eval_episodes),
     }
     (run_dir / "eval.json").write_text(json.dumps(result, indent=2) + "\n")
     return result
@@ -345,25 +354,32 @@ def write_summary(
         "per seed: " + ", ".join(f"{r['train_steps']}" for r in results) + ".",
         "",
     ]
-    full = all(r["train_steps"] == our_total_steps(r["seed"]) for r in results)
-    if full:
+    ours_steps = {r["seed"]: our_total_steps(r["seed"]) for r in results}
+    if all(r["train_steps"] == ours_steps[r["seed"]] for r in results):
         lines.append(
             "Each SB3 run took the same environment steps as our 500-episode DQN run of the same "
             "seed (`train/total_steps` of docs/results/runs/static/dqn/seed-N/metrics.csv)."
         )
-    else:
+    elif any((ours_steps[r["seed"]] or 0) > r["train_steps"] for r in results):
         lines.append(
             "**Shortened runs**: these SB3 runs took FEWER environment steps than our "
             "500-episode runs (see the steps above); they are not the full protocol."
         )
+    else:
+        lines.append(
+            "Steps set with `--steps`; our committed runs of these seeds: "
+            + ", ".join(f"seed {k}: {v or 'none'}" for k, v in ours_steps.items()) + "."
+        )
     lines += [
         "",
-        f"Greedy evaluation, {config.eval_episodes} episodes (ours: 100) of the evaluation seeds of `trainer-host eval --seed N`; "
+        f"Greedy evaluation, {config.eval_episodes} episodes (ours: 100) of the evaluation "
+        "seeds of `trainer-host eval --seed N`; "
         "mean ± sample sd over the seeds. Ours: `eval_f32` (float network, the same as SB3's) "
         "of docs/results/runs.csv, i.e. `trainer-host compare`'s evaluation of the committed runs; "
         "int8 in brackets. Train steps/s = environment steps / training wall time (1 torch "
-        f"thread each; ours from runs.csv `time/train_wall_s`, measured on another day and "
-        "machine load; SB3's under `nice -n 10`, {jobs} run(s) at a time on 2 shared cores).",
+        "thread each; ours from runs.csv `time/train_wall_s`, measured on another day and "
+        f"machine load; SB3's under `nice -n 10`, at most {jobs} run(s) at a time on 2 cores "
+        "shared with other work).",
         "",
         "| learner | seeds | success % | goals / episode | steps / goal | mean reward | "
         "train wall s | train env steps/s |",
@@ -407,25 +423,35 @@ def write_summary(
             f"{e['mean_reward']:.1f} | {r['train_wall_s']:.0f} | {r['train_steps_per_s']:.0f} |"
         )
     lines += ["", "Files: `seed-N/metrics.csv` (training episodes), `seed-N/eval.json`, "
-              "`seed-N/config.json`. What differs and why: FINDINGS.md.", ""]
+              "`seed-N/config.json`. What differs and why: docs/results/peer/FINDINGS.md.", ""]
     (out / "README.md").write_text("\n".join(lines))
 
 
 def training_command(configs: list[PeerConfig], jobs: int, out: Path) -> str:
-    """The command line that trains ``configs`` into ``out`` (for the README)."""
+    """The command line(s) that train ``configs`` into ``out`` (for the README): one for all
+    seeds, or one per seed where their ``--steps`` differ (the CLI takes one value)."""
     c = configs[0]
     default = PeerConfig(seed=c.seed, total_steps=c.total_steps)
-    words = ["nice -n 10", '"$(tools/peer/setup.sh)"', "tools/peer/sb3_dqn.py", "--seeds"]
-    words += [str(x.seed) for x in configs] + ["--jobs", str(jobs)]
-    if any(x.total_steps != our_total_steps(x.seed) for x in configs):
-        words += ["--steps", str(c.total_steps)]
+    head = ["nice -n 10", '"$(tools/peer/setup.sh)"', "tools/peer/sb3_dqn.py", "--seeds"]
+    tail = []
     for flag, field in (("--loss", "loss"), ("--max-grad-norm", "max_grad_norm"),
                         ("--target-update", "target_update"), ("--eval-episodes", "eval_episodes")):
         if getattr(c, field) != getattr(default, field):
-            words += [flag, str(getattr(c, field))]
+            tail += [flag, str(getattr(c, field))]
     rel = out.resolve()
-    words += ["--out", str(rel.relative_to(ROOT) if rel.is_relative_to(ROOT) else rel)]
-    return " ".join(words)
+    tail += ["--out", str(rel.relative_to(ROOT) if rel.is_relative_to(ROOT) else rel)]
+    if all(x.total_steps == our_total_steps(x.seed) for x in configs):
+        groups = [(configs, [])]
+    elif len({x.total_steps for x in configs}) == 1:
+        groups = [(configs, ["--steps", str(c.total_steps)])]
+    else:
+        groups = [([x], ["--steps", str(x.total_steps)]) for x in configs]
+    lines = []
+    for group, steps in groups:
+        seeds = [str(x.seed) for x in group]
+        jobs_words = ["--jobs", str(min(jobs, len(group)))] if len(group) > 1 else []
+        lines.append(" ".join(head + seeds + jobs_words + steps + tail))
+    return "\n".join(lines)
 
 
 def main() -> int:
@@ -459,7 +485,8 @@ def main() -> int:
         configs = [
             PeerConfig(
                 seed=s,
-                total_steps=args.steps or our_total_steps(s),
+                total_steps=args.steps or our_total_steps(s) or p.error(f"no committed run of "
+                                                                    f"seed {s}: give --steps"),
                 loss=args.loss,
                 max_grad_norm=args.max_grad_norm,
                 target_update=args.target_update,
@@ -472,7 +499,8 @@ def main() -> int:
                 results = list(pool.map(run_seed, configs, [args.out] * len(configs)))
         else:
             results = [run_seed(c, args.out) for c in configs]
-    write_summary(args.out, results, configs[0], training_command(configs, args.jobs, args.out), args.jobs)
+    command = training_command(configs, args.jobs, args.out)
+    write_summary(args.out, results, configs[0], command, args.jobs)
     for r in results:
         print(json.dumps(r))
     if args.smoke:

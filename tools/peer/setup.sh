@@ -26,7 +26,7 @@ echo "$torch_dir" >"$site/turtlenav-torch.pth"
 stamp=$venv/.requirements.sha256
 want=$(sha256sum "$req" | cut -d' ' -f1)
 if [[ ! -f $stamp || $(cat "$stamp") != "$want" ]]; then
-  log "installing tools/peer/requirements.txt into $venv (about 2.5 GB of CUDA libraries the first time)"
+  log "installing tools/peer/requirements.txt into $venv (2.5 GB of CUDA libraries the first time)"
   "$venv/bin/python" -m pip install -q --disable-pip-version-check --no-deps -r "$req" >&2
   echo "$want" >"$stamp"
 fi

@@ -2,7 +2,9 @@
 the unwrapped env, the `gymnasium.make` env, and the vector env of 8 on 1 and 2 threads.
 
 Usage: python tools/py/bench.py [--steps N] [--repeats R] [--scenario S]   (tools/py/bench.sh)
-Each figure is the median of R runs of N steps, random actions drawn beforehand (the loop
+Runs go round-robin over the loops (R rounds of N steps each), so a slow spell of a shared machine
+hits every loop alike; each figure is the median and the best of its R runs, and the vector env's
+speed-up is the median of the per-round ratios. Random actions are drawn beforehand (the loop
 measures the env, not NumPy's generator; the `sample()` row shows what drawing costs).
 """
 
@@ -53,7 +55,7 @@ def vector(envs, actions: np.ndarray) -> float:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--steps", type=int, default=300_000, help="env steps per run (300000)")
-    p.add_argument("--repeats", type=int, default=3, help="runs per figure, median reported (3)")
+    p.add_argument("--repeats", type=int, default=7, help="rounds over all loops (7)")
     p.add_argument("--scenario", default="static", help="static, dynamic, complex (static)")
     a = p.parse_args()
     rng = np.random.default_rng(0)
@@ -71,15 +73,17 @@ def main() -> None:
     cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), platform.processor())
     print(f"scenario {a.scenario}, {a.steps} steps x {a.repeats}, Python {platform.python_version()}, "
           f"{os.cpu_count()} CPUs ({cpu}), turtlenav {turtlenav.__version__}")
-    print(f"| {'loop':<48} | steps/s (median) | runs |")
-    print(f"|{'-' * 50}|------------------|------|")
-    figures = {}
-    for name, run in rows:
-        runs = [run() for _ in range(a.repeats)]
-        figures[name] = statistics.median(runs)
-        print(f"| {name:<48} | {figures[name]:>16,.0f} | {', '.join(f'{r / 1e3:.0f}k' for r in runs)} |")
-    ratio = figures["vector env, 8 envs, 2 threads"] / figures["unwrapped env, Python loop"]
-    print(f"vector env (8, 2 threads) / unwrapped single env: {ratio:.2f}x")
+    print(f"| {'loop':<48} | steps/s, median | best |")
+    print(f"|{'-' * 50}|-----------------|------|")
+    runs = {name: [] for name, _ in rows}
+    for _ in range(a.repeats):
+        for name, run in rows:
+            runs[name].append(run())
+    for name, _ in rows:
+        print(f"| {name:<48} | {statistics.median(runs[name]):>15,.0f} | {max(runs[name]):,.0f} |")
+    ratios = [v / s for v, s in zip(runs["vector env, 8 envs, 2 threads"], runs["unwrapped env, Python loop"])]
+    print(f"vector env (8, 2 threads) / unwrapped single env, per round: median {statistics.median(ratios):.2f}x "
+          f"(rounds: {', '.join(f'{r:.2f}' for r in ratios)})")
 
 
 if __name__ == "__main__":

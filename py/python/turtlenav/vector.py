@@ -74,7 +74,7 @@ class TurtleNavVectorEnv(VectorEnv):
     def step(
         self, actions: Any
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        return self._sim.step(np.asarray(actions, dtype=np.int64).reshape(self.num_envs))
+        return self._sim.step(actions)  # an int64 array or a sequence of ints, checked in Rust
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         """One picture per environment (as ``SyncVectorEnv.render``)."""
