@@ -108,23 +108,6 @@ fn action_index(action: i64) -> PyResult<usize> {
         })
 }
 
-/// What an info dict holds, for a step or a reset (where the step terms are zero).
-#[derive(Clone, Copy, Debug, Default)]
-struct InfoRow {
-    goal_reached: bool,
-    collision: bool,
-    goal_distance: f64,
-    x: f64,
-    y: f64,
-    yaw: f64,
-    reward_yaw: f64,
-    reward_distance: f64,
-    reward_obstacle: f64,
-    reward_terminal: f64,
-    step: i64,
-    goals: i64,
-}
-
 impl InfoRow {
     fn of_step(s: &Step) -> Self {
         let i = &s.info;
@@ -153,31 +136,29 @@ impl InfoRow {
             ..Self::default()
         }
     }
-
-    fn to_dict<'py>(self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let d = PyDict::new(py);
-        d.set_item(intern!(py, "goal_reached"), self.goal_reached)?;
-        d.set_item(intern!(py, "collision"), self.collision)?;
-        d.set_item(intern!(py, "goal_distance"), self.goal_distance)?;
-        d.set_item(intern!(py, "x"), self.x)?;
-        d.set_item(intern!(py, "y"), self.y)?;
-        d.set_item(intern!(py, "yaw"), self.yaw)?;
-        d.set_item(intern!(py, "reward_yaw"), self.reward_yaw)?;
-        d.set_item(intern!(py, "reward_distance"), self.reward_distance)?;
-        d.set_item(intern!(py, "reward_obstacle"), self.reward_obstacle)?;
-        d.set_item(intern!(py, "reward_terminal"), self.reward_terminal)?;
-        d.set_item(intern!(py, "step"), self.step)?;
-        d.set_item(intern!(py, "goals"), self.goals)?;
-        Ok(d)
-    }
 }
 
-/// Gymnasium's vector info as `SyncVectorEnv` builds it: per key an array over the environments
-/// and a `_key` mask. Every environment reports every key, so every mask is all true, and one
-/// read-only mask array serves all keys. The arrays are allocated first and filled later, so a
-/// vector step can allocate them while its worker threads step.
-macro_rules! info_columns {
+/// The info keys, written once: `InfoRow` (one environment's info: a step's, or a reset's with the
+/// step terms zero), its dict, and `InfoColumns`, Gymnasium's vector info as `SyncVectorEnv`
+/// builds it: per key an array over the environments and a `_key` mask. Every environment reports
+/// every key, so every mask is all true, and one read-only mask array serves all keys. The arrays
+/// are allocated first and filled later, so a vector step can allocate them while its worker
+/// threads step.
+macro_rules! info_keys {
     ($($field:ident: $t:ty),* $(,)?) => {
+        #[derive(Clone, Copy, Debug, Default)]
+        struct InfoRow {
+            $($field: $t,)*
+        }
+
+        impl InfoRow {
+            fn to_dict<'py>(self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+                let d = PyDict::new(py);
+                $(d.set_item(intern!(py, stringify!($field)), self.$field)?;)*
+                Ok(d)
+            }
+        }
+
         struct InfoColumns<'py> {
             $($field: Bound<'py, PyArray1<$t>>,)*
         }
@@ -202,7 +183,7 @@ macro_rules! info_columns {
     };
 }
 
-info_columns!(
+info_keys!(
     goal_reached: bool,
     collision: bool,
     goal_distance: f64,
