@@ -262,6 +262,15 @@ fn state_array<'py>(py: Python<'py>, obs: &Observation) -> Bound<'py, PyArray1<f
     PyArray1::from_slice(py, &obs.state)
 }
 
+/// `env` drawn by sim-host's `render_frame` as a `(side, side, 3)` uint8 array; the side is read
+/// off the pixels (the renderer may enlarge a tiny `size`).
+fn frame_array<'py>(py: Python<'py>, env: &Env, size: u32) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    let pixels = sim_host::render::render_frame(env, size).map_err(value_error)?;
+    let side = (pixels.len() / 3).isqrt();
+    let image = Array3::from_shape_vec((side, side, 3), pixels).map_err(value_error)?;
+    Ok(image.into_pyarray(py))
+}
+
 /// One TurtleBot3 in one scenario (module docs).
 #[pyclass(module = "turtlenav._turtlenav")]
 struct Simulator {
@@ -320,10 +329,7 @@ impl Simulator {
     /// The world now as a `(size, size, 3)` uint8 RGB picture.
     #[pyo3(signature = (size=400))]
     fn render<'py>(&self, py: Python<'py>, size: u32) -> PyResult<Bound<'py, PyArray3<u8>>> {
-        let pixels = sim_host::render::render_frame(&self.env, size).map_err(value_error)?;
-        let side = size.max(16) as usize;
-        let image = Array3::from_shape_vec((side, side, 3), pixels).map_err(value_error)?;
-        Ok(image.into_pyarray(py))
+        frame_array(py, &self.env, size)
     }
 
     /// The scenario's name.
@@ -502,12 +508,7 @@ impl VectorSimulator {
             return Err(PyValueError::new_err(format!("no environment {i}")));
         }
         let envs = self.envs.get_mut().map_err(value_error)?;
-        let pixels = envs
-            .with_env(i, |e| sim_host::render::render_frame(e, size))
-            .map_err(value_error)?;
-        let side = size.max(16) as usize;
-        let image = Array3::from_shape_vec((side, side, 3), pixels).map_err(value_error)?;
-        Ok(image.into_pyarray(py))
+        envs.with_env(i, |e| frame_array(py, e, size))
     }
 
     /// The largest goal distance the state can show (m).
