@@ -47,6 +47,20 @@ pub enum Command {
     /// Example: trainer-host compare --algos dqn,per-d2mqn --scenarios static --seeds 1,2
     /// --out runs/compare
     Compare(trainer_host::compare::CompareArgs),
+    /// One run of a `compare --executor slurm` plan (what each Slurm array task runs).
+    #[command(hide = true)]
+    CompareTask(CompareTaskArgs),
+}
+
+/// `compare-task`.
+#[derive(clap::Args, Debug)]
+pub struct CompareTaskArgs {
+    /// The array's plan (`--out/slurm/NAME.plan.json`, written by `compare`).
+    #[arg(long)]
+    pub plan: PathBuf,
+    /// The run's index in the plan. Default: `$SLURM_ARRAY_TASK_ID`.
+    #[arg(long)]
+    pub index: Option<usize>,
 }
 
 /// `train`.
@@ -301,6 +315,13 @@ fn dispatch(cli: Cli, sub: Option<clap::ArgMatches>) -> anyhow::Result<()> {
         Command::Compare(args) => {
             let command = std::env::args().collect::<Vec<_>>().join(" ");
             let s = trainer_host::compare::compare(&args, &command)?;
+            if args.dry_run {
+                println!(
+                    "compare: dry run, nothing started ({} of {} runs finished)",
+                    s.finished, s.total
+                );
+                return Ok(());
+            }
             println!(
                 "compare: {}/{} runs finished ({} by this call) in {:.0} s; {}",
                 s.finished,
@@ -308,6 +329,12 @@ fn dispatch(cli: Cli, sub: Option<clap::ArgMatches>) -> anyhow::Result<()> {
                 s.done_now,
                 s.wall_s,
                 s.report.display()
+            );
+        }
+        Command::CompareTask(args) => {
+            println!(
+                "{}",
+                trainer_host::compare::slurm::run_task(&args.plan, args.index)?
             );
         }
     }

@@ -11,6 +11,7 @@ pub mod csvio;
 pub mod eval;
 pub mod export;
 pub mod learner;
+pub mod machine;
 pub mod nets;
 pub mod plot;
 pub mod replay;

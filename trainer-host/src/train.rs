@@ -391,8 +391,7 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
         }
         if let Some(from) = &options.init_from {
             // Knowledge transfer (paper Fig. 12): the other run's weights, fresh Adam and replay.
-            let (_, tensors) = read_checkpoint(from)?;
-            let (state, _) = read_checkpoint(from)?;
+            let (state, tensors) = read_checkpoint(from)?;
             let net = check_net(from, &state, &tensors.online)?;
             if net != learner.spec.net {
                 return Err(TrainError::Run {
@@ -423,6 +422,8 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
         Vec::new()
     };
     let mut events = EventFileWriter::create(out, &kept, wall_before)?;
+    let machines = out.join(crate::machine::MACHINES_FILE);
+    crate::machine::record(out, episodes_done).map_err(io_err(&machines))?;
     let started = Instant::now();
     let start_episode = episodes_done;
     let mut metrics_file = fs::OpenOptions::new()

@@ -63,6 +63,46 @@ pub struct CompareArgs {
     /// Train nothing: write the report from the runs already finished.
     #[arg(long)]
     pub report_only: bool,
+    /// Where the runs run: `local` (this machine, `--jobs` at a time) or `slurm` (one
+    /// `sbatch --array` job of the unfinished runs, transfer runs as a second array after it;
+    /// `--out` must be on a file system the nodes share). Default `local`.
+    #[arg(long, value_enum, default_value_t = Executor::Local)]
+    pub executor: Executor,
+    /// Print what would run (the runs; with `--executor slurm` the batch scripts and `sbatch`
+    /// calls) and change nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Slurm options (`--executor slurm`).
+    #[command(flatten)]
+    pub slurm: SlurmArgs,
+}
+
+/// Where `compare` runs its runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Executor {
+    /// Worker threads on this machine ([`super::local`]).
+    Local,
+    /// Job arrays on a Slurm cluster ([`super::slurm`]).
+    Slurm,
+}
+
+/// `compare --executor slurm`'s options.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, clap::Args)]
+pub struct SlurmArgs {
+    /// Slurm partition of the jobs (`sbatch --partition`). Default: the cluster's default.
+    #[arg(long)]
+    pub partition: Option<String>,
+    /// More `sbatch` options, split at whitespace (e.g. `"--time=2:00:00 --mem=2G"`). Default
+    /// none.
+    #[arg(long, value_name = "OPTIONS", allow_hyphen_values = true)]
+    pub slurm_args: Option<String>,
+    /// The `trainer-host` binary the tasks run, as the nodes see it. Default: this binary.
+    #[arg(long, value_name = "PATH")]
+    pub slurm_bin: Option<PathBuf>,
+    /// Seconds between two `squeue` polls. Default 10.
+    #[arg(long, default_value_t = 10.0)]
+    pub poll_s: f64,
 }
 
 impl Default for CompareArgs {
@@ -99,6 +139,30 @@ pub enum CompareError {
         path: String,
         /// What went wrong.
         reason: String,
+    },
+    /// A Slurm command failed or refused (the message names the command and why).
+    #[error("compare --executor slurm: {0}")]
+    Slurm(String),
+    /// A Slurm task ended without finishing its run.
+    #[error("Slurm task {task} ended {state} without finishing the run; log {log}{detail}")]
+    Task {
+        /// `JOB_INDEX`.
+        task: String,
+        /// Its last state in `squeue` (`FAILED`, `CANCELLED`, ...).
+        state: String,
+        /// Its log file.
+        log: String,
+        /// `: ` and the log's last line, if it has one.
+        detail: String,
+    },
+    /// Ctrl-C (or SIGTERM) while waiting for Slurm: the submitted jobs were cancelled.
+    #[error(
+        "compare: interrupted; cancelled Slurm job(s) {jobs}; the same command resumes (finished \
+         runs are kept, the others resume from their checkpoints)"
+    )]
+    Interrupted {
+        /// The cancelled job ids, comma-separated.
+        jobs: String,
     },
     /// Some runs failed (the report covers the others).
     #[error("compare: {failed} of {total} runs failed (first: {first})")]

@@ -36,7 +36,7 @@ pub fn run_config(args: &CompareArgs, spec: &RunSpec) -> TrainConfig {
 }
 
 /// How a run was handled.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub enum RunStart {
     /// Finished before: nothing done.
     Skipped,
@@ -44,6 +44,8 @@ pub enum RunStart {
     Fresh,
     /// Resumed from a checkpoint at this episode.
     Resumed(u32),
+    /// Brought to finished by this Slurm task (`JOB_INDEX`; fresh or resumed, its log says).
+    OnSlurm(String),
 }
 
 /// Brings one run to finished: trains (fresh or resumed), exports, evaluates int8 and f32, and
@@ -179,6 +181,7 @@ impl Progress {
                 self.worked.push(wall);
                 let how = match start {
                     RunStart::Resumed(e) => format!("resumed at episode {e}, "),
+                    RunStart::OnSlurm(task) => format!("Slurm task {task}, "),
                     _ => String::new(),
                 };
                 format!(

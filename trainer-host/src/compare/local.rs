@@ -12,7 +12,8 @@ use std::time::Instant;
 
 use super::args::CompareArgs;
 use super::job::{Progress, run_one};
-use super::runs::RunSpec;
+use super::runs::{RunSpec, finished_result};
+use crate::checkpoint::CHECKPOINT_FILE;
 
 /// Runs `specs` on `jobs` worker threads, reporting each finished run to `progress`.
 pub fn run_pool(args: &CompareArgs, specs: &[RunSpec], jobs: usize, progress: &mut Progress) {
@@ -40,4 +41,18 @@ pub fn run_pool(args: &CompareArgs, specs: &[RunSpec], jobs: usize, progress: &m
             progress.record(&spec, result, wall);
         }
     });
+}
+
+/// `--dry-run`: the runs this call would train, and how each would start.
+pub fn dry_run(args: &CompareArgs, matrix: &[RunSpec], transfer: &[RunSpec]) {
+    for spec in matrix.iter().chain(transfer) {
+        let what = if finished_result(&spec.dir, args.episodes).is_some() {
+            "finished, skipped"
+        } else if spec.dir.join(CHECKPOINT_FILE).exists() {
+            "resume from its checkpoint"
+        } else {
+            "train from the start"
+        };
+        println!("[compare] dry run: {}: {what}", spec.label());
+    }
 }

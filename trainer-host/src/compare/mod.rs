@@ -20,6 +20,7 @@
 //! | [`calls`] | `calls.csv`, the log of `compare` calls |
 //! | [`job`] | one run brought to finished (train, export, evaluate) and its progress line |
 //! | [`local`] | the local executor: the runs on worker threads |
+//! | [`slurm`] | the Slurm executor: the runs as job arrays, and the task each array runs |
 //! | [`setup`] | the report's prose on the set-up's differences from the paper |
 //! | [`figures`] | the report's PNGs |
 //! | [`tables`] | the report's CSVs, `episodes.csv` and `runs.csv` |
@@ -37,13 +38,14 @@ pub mod paper;
 pub mod report;
 pub mod runs;
 pub mod setup;
+pub mod slurm;
 pub mod stats;
 pub mod tables;
 
 use std::path::PathBuf;
 use std::time::Instant;
 
-pub use args::{CompareArgs, CompareError};
+pub use args::{CompareArgs, CompareError, Executor, SlurmArgs};
 pub use runs::{RunResult, RunSpec, plan};
 
 use args::file_err;
@@ -102,16 +104,40 @@ pub fn compare(args: &CompareArgs, command: &str) -> Result<CompareSummary, Comp
             .count()
     };
     let before = count_finished();
+    if args.dry_run && !args.report_only {
+        match args.executor {
+            Executor::Local => local::dry_run(args, &matrix, &transfer),
+            Executor::Slurm => slurm::dry_run(args, &matrix, &transfer)?,
+        }
+        return Ok(CompareSummary {
+            total,
+            finished: before,
+            done_now: 0,
+            wall_s: started.elapsed().as_secs_f64(),
+            report: args.out.join(report::REPORT_FILE),
+        });
+    }
     let mut progress = Progress::new(total, jobs, started);
     if !args.report_only {
         std::fs::create_dir_all(&args.out).map_err(|e| file_err(&args.out, e))?;
-        println!(
-            "[compare] {total} runs ({before} finished before), {jobs} at a time, into {}",
-            args.out.display()
-        );
         // The executor. Transfer runs start from matrix runs: the matrix first.
-        local::run_pool(args, &matrix, jobs, &mut progress);
-        local::run_pool(args, &transfer, jobs, &mut progress);
+        match args.executor {
+            Executor::Local => {
+                println!(
+                    "[compare] {total} runs ({before} finished before), {jobs} at a time, into {}",
+                    args.out.display()
+                );
+                local::run_pool(args, &matrix, jobs, &mut progress);
+                local::run_pool(args, &transfer, jobs, &mut progress);
+            }
+            Executor::Slurm => {
+                println!(
+                    "[compare] {total} runs ({before} finished before) on Slurm, into {}",
+                    args.out.display()
+                );
+                slurm::run(args, &matrix, &transfer, &mut progress)?;
+            }
+        }
     }
     let finished = count_finished();
     let wall_s = started.elapsed().as_secs_f64();

@@ -333,6 +333,9 @@ fn transfer_section(
     Ok(())
 }
 
+/// The report's file name in `--out`.
+pub const REPORT_FILE: &str = "report.md";
+
 /// Writes `report.md`, its figures and CSVs into `args.out` from the finished runs among
 /// `matrix` and `transfer`; returns the report's path.
 pub fn write_report(
@@ -466,7 +469,7 @@ pub fn write_report(
         ep.file_name().unwrap_or_default().to_string_lossy(),
         rs.file_name().unwrap_or_default().to_string_lossy()
     );
-    let path = args.out.join("report.md");
+    let path = args.out.join(REPORT_FILE);
     write_atomically(&path, r.as_bytes()).map_err(|e| file_err(&path, e))?;
     Ok(path)
 }

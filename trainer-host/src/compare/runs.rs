@@ -26,8 +26,8 @@ pub fn scenario_stem(scenario: &str) -> String {
         .unwrap_or_else(|| scenario.to_string())
 }
 
-/// One run of the comparison.
-#[derive(Clone, Debug, PartialEq)]
+/// One run of the comparison (serialised into the plans of [`super::slurm`]'s tasks).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunSpec {
     /// Scenario as given (name or path).
     pub scenario: String,
