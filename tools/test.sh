@@ -45,6 +45,9 @@ cargo test --workspace
 step "Python package turtlenav (py/): wheel, check_env, vector env, Policy, TensorBoard reader"
 tools/py/test.sh
 
+step "Slurm executor: compare --executor slurm on a single-node Slurm (Debian packages)"
+tools/slurm/test.sh
+
 step "fuzzing: ${FUZZ_SECONDS:-60} s per target (policy-core/fuzz)"
 tools/fuzz.sh "${FUZZ_SECONDS:-60}"
 

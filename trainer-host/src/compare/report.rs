@@ -333,6 +333,46 @@ fn transfer_section(
     Ok(())
 }
 
+/// The report's line on the machines that trained the finished runs (each run's
+/// `machines.csv`): a run is bit-identical only on the same kind of machine.
+fn machines_line<'a>(runs: impl Iterator<Item = &'a FinishedRun>) -> String {
+    let mut kinds: Vec<(String, usize)> = Vec::new();
+    let mut unrecorded = 0;
+    for run in runs {
+        let sessions = crate::machine::read(&run.spec.dir);
+        if sessions.is_empty() {
+            unrecorded += 1;
+        }
+        let mut seen: Vec<String> = Vec::new();
+        for kind in sessions.iter().map(crate::machine::MachineRecord::kind) {
+            if seen.contains(&kind) {
+                continue;
+            }
+            match kinds.iter_mut().find(|(k, _)| *k == kind) {
+                Some((_, n)) => *n += 1,
+                None => kinds.push((kind.clone(), 1)),
+            }
+            seen.push(kind);
+        }
+    }
+    let mut parts: Vec<String> = kinds
+        .iter()
+        .map(|(k, n)| format!("{k}: {n} run(s)"))
+        .collect();
+    if unrecorded > 0 {
+        parts.push(format!("not recorded: {unrecorded} run(s)"));
+    }
+    if parts.is_empty() {
+        return String::new();
+    }
+    format!(
+        "- Machines that trained the runs ({} in each run directory; a seed's digits depend on \
+         the CPU's kernels, see docs/REPRODUCIBILITY.md): {}\n",
+        crate::machine::MACHINES_FILE,
+        parts.join("; ")
+    )
+}
+
 /// The report's file name in `--out`.
 pub const REPORT_FILE: &str = "report.md";
 
@@ -408,6 +448,7 @@ pub fn write_report(
             );
         }
     }
+    r.push_str(&machines_line(done.iter().chain(&tdone)));
     let _ = writeln!(
         r,
         "- Runs finished: {} of {}{}\n",
