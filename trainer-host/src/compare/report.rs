@@ -20,7 +20,7 @@ use super::runs::{
     FinishedRun, RunResult, RunSpec, load_finished, matrix_scenarios, scenario_stem,
 };
 use super::setup::setup_differences;
-use super::stats::{TrainStats, convergence_episode, mean_std};
+use super::stats::{TrainStats, convergence_episode, mean_std, welch_difference};
 use super::tables::write_tables;
 use crate::checkpoint::write_atomically;
 use crate::config::Algo;
@@ -152,17 +152,16 @@ fn scenario_section(
         );
     }
     // Ranking by training success, ours and the paper's.
+    let success_of = |a: Algo| -> Vec<f64> {
+        runs.iter()
+            .filter(|r| r.spec.algo == a)
+            .map(|r| 100.0 * r.stats.success_rate)
+            .collect()
+    };
     let mut ours: Vec<(Algo, f64)> = args
         .algos
         .iter()
-        .filter_map(|&a| {
-            let v: Vec<f64> = runs
-                .iter()
-                .filter(|r| r.spec.algo == a)
-                .map(|r| r.stats.success_rate)
-                .collect();
-            mean_std(&v).map(|(m, _)| (a, m))
-        })
+        .filter_map(|&a| mean_std(&success_of(a)).map(|(m, _)| (a, m)))
         .collect();
     ours.sort_by(|a, b| b.1.total_cmp(&a.1));
     let mut paper: Vec<(Algo, f64)> = ours
@@ -196,6 +195,9 @@ fn scenario_section(
                 ""
             }
         );
+    }
+    if ours.len() >= 2 {
+        ranking_steps(out, &ours, &success_of);
     }
     if let Some((_, target)) = TARGETS.iter().find(|(s, _)| *s == stem) {
         let v: Vec<&&FinishedRun> = runs
@@ -237,6 +239,42 @@ fn scenario_section(
         let _ = writeln!(out, "![{f}]({f})");
     }
     let _ = writeln!(out);
+}
+
+/// Each step of a ranking (`ranked`, best first) with the 95% interval of the difference of the
+/// seed means ([`welch_difference`]) and whether it is outside the seed spread.
+fn ranking_steps(out: &mut String, ranked: &[(Algo, f64)], values: &dyn Fn(Algo) -> Vec<f64>) {
+    let _ = writeln!(
+        out,
+        "\nEach step of our ranking: the difference of the seed means of training success, with \
+         its 95% confidence interval (Welch's t, unequal variances). A step whose interval \
+         holds 0 is not a ranking at these seeds.\n"
+    );
+    let _ = writeln!(
+        out,
+        "| step | seeds | difference, points | 95% interval | outside the spread |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|");
+    for pair in ranked.windows(2) {
+        let (a, b) = (values(pair[0].0), values(pair[1].0));
+        let seeds = format!("{} / {}", a.len(), b.len());
+        let step = format!("{} > {}", pair[0].0, pair[1].0);
+        let _ = match welch_difference(&a, &b) {
+            Some(d) => writeln!(
+                out,
+                "| {step} | {seeds} | {:+.1} | [{:+.1}, {:+.1}] | {} |",
+                d.diff,
+                d.low,
+                d.high,
+                if d.resolved() { "yes" } else { "no: a tie" }
+            ),
+            None => writeln!(
+                out,
+                "| {step} | {seeds} | {:+.1} | - | - (needs two seeds each) |",
+                pair[0].1 - pair[1].1
+            ),
+        };
+    }
 }
 
 /// The knowledge-transfer section (Fig. 12): each transfer run against the same algorithm and

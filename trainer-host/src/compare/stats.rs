@@ -81,6 +81,88 @@ pub fn mean_std(values: &[f64]) -> Option<(f64, Option<f64>)> {
     Some((mean, std))
 }
 
+/// The difference of two means with its 95% confidence interval.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Difference {
+    /// `mean(a) - mean(b)`.
+    pub diff: f64,
+    /// Lower end of the 95% interval.
+    pub low: f64,
+    /// Upper end of the 95% interval.
+    pub high: f64,
+    /// Welch-Satterthwaite degrees of freedom.
+    pub df: f64,
+}
+
+impl Difference {
+    /// Whether the interval excludes 0: the two means differ beyond the seed spread.
+    pub fn resolved(&self) -> bool {
+        self.low > 0.0 || self.high < 0.0
+    }
+}
+
+/// Welch's t interval (95%, two-sided) of `mean(a) - mean(b)` for samples with unequal
+/// variances; None unless both have at least two values. Two identical constant samples give a
+/// zero-width interval at the difference.
+pub fn welch_difference(a: &[f64], b: &[f64]) -> Option<Difference> {
+    let (ma, sa) = mean_std(a)?;
+    let (mb, sb) = mean_std(b)?;
+    let (va, vb) = (sa?.powi(2) / a.len() as f64, sb?.powi(2) / b.len() as f64);
+    let diff = ma - mb;
+    let se2 = va + vb;
+    if se2 == 0.0 {
+        return Some(Difference {
+            diff,
+            low: diff,
+            high: diff,
+            df: f64::INFINITY,
+        });
+    }
+    let df =
+        se2.powi(2) / (va.powi(2) / (a.len() as f64 - 1.0) + vb.powi(2) / (b.len() as f64 - 1.0));
+    let half = t_critical_95(df) * se2.sqrt();
+    Some(Difference {
+        diff,
+        low: diff - half,
+        high: diff + half,
+        df,
+    })
+}
+
+/// The two-sided 95% critical value of Student's t with `df` degrees of freedom (a table to
+/// df 30, then 40, 60, 120 and the normal; linear in `1/df` between entries, which is exact to
+/// about 1e-3 in the value).
+pub fn t_critical_95(df: f64) -> f64 {
+    const TO_30: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
+    ];
+    const BEYOND: [(f64, f64); 4] = [(30.0, 2.042), (40.0, 2.021), (60.0, 2.000), (120.0, 1.980)];
+    if df <= 1.0 {
+        return TO_30[0];
+    }
+    if df <= 30.0 {
+        let (lo, hi) = (df.floor(), df.ceil());
+        let (tl, th) = (TO_30[lo as usize - 1], TO_30[hi as usize - 1]);
+        if lo == hi {
+            return tl;
+        }
+        let w = (1.0 / lo - 1.0 / df) / (1.0 / lo - 1.0 / hi);
+        return tl + w * (th - tl);
+    }
+    let mut prev = BEYOND[0];
+    for &(d, t) in &BEYOND[1..] {
+        if df <= d {
+            let w = (1.0 / prev.0 - 1.0 / df) / (1.0 / prev.0 - 1.0 / d);
+            return prev.1 + w * (t - prev.1);
+        }
+        prev = (d, t);
+    }
+    let w = (1.0 / prev.0 - 1.0 / df) / (1.0 / prev.0);
+    prev.1 + w * (1.960 - prev.1)
+}
+
 /// Element-wise mean of curves (as long as the shortest).
 pub fn mean_curve(curves: &[Vec<f64>]) -> Vec<f64> {
     let n = curves.iter().map(Vec::len).min().unwrap_or(0);
@@ -137,5 +219,37 @@ mod tests {
             mean_curve(&[vec![1.0, 2.0, 3.0], vec![3.0, 4.0]]),
             vec![2.0, 3.0]
         );
+    }
+
+    #[test]
+    fn t_critical_values_match_the_table_and_fall_to_the_normal() {
+        assert_eq!(t_critical_95(1.0), 12.706);
+        assert_eq!(t_critical_95(9.0), 2.262);
+        assert!(
+            (t_critical_95(9.5) - 2.245).abs() < 2e-3,
+            "{}",
+            t_critical_95(9.5)
+        );
+        assert!(
+            (t_critical_95(50.0) - 2.009).abs() < 2e-3,
+            "{}",
+            t_critical_95(50.0)
+        );
+        assert!((t_critical_95(1e9) - 1.960).abs() < 1e-6);
+    }
+
+    /// Welch's interval against a hand computation: a = 1..=5 (mean 3, var 2.5), b = 2, 4, 6, 8
+    /// (mean 5, var 20/3): se^2 = 0.5 + 5/3 = 13/6, df = (13/6)^2 / (0.25/4 + (25/9)/3) = 4.749.
+    #[test]
+    fn welch_difference_by_hand() {
+        let d = welch_difference(&[1.0, 2.0, 3.0, 4.0, 5.0], &[2.0, 4.0, 6.0, 8.0]).unwrap();
+        assert!((d.diff + 2.0).abs() < 1e-12);
+        assert!((d.df - 4.749).abs() < 1e-3, "{}", d.df);
+        let half = t_critical_95(d.df) * (13.0f64 / 6.0).sqrt();
+        assert!((d.high - (-2.0 + half)).abs() < 1e-12);
+        assert!(!d.resolved(), "{d:?}");
+        let apart = welch_difference(&[10.0, 11.0, 12.0], &[1.0, 2.0, 3.0]).unwrap();
+        assert!(apart.resolved() && apart.low > 0.0, "{apart:?}");
+        assert!(welch_difference(&[1.0], &[1.0, 2.0]).is_none());
     }
 }
