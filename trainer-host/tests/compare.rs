@@ -320,3 +320,32 @@ fn sigkilled_compare_finishes_without_redoing_finished_runs() {
         12
     );
 }
+
+/// Two calls into one `--out` would train the same runs at once: while one holds the lock, the
+/// other refuses with one line and touches nothing.
+#[test]
+fn a_second_compare_into_the_same_out_is_refused() {
+    let dir = scratch("compare-lock");
+    let out = dir.join("cmp");
+    std::fs::create_dir_all(&out).unwrap();
+    let lock = std::fs::File::create(out.join("compare.lock")).unwrap();
+    lock.try_lock().unwrap();
+    let out_s = out.display().to_string();
+    let easy = easy_scenario();
+    let output = common::run(&tiny(&out_s, &easy, "dqn", "2"));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success());
+    assert_eq!(
+        stderr.trim(),
+        format!(
+            "error: compare: another compare is running into {out_s} (it holds \
+             {out_s}/compare.lock): wait for it, or choose another --out"
+        )
+    );
+    assert!(
+        !out.join("runs").exists(),
+        "the refused call trained something"
+    );
+    drop(lock);
+    ok(&tiny(&out_s, &easy, "dqn", "2"));
+}

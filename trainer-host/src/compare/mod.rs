@@ -68,6 +68,25 @@ pub struct CompareSummary {
     pub report: PathBuf,
 }
 
+/// File in `--out` that a running `compare` holds locked (released when it ends, however).
+pub const LOCK_FILE: &str = "compare.lock";
+
+/// Locks `out` for this call: two calls into one directory would train the same runs at once.
+fn lock_out(out: &std::path::Path) -> Result<std::fs::File, CompareError> {
+    let path = out.join(LOCK_FILE);
+    let file = std::fs::File::create(&path).map_err(|e| file_err(&path, e))?;
+    match file.try_lock() {
+        Ok(()) => Ok(file),
+        Err(std::fs::TryLockError::WouldBlock) => Err(CompareError::Args(format!(
+            "another compare is running into {} (it holds {}): wait for it, or choose another \
+             --out",
+            out.display(),
+            path.display()
+        ))),
+        Err(std::fs::TryLockError::Error(e)) => Err(file_err(&path, e)),
+    }
+}
+
 /// Runs the comparison and writes the report. `command` is the command line, for the report.
 pub fn compare(args: &CompareArgs, command: &str) -> Result<CompareSummary, CompareError> {
     if args.algos.is_empty() || args.scenarios.is_empty() || args.seeds.is_empty() {
@@ -117,9 +136,10 @@ pub fn compare(args: &CompareArgs, command: &str) -> Result<CompareSummary, Comp
             report: args.out.join(report::REPORT_FILE),
         });
     }
+    std::fs::create_dir_all(&args.out).map_err(|e| file_err(&args.out, e))?;
+    let _lock = lock_out(&args.out)?;
     let mut progress = Progress::new(total, jobs, started);
     if !args.report_only {
-        std::fs::create_dir_all(&args.out).map_err(|e| file_err(&args.out, e))?;
         // The executor. Transfer runs start from matrix runs: the matrix first.
         match args.executor {
             Executor::Local => {
