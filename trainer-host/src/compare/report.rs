@@ -301,9 +301,9 @@ fn transfer_section(
         r,
         "| target | algorithm | seeds | convergence, transfer | convergence, scratch | \
          reward/episode, transfer | scratch | last 100, transfer | last 100, scratch | \
-         success %, transfer | scratch |"
+         success %, transfer | scratch | success, transfer - scratch: 95% interval |"
     );
-    let _ = writeln!(r, "|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(r, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut figures = Vec::new();
     for to in &args.transfer_to {
         let stem = scenario_stem(to);
@@ -340,9 +340,22 @@ fn transfer_section(
             let stat = |v: &[&FinishedRun], f: &dyn Fn(&TrainStats) -> f64, d: usize| {
                 pm(&v.iter().map(|r| Some(f(&r.stats))).collect::<Vec<_>>(), d)
             };
+            let success = |v: &[&FinishedRun]| -> Vec<f64> {
+                v.iter().map(|f| 100.0 * f.stats.success_rate).collect()
+            };
+            let gain = match welch_difference(&success(&with), &success(&without)) {
+                Some(d) => format!(
+                    "{:+.1} [{:+.1}, {:+.1}]{}",
+                    d.diff,
+                    d.low,
+                    d.high,
+                    if d.resolved() { "" } else { ", a tie" }
+                ),
+                None => "-".into(),
+            };
             let _ = writeln!(
                 r,
-                "| {stem} | {algo} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {stem} | {algo} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {gain} |",
                 with.len(),
                 conv(&cw, &with),
                 if without.is_empty() {
