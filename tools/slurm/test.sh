@@ -34,6 +34,7 @@ export SLURM_CONF
 # One node: the scratch directory is the "shared file system".
 work=$(mktemp -d "${TMPDIR:-/tmp}/slurm-test.XXXXXX")
 at_exit rm -rf "$work"
+at_exit cd "$TURTLENAV_ROOT" # first: out of the directory before it goes
 cd "$work"
 
 # shellcheck disable=SC2054 # the commas are compare's list separators
@@ -171,7 +172,7 @@ rc=0
 "$bin" compare "${transfer[@]}" "${slurm[@]}" --out failing >failing.log 2>failing.err || rc=$?
 ((rc != 0)) || die "compare with a failing task exited 0"
 expect_line failing.log "static/pmr-dqn/seed-1: FAILED: Slurm task [0-9]+_[0-9] ended FAILED without finishing the run; log $work/failing/slurm/logs/matrix-[0-9]+_[0-9]\\.log: .*config\\.toml"
-expect_line failing.log "static-to-dynamic/pmr-dqn/seed-1: FAILED: Slurm task [0-9]+_0 ended CANCELLED"
+expect_line failing.log "static-to-dynamic/pmr-dqn/seed-1: FAILED: Slurm task [0-9]+_0 ended CANCELLED without finishing the run; log .*/transfer-[0-9]+_0\\.log \\(none: the task never started\\)"
 expect_line failing.err '^error: compare: 2 of 3 runs failed \(first: static/pmr-dqn/seed-1: Slurm task'
 [[ -f failing/runs/dynamic/pmr-dqn/seed-1/compare.json ]] || die "the healthy run did not finish"
 log "all Slurm executor checks passed"

@@ -584,17 +584,16 @@ fn task_outcome(
         }
         None => {
             let log = array.log(job, index);
-            let detail = std::fs::read_to_string(&log)
-                .ok()
-                .and_then(|t| {
-                    t.lines()
-                        .rev()
-                        .find(|l| !l.trim().is_empty())
-                        .map(str::to_string)
-                })
-                .map_or(String::new(), |l| {
-                    format!(": {}", crate::config::one_line(&l))
-                });
+            let detail = match std::fs::read_to_string(&log) {
+                Ok(text) => text
+                    .lines()
+                    .rev()
+                    .find(|l| !l.trim().is_empty())
+                    .map_or(String::new(), |l| {
+                        format!(": {}", crate::config::one_line(l))
+                    }),
+                Err(_) => " (none: the task never started)".into(),
+            };
             let error = CompareError::Task {
                 task,
                 state: state.to_string(),
