@@ -28,6 +28,8 @@ debian_packages=(pkg-config libfontconfig1-dev fonts-dejavu-core)
 debian_packages+=(qemu-system-x86 busybox-static kmod)
 # The Cortex-M7 firmware under QEMU (tools/qemu/): mps2-an500, and gcc for the TCG plugin.
 debian_packages+=(qemu-system-arm gcc)
+# trainer-host's kernel-pinning test runs the trainer on an emulated Haswell (qemu-x86_64).
+debian_packages+=(qemu-user)
 # The lint of the shell scripts in tools/ (tools/test.sh).
 debian_packages+=(shellcheck)
 need_debian_packages "${debian_packages[@]}"

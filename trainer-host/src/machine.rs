@@ -1,7 +1,8 @@
 //! The machine a run trained on: its CPU (vendor, model, vector ISA), libtorch and the settings
 //! that choose libtorch's and MKL's CPU kernels. The same seed gives other digits on another CPU
-//! unless those kernels are pinned ([`KERNEL_VARS`]), so every training session writes one row to
-//! its run directory's `machines.csv` and `compare`'s report lists the machines behind its runs.
+//! unless those kernels are pinned ([`pin_kernels`], docs/REPRODUCIBILITY.md), so every training
+//! session writes one row to its run directory's `machines.csv` and `compare`'s report lists the
+//! machines behind its runs.
 
 use std::io::Write as _;
 use std::path::Path;
@@ -28,6 +29,67 @@ pub const KERNEL_VARS: [&str; 7] = [
     "OMP_NUM_THREADS",
 ];
 
+/// The kernel settings [`pin_kernels`] makes where the user set none: MKL's conditional numerical
+/// reproducibility on its AVX2 code path (correctly rounded vector sqrt, the same on every Intel
+/// CPU with AVX2, AVX-512 ones included) and ATen's AVX2 kernels. Measured (docs/REPRODUCIBILITY.md):
+/// bit-identical runs on this AVX-512 Xeon and an emulated Haswell, no measurable cost; ignored by
+/// MKL on AMD and pre-AVX2 CPUs, which `machines.csv` shows in its `mkl_cnr` column.
+pub const PINNED_KERNELS: [(&str, &str); 2] =
+    [("MKL_CBWR", "AVX2"), ("ATEN_CPU_CAPABILITY", "avx2")];
+
+/// Sets each of [`PINNED_KERNELS`] that the environment does not set already (set one yourself,
+/// e.g. `ATEN_CPU_CAPABILITY=avx512 MKL_CBWR=AUTO`, to choose otherwise), on CPUs with AVX2 and
+/// FMA only: ATen trusts `ATEN_CPU_CAPABILITY` and runs AVX2 code on a CPU without it (SIGILL;
+/// seen with `avx512` under an emulated Haswell), and MKL ignores its AVX2 path there anyway.
+///
+/// # Safety
+/// Changes the process environment: call it first thing in `main`, while the process has one
+/// thread and before any libtorch call (libtorch and MKL read these once, at first use).
+pub unsafe fn pin_kernels() {
+    if !has_avx2_and_fma() {
+        return;
+    }
+    for (name, value) in PINNED_KERNELS {
+        if std::env::var_os(name).is_none() {
+            // SAFETY: the caller's contract: no other thread reads or writes the environment.
+            unsafe { std::env::set_var(name, value) };
+        }
+    }
+}
+
+/// The code path MKL's conditional numerical reproducibility is on now, from libtorch's
+/// statically linked MKL: `OFF` (no `MKL_CBWR`: MKL picks per CPU), `AUTO` (asked for, or a pin
+/// MKL ignored on this CPU), `AVX2`, `COMPATIBLE`, ...; `unknown` where libtorch has no MKL.
+pub fn mkl_cnr_mode() -> String {
+    // MKL's `mkl_cbwr_get` is not exported by libtorch; its internal twin is. Looked up at run
+    // time so that a libtorch without MKL still links.
+    // SAFETY: dlsym with a NUL-terminated name; the symbol, when present, is MKL's
+    // `int mkl_serv_cbwr_get(int)`, which only reads MKL's settings.
+    let code = unsafe {
+        let f = libc::dlsym(libc::RTLD_DEFAULT, c"mkl_serv_cbwr_get".as_ptr());
+        if f.is_null() {
+            return "unknown".into();
+        }
+        let get: extern "C" fn(i32) -> i32 = std::mem::transmute(f);
+        get(1) // MKL_CBWR_BRANCH
+    };
+    // mkl_cbwr.h's branch values.
+    match code {
+        0 | 1 => "OFF".into(),
+        2 => "AUTO".into(),
+        3 => "COMPATIBLE".into(),
+        4 => "SSE2".into(),
+        6 => "SSSE3".into(),
+        7 => "SSE4_1".into(),
+        8 => "SSE4_2".into(),
+        9 => "AVX".into(),
+        10 => "AVX2".into(),
+        12 => "AVX512".into(),
+        14 => "AVX512_E1".into(),
+        other => format!("code {other}"),
+    }
+}
+
 /// libtorch's version, read by build.rs from the libtorch it linked (`unknown` if it could not).
 pub const LIBTORCH_VERSION: &str = env!("TURTLENAV_LIBTORCH_VERSION");
 
@@ -48,6 +110,10 @@ pub struct MachineRecord {
     pub libtorch: String,
     /// The set [`KERNEL_VARS`] as `NAME=value` separated by spaces, `none` when none is set.
     pub kernel_settings: String,
+    /// The code path MKL actually took ([`mkl_cnr_mode`]); empty in rows written before this
+    /// column.
+    #[serde(default)]
+    pub mkl_cnr: String,
 }
 
 impl MachineRecord {
@@ -74,15 +140,37 @@ impl MachineRecord {
             vector_isa: vector_isa().into(),
             libtorch: LIBTORCH_VERSION.into(),
             kernel_settings: kernel_settings(),
+            mkl_cnr: mkl_cnr_mode(),
         }
     }
 
     /// What tells two machines' kernels apart: CPU, ISA, libtorch and the kernel settings.
     pub fn kind(&self) -> String {
         format!(
-            "{} {} ({}), libtorch {}, kernel settings: {}",
-            self.cpu_vendor, self.cpu_model, self.vector_isa, self.libtorch, self.kernel_settings
+            "{} {} ({}), libtorch {}, kernel settings: {}, MKL code path {}",
+            self.cpu_vendor,
+            self.cpu_model,
+            self.vector_isa,
+            self.libtorch,
+            self.kernel_settings,
+            if self.mkl_cnr.is_empty() {
+                "not recorded"
+            } else {
+                &self.mkl_cnr
+            }
         )
+    }
+}
+
+/// ATen's condition for its AVX2 kernels.
+fn has_avx2_and_fma() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
     }
 }
 
@@ -163,6 +251,28 @@ mod tests {
         assert_ne!(
             rows[0].libtorch, "unknown",
             "build.rs found no libtorch version"
+        );
+        assert_ne!(rows[0].mkl_cnr, "unknown", "no MKL query in this libtorch");
+    }
+
+    /// A row of the first schema (no `mkl_cnr`) still reads.
+    #[test]
+    fn rows_without_the_mkl_column_still_read() {
+        let dir = std::env::temp_dir().join(format!("machines-old-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(
+            dir.join(MACHINES_FILE),
+            "from_episode,host,cpu_vendor,cpu_model,vector_isa,libtorch,kernel_settings\n\
+             0,vm,GenuineIntel,Intel(R) Xeon(R) Processor,avx512,2.15.0+cu132,none\n",
+        )
+        .unwrap();
+        let rows = read(&dir);
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(rows.len(), 1);
+        assert!(
+            rows[0].kind().ends_with("MKL code path not recorded"),
+            "{}",
+            rows[0].kind()
         );
     }
 }
