@@ -92,11 +92,13 @@ fn no_pin_on_a_cpu_without_avx2() {
         .args(&args)
         .env_remove("ATEN_CPU_CAPABILITY")
         .env_remove("MKL_CBWR")
-        .status()
+        .output()
         .expect("qemu-x86_64 (Debian qemu-user, installed by tools/setup.sh)");
+    // qemu's warnings about CPU features TCG lacks are noise unless the run fails.
     assert!(
-        status.success(),
-        "trainer-host under qemu-x86_64 -cpu Nehalem: {status}"
+        status.status.success(),
+        "trainer-host under qemu-x86_64 -cpu Nehalem: {}",
+        String::from_utf8_lossy(&status.stderr)
     );
     let row = &read(&out)[0];
     assert_eq!(row.vector_isa, "sse4.2", "{row:?}");
@@ -124,9 +126,13 @@ fn a_pinned_run_is_bit_identical_on_an_emulated_haswell() {
     let status = Command::new("qemu-x86_64")
         .args(["-cpu", "Haswell", BIN])
         .args(train_args(&emulated))
-        .status()
+        .output()
         .expect("qemu-x86_64 (Debian qemu-user, installed by tools/setup.sh)");
-    assert!(status.success(), "trainer-host under qemu-x86_64: {status}");
+    assert!(
+        status.status.success(),
+        "trainer-host under qemu-x86_64 -cpu Haswell: {}",
+        String::from_utf8_lossy(&status.stderr)
+    );
     let rows = |dir: &Path| -> Vec<EpisodeMetrics> {
         read_metrics(dir)
             .unwrap()
