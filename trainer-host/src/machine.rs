@@ -17,9 +17,10 @@ pub const MACHINES_FILE: &str = "machines.csv";
 /// The environment variables that choose libtorch's and MKL's CPU kernels, read when libtorch
 /// first uses them: `ATEN_CPU_CAPABILITY` (ATen's vectorised kernels: `default`, `avx2`,
 /// `avx512`), `MKL_CBWR` (MKL's conditional numerical reproducibility: `COMPATIBLE`, `AVX2`, ...),
-/// `MKL_ENABLE_INSTRUCTIONS`, `ONEDNN_MAX_CPU_ISA` / `DNNL_MAX_CPU_ISA` (oneDNN), and the thread
-/// counts.
-pub const KERNEL_VARS: [&str; 7] = [
+/// `MKL_ENABLE_INSTRUCTIONS`, `ONEDNN_MAX_CPU_ISA` / `DNNL_MAX_CPU_ISA` (oneDNN), the thread
+/// counts, and ours, `TURTLENAV_KERNELS=native` ([`pin_kernels`] off).
+pub const KERNEL_VARS: [&str; 8] = [
+    "TURTLENAV_KERNELS",
     "ATEN_CPU_CAPABILITY",
     "MKL_CBWR",
     "MKL_ENABLE_INSTRUCTIONS",
@@ -38,7 +39,7 @@ pub const PINNED_KERNELS: [(&str, &str); 2] =
     [("MKL_CBWR", "AVX2"), ("ATEN_CPU_CAPABILITY", "avx2")];
 
 /// Sets each of [`PINNED_KERNELS`] that the environment does not set already (set one yourself,
-/// e.g. `ATEN_CPU_CAPABILITY=avx512 MKL_CBWR=AUTO`, to choose otherwise), on CPUs with AVX2 and
+/// e.g. `ATEN_CPU_CAPABILITY=avx512`, or `TURTLENAV_KERNELS=native` for none), on CPUs with AVX2 and
 /// FMA only: ATen trusts `ATEN_CPU_CAPABILITY` and runs AVX2 code on a CPU without it (SIGILL;
 /// seen with `avx512` under an emulated Haswell), and MKL ignores its AVX2 path there anyway.
 ///
@@ -46,7 +47,8 @@ pub const PINNED_KERNELS: [(&str, &str); 2] =
 /// Changes the process environment: call it first thing in `main`, while the process has one
 /// thread and before any libtorch call (libtorch and MKL read these once, at first use).
 pub unsafe fn pin_kernels() {
-    if !has_avx2_and_fma() {
+    // `native`: what libtorch picks by itself (every run made before the pin).
+    if !has_avx2_and_fma() || std::env::var_os("TURTLENAV_KERNELS").is_some_and(|v| v == "native") {
         return;
     }
     for (name, value) in PINNED_KERNELS {

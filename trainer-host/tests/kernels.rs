@@ -75,6 +75,19 @@ fn runs_record_the_pinned_kernels_and_a_users_setting_wins() {
         "{row:?}"
     );
     assert_eq!(row.mkl_cnr, "COMPATIBLE", "{row:?}");
+
+    let native = dir.join("native");
+    let status = Command::new(BIN)
+        .args(train_args(&native))
+        .env("TURTLENAV_KERNELS", "native")
+        .env_remove("ATEN_CPU_CAPABILITY")
+        .env_remove("MKL_CBWR")
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let row = &read(&native)[0];
+    assert_eq!(row.kernel_settings, "TURTLENAV_KERNELS=native", "{row:?}");
+    assert_eq!(row.mkl_cnr, "OFF", "{row:?}");
 }
 
 /// ATen runs the kernels `ATEN_CPU_CAPABILITY` names even where the CPU lacks them: the pin is
