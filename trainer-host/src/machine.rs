@@ -18,7 +18,7 @@ pub const MACHINES_FILE: &str = "machines.csv";
 /// first uses them: `ATEN_CPU_CAPABILITY` (ATen's vectorised kernels: `default`, `avx2`,
 /// `avx512`), `MKL_CBWR` (MKL's conditional numerical reproducibility: `COMPATIBLE`, `AVX2`, ...),
 /// `MKL_ENABLE_INSTRUCTIONS`, `ONEDNN_MAX_CPU_ISA` / `DNNL_MAX_CPU_ISA` (oneDNN), the thread
-/// counts, and ours, `TURTLENAV_KERNELS=native` ([`pin_kernels`] off).
+/// counts, and ours, `TURTLENAV_KERNELS` ([`pin_kernels`]).
 pub const KERNEL_VARS: [&str; 8] = [
     "TURTLENAV_KERNELS",
     "ATEN_CPU_CAPABILITY",
@@ -30,7 +30,7 @@ pub const KERNEL_VARS: [&str; 8] = [
     "OMP_NUM_THREADS",
 ];
 
-/// The kernel settings [`pin_kernels`] makes where the user set none: MKL's conditional numerical
+/// The kernel settings `TURTLENAV_KERNELS=avx2` makes ([`pin_kernels`]) where the user set none: MKL's conditional numerical
 /// reproducibility on its AVX2 code path (correctly rounded vector sqrt, the same on every Intel
 /// CPU with AVX2, AVX-512 ones included) and ATen's AVX2 kernels. Measured (docs/REPRODUCIBILITY.md):
 /// bit-identical runs on this AVX-512 Xeon and an emulated Haswell, no measurable cost; ignored by
@@ -38,18 +38,30 @@ pub const KERNEL_VARS: [&str; 8] = [
 pub const PINNED_KERNELS: [(&str, &str); 2] =
     [("MKL_CBWR", "AVX2"), ("ATEN_CPU_CAPABILITY", "avx2")];
 
-/// Sets each of [`PINNED_KERNELS`] that the environment does not set already (set one yourself,
-/// e.g. `ATEN_CPU_CAPABILITY=avx512`, or `TURTLENAV_KERNELS=native` for none), on CPUs with AVX2 and
-/// FMA only: ATen trusts `ATEN_CPU_CAPABILITY` and runs AVX2 code on a CPU without it (SIGILL;
-/// seen with `avx512` under an emulated Haswell), and MKL ignores its AVX2 path there anyway.
+/// `TURTLENAV_KERNELS`: `native` (default: libtorch and MKL pick by CPU, as every run made
+/// before this option) or `avx2`, which sets each of [`PINNED_KERNELS`] that the environment does
+/// not set already (a setting of the user's wins), on CPUs with AVX2 and FMA only: ATen trusts
+/// `ATEN_CPU_CAPABILITY` and runs AVX2 code on a CPU without it (SIGILL; seen with `avx512` under
+/// an emulated Haswell), and MKL ignores its AVX2 path there anyway. Opt-in, because the pin
+/// changes every run's digits on the CPUs where the default is AVX-512 (the tests' calibrated
+/// trajectories and the committed results among them).
 ///
 /// # Safety
 /// Changes the process environment: call it first thing in `main`, while the process has one
 /// thread and before any libtorch call (libtorch and MKL read these once, at first use).
-pub unsafe fn pin_kernels() {
-    // `native`: what libtorch picks by itself (every run made before the pin).
-    if !has_avx2_and_fma() || std::env::var_os("TURTLENAV_KERNELS").is_some_and(|v| v == "native") {
-        return;
+pub unsafe fn pin_kernels() -> Result<(), String> {
+    match std::env::var("TURTLENAV_KERNELS").as_deref() {
+        Err(std::env::VarError::NotPresent) | Ok("native") => return Ok(()),
+        Ok("avx2") => {}
+        Ok(other) => {
+            return Err(format!(
+                "TURTLENAV_KERNELS={other}: expected `native` (the default) or `avx2`"
+            ));
+        }
+        Err(e) => return Err(format!("TURTLENAV_KERNELS: {e}")),
+    }
+    if !has_avx2_and_fma() {
+        return Ok(());
     }
     for (name, value) in PINNED_KERNELS {
         if std::env::var_os(name).is_none() {
@@ -57,6 +69,7 @@ pub unsafe fn pin_kernels() {
             unsafe { std::env::set_var(name, value) };
         }
     }
+    Ok(())
 }
 
 /// The code path MKL's conditional numerical reproducibility is on now, from libtorch's

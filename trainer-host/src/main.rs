@@ -4,6 +4,9 @@ mod cli;
 
 fn main() -> std::process::ExitCode {
     // SAFETY: first thing in main: one thread, no libtorch call yet.
-    unsafe { trainer_host::machine::pin_kernels() };
+    if let Err(e) = unsafe { trainer_host::machine::pin_kernels() } {
+        eprintln!("error: {e}");
+        return std::process::ExitCode::FAILURE;
+    }
     cli::run()
 }

@@ -1,6 +1,6 @@
 //! Kernel pinning (`machine::pin_kernels`, docs/REPRODUCIBILITY.md): each run records its
-//! machine and kernel settings in `machines.csv`, a setting of the user's wins over the pin, and a
-//! pinned run is bit-identical on another CPU: this Intel CPU natively against the same binary
+//! machine and kernel settings in `machines.csv`; `TURTLENAV_KERNELS=avx2` pins (a setting of the
+//! user's wins, a bad value is refused), and a pinned run is bit-identical on another CPU: this Intel CPU natively against the same binary
 //! under `qemu-x86_64 -cpu Haswell` (qemu-user, from tools/setup.sh), where MKL, ATen and glibc
 //! all see a CPU without AVX-512 and choose their code paths for it.
 
@@ -11,7 +11,7 @@ use trainer_host::machine::{MachineRecord, read};
 use trainer_host::train::{EpisodeMetrics, read_checkpoint, read_metrics};
 
 mod common;
-use common::{BIN, ok, scratch};
+use common::{BIN, scratch};
 
 fn train_args(out: &Path) -> Vec<String> {
     [
@@ -40,54 +40,88 @@ fn pin_holds_here() -> bool {
     me.cpu_vendor == "GenuineIntel" && matches!(me.vector_isa.as_str(), "avx2" | "avx512")
 }
 
-#[test]
-fn runs_record_the_pinned_kernels_and_a_users_setting_wins() {
-    let dir = scratch("kernels-record");
-    let pinned = dir.join("pinned");
-    let args = train_args(&pinned);
-    ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
-    let rows = read(&pinned);
-    assert_eq!(rows.len(), 1, "one session, one row");
-    let row = &rows[0];
+/// Trains [`train_args`] into `out` with the kernel variables cleared but for `env`, natively or
+/// under `qemu-x86_64 -cpu CPU`; asserts success (qemu's warnings about CPU features TCG lacks are
+/// shown only when the run fails).
+fn train_with(out: &Path, env: &[(&str, &str)], cpu: Option<&str>) {
+    let mut cmd = match cpu {
+        Some(cpu) => {
+            let mut c = Command::new("qemu-x86_64");
+            c.args(["-cpu", cpu, BIN]);
+            c
+        }
+        None => Command::new(BIN),
+    };
+    for name in trainer_host::machine::KERNEL_VARS {
+        cmd.env_remove(name);
+    }
+    let output = cmd
+        .args(train_args(out))
+        .envs(env.iter().copied())
+        .output()
+        .expect("runs trainer-host (under qemu-x86_64: Debian qemu-user, from tools/setup.sh)");
     assert!(
-        row.kernel_settings.contains("ATEN_CPU_CAPABILITY=avx2")
-            && row.kernel_settings.contains("MKL_CBWR=AVX2"),
-        "{row:?}"
+        output.status.success(),
+        "trainer-host {env:?} on {cpu:?}: {}",
+        String::from_utf8_lossy(&output.stderr)
     );
+}
+
+#[test]
+fn runs_record_their_kernels_the_pin_is_opt_in_and_a_users_setting_wins() {
+    let dir = scratch("kernels-record");
+    let default = dir.join("default");
+    train_with(&default, &[], None);
+    let rows = read(&default);
+    assert_eq!(rows.len(), 1, "one session, one row");
+    assert_eq!(rows[0].kernel_settings, "none", "{:?}", rows[0]);
+    assert_eq!(rows[0].mkl_cnr, "OFF", "{:?}", rows[0]);
+
+    let pinned = dir.join("pinned");
+    train_with(&pinned, &[("TURTLENAV_KERNELS", "avx2")], None);
+    let row = &read(&pinned)[0];
     if pin_holds_here() {
+        assert_eq!(
+            row.kernel_settings, "TURTLENAV_KERNELS=avx2 ATEN_CPU_CAPABILITY=avx2 MKL_CBWR=AVX2",
+            "{row:?}"
+        );
         assert_eq!(row.mkl_cnr, "AVX2", "{row:?}");
     } else {
         assert!(matches!(row.mkl_cnr.as_str(), "AUTO" | "OFF"), "{row:?}");
     }
 
     let mine = dir.join("mine");
-    let status = Command::new(BIN)
-        .args(train_args(&mine))
-        .env("ATEN_CPU_CAPABILITY", "default")
-        .env("MKL_CBWR", "COMPATIBLE")
-        .status()
-        .unwrap();
-    assert!(status.success());
+    train_with(
+        &mine,
+        &[
+            ("TURTLENAV_KERNELS", "avx2"),
+            ("ATEN_CPU_CAPABILITY", "default"),
+            ("MKL_CBWR", "COMPATIBLE"),
+        ],
+        None,
+    );
     let row = &read(&mine)[0];
-    assert!(
-        row.kernel_settings.contains("ATEN_CPU_CAPABILITY=default")
-            && row.kernel_settings.contains("MKL_CBWR=COMPATIBLE"),
+    assert_eq!(
+        row.kernel_settings,
+        "TURTLENAV_KERNELS=avx2 ATEN_CPU_CAPABILITY=default MKL_CBWR=COMPATIBLE",
         "{row:?}"
     );
     assert_eq!(row.mkl_cnr, "COMPATIBLE", "{row:?}");
 
-    let native = dir.join("native");
-    let status = Command::new(BIN)
-        .args(train_args(&native))
-        .env("TURTLENAV_KERNELS", "native")
-        .env_remove("ATEN_CPU_CAPABILITY")
-        .env_remove("MKL_CBWR")
-        .status()
+    let bad = Command::new(BIN)
+        .args(train_args(&dir.join("bad")))
+        .env("TURTLENAV_KERNELS", "fast")
+        .output()
         .unwrap();
-    assert!(status.success());
-    let row = &read(&native)[0];
-    assert_eq!(row.kernel_settings, "TURTLENAV_KERNELS=native", "{row:?}");
-    assert_eq!(row.mkl_cnr, "OFF", "{row:?}");
+    assert!(!bad.status.success());
+    assert_eq!(
+        String::from_utf8_lossy(&bad.stderr).trim(),
+        "error: TURTLENAV_KERNELS=fast: expected `native` (the default) or `avx2`"
+    );
+    assert!(
+        !dir.join("bad").exists(),
+        "a refused run wrote its directory"
+    );
 }
 
 /// ATen runs the kernels `ATEN_CPU_CAPABILITY` names even where the CPU lacks them: the pin is
@@ -97,25 +131,10 @@ fn runs_record_the_pinned_kernels_and_a_users_setting_wins() {
 fn no_pin_on_a_cpu_without_avx2() {
     let dir = scratch("kernels-nehalem");
     let out = dir.join("nehalem");
-    let mut args = train_args(&out);
-    let episodes = args.iter().position(|a| a == "--episodes").unwrap() + 1;
-    args[episodes] = "1".into();
-    let status = Command::new("qemu-x86_64")
-        .args(["-cpu", "Nehalem", BIN])
-        .args(&args)
-        .env_remove("ATEN_CPU_CAPABILITY")
-        .env_remove("MKL_CBWR")
-        .output()
-        .expect("qemu-x86_64 (Debian qemu-user, installed by tools/setup.sh)");
-    // qemu's warnings about CPU features TCG lacks are noise unless the run fails.
-    assert!(
-        status.status.success(),
-        "trainer-host under qemu-x86_64 -cpu Nehalem: {}",
-        String::from_utf8_lossy(&status.stderr)
-    );
+    train_with(&out, &[("TURTLENAV_KERNELS", "avx2")], Some("Nehalem"));
     let row = &read(&out)[0];
     assert_eq!(row.vector_isa, "sse4.2", "{row:?}");
-    assert_eq!(row.kernel_settings, "none", "{row:?}");
+    assert_eq!(row.kernel_settings, "TURTLENAV_KERNELS=avx2", "{row:?}");
     assert_eq!(row.mkl_cnr, "OFF", "{row:?}");
 }
 
@@ -132,20 +151,9 @@ fn a_pinned_run_is_bit_identical_on_an_emulated_haswell() {
     let dir = scratch("kernels-haswell");
     let native = dir.join("native");
     let emulated = dir.join("haswell");
-    ok(&train_args(&native)
-        .iter()
-        .map(String::as_str)
-        .collect::<Vec<_>>());
-    let status = Command::new("qemu-x86_64")
-        .args(["-cpu", "Haswell", BIN])
-        .args(train_args(&emulated))
-        .output()
-        .expect("qemu-x86_64 (Debian qemu-user, installed by tools/setup.sh)");
-    assert!(
-        status.status.success(),
-        "trainer-host under qemu-x86_64 -cpu Haswell: {}",
-        String::from_utf8_lossy(&status.stderr)
-    );
+    let pin = [("TURTLENAV_KERNELS", "avx2")];
+    train_with(&native, &pin, None);
+    train_with(&emulated, &pin, Some("Haswell"));
     let rows = |dir: &Path| -> Vec<EpisodeMetrics> {
         read_metrics(dir)
             .unwrap()
