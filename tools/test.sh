@@ -17,12 +17,14 @@ shellcheck "${scripts[@]}" # tools/.shellcheckrc: follow sourced files (tools/li
 log "${#scripts[@]} scripts clean"
 tools/lib-test.sh
 
-step "docs/results/check_report.py (the report's tables against its CSV files)"
+step "docs/results/check_report.py (the reports' tables against their CSV files)"
 # It exits 1 on a mismatch; the count line also proves that it found cells to check.
-report_check=$(python3 docs/results/check_report.py)
-echo "$report_check"
-grep -qE '^[1-9][0-9]* cells checked, 0 mismatches' <<<"$report_check" ||
-  die "check_report.py checked no cell"
+for report_dir in docs/results docs/results/ranking-10; do
+  report_check=$(python3 docs/results/check_report.py "$report_dir")
+  echo "$report_dir: $report_check"
+  grep -qE '^[1-9][0-9]* cells checked, 0 mismatches' <<<"$report_check" ||
+    die "check_report.py checked no cell of $report_dir"
+done
 
 step "cargo fmt --check"
 cargo fmt --all --check
