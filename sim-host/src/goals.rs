@@ -6,7 +6,7 @@
 
 use rand::RngExt;
 
-use crate::scenario::{GoalRule, Obstacle};
+use crate::scenario::{GoalRule, Motion, Obstacle};
 
 /// Slack for the inclusive/exclusive box tests, so that grid values such as 1.0 - 0.6 = 0.39999998
 /// in f32 are treated as the 0.4 they stand for (ROBOTIS computes in f64 from tenths).
@@ -22,13 +22,39 @@ fn in_box_exclusive(p: [f32; 2], c: [f32; 2], h: f32) -> bool {
     (p[0] - c[0]).abs() < h - BOX_EPS && (p[1] - c[1]).abs() < h - BOX_EPS
 }
 
+/// True when `p` lies within `h` (inclusive) of the circle an orbiting obstacle's centre runs on.
+fn on_orbit(p: [f32; 2], o: &Obstacle, h: f32) -> bool {
+    let Motion::Orbit { center, .. } = o.motion else {
+        return false;
+    };
+    let radius = (o.center[0] - center[0]).hypot(o.center[1] - center[1]);
+    ((p[0] - center[0]).hypot(p[1] - center[1]) - radius).abs() <= h + BOX_EPS
+}
+
+/// True when the static part of the grid rule rejects `p`: near an obstacle's start position, an
+/// `avoid` point, or (with `orbit_clearance` > 0) an orbit.
+fn statically_rejected(
+    p: [f32; 2],
+    obstacles: &[Obstacle],
+    clearance: f32,
+    avoid: &[[f32; 2]],
+    orbit_clearance: f32,
+) -> bool {
+    obstacles
+        .iter()
+        .any(|o| in_box_inclusive(p, o.center, clearance))
+        || avoid.iter().any(|a| in_box_inclusive(p, *a, clearance))
+        || (orbit_clearance > 0.0 && obstacles.iter().any(|o| on_orbit(p, o, orbit_clearance)))
+}
+
 /// The grid points that the static part of the grid rule admits (not near an obstacle's start
-/// position or an `avoid` point), in row-major order. Empty for a list rule.
+/// position, an `avoid` point or an orbit), in row-major order. Empty for a list rule.
 pub fn admissible_grid(rule: &GoalRule, obstacles: &[Obstacle]) -> Vec<[f32; 2]> {
     let GoalRule::Grid {
         grid,
         clearance,
         avoid,
+        orbit_clearance,
         ..
     } = rule
     else {
@@ -38,11 +64,7 @@ pub fn admissible_grid(rule: &GoalRule, obstacles: &[Obstacle]) -> Vec<[f32; 2]>
     for &x in grid {
         for &y in grid {
             let p = [x, y];
-            let near_obstacle = obstacles
-                .iter()
-                .any(|o| in_box_inclusive(p, o.center, *clearance));
-            let near_avoid = avoid.iter().any(|a| in_box_inclusive(p, *a, *clearance));
-            if !near_obstacle && !near_avoid {
+            if !statically_rejected(p, obstacles, *clearance, avoid, *orbit_clearance) {
                 out.push(p);
             }
         }
@@ -61,15 +83,13 @@ pub fn grid_accepts(
         clearance,
         avoid,
         previous_clearance,
+        orbit_clearance,
         ..
     } = rule
     else {
         return false;
     };
-    !obstacles
-        .iter()
-        .any(|o| in_box_inclusive(p, o.center, *clearance))
-        && !avoid.iter().any(|a| in_box_inclusive(p, *a, *clearance))
+    !statically_rejected(p, obstacles, *clearance, avoid, *orbit_clearance)
         && !in_box_exclusive(p, previous, *previous_clearance)
 }
 
@@ -211,6 +231,26 @@ mod tests {
             admissible.len(),
             "every admissible point is eventually drawn"
         );
+    }
+
+    #[test]
+    fn orbit_clearance_keeps_goals_off_the_cylinders_path() {
+        let s = Scenario::builtin("dynamic-robotis").unwrap();
+        let orbit_radius = 0.6f32.hypot(0.6);
+        let admissible = admissible_grid(&s.goals, &s.obstacles);
+        assert!(admissible.len() > 100, "{}", admissible.len());
+        for p in &admissible {
+            assert!((p[0].hypot(p[1]) - orbit_radius).abs() > 0.3, "{p:?}");
+        }
+        // The paper's (b) has goals on the path (no orbit clearance).
+        let paper = Scenario::builtin("dynamic").unwrap();
+        let on_path = admissible_grid(&paper.goals, &paper.obstacles)
+            .iter()
+            .filter(|p| (p[0].hypot(p[1]) - orbit_radius).abs() <= 0.3)
+            .count();
+        assert!(on_path > 0);
+        let first = GoalSpawner::new(&s.goals, &s.obstacles).first();
+        assert!((first[0].hypot(first[1]) - orbit_radius).abs() > 0.3);
     }
 
     #[test]

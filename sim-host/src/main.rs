@@ -23,6 +23,12 @@ enum Command {
     Render(RenderArgs),
     /// Print env steps/s per scenario on one core and VecEnv scaling with threads.
     Bench(BenchArgs),
+    /// Run scripted controllers (circling, a scan-only reactive avoider, an oracle planner that
+    /// knows the obstacles' true states) through the evaluation episodes of `trainer-host eval`
+    /// and print their figures: the bound a learner is measured against (issue 12).
+    ///
+    /// Example: sim-host baseline --scenario dynamic --controllers reactive,oracle --margins 0.02,0.03
+    Baseline(BaselineArgs),
     /// Be the robot on a CAN bus (issue 5): publish LIDAR segments, odometry and goal every control
     /// period, apply the wheel commands that answer them, print goals and collisions.
     ///
@@ -33,7 +39,7 @@ enum Command {
 /// Arguments of `sim-host render`.
 #[derive(Args, Debug)]
 struct RenderArgs {
-    /// Builtin scenario (static, dynamic, complex) or path to a .toml scenario file. Default: static.
+    /// Builtin scenario (static, dynamic, complex, dynamic-robotis, crowd) or path to a .toml scenario file. Default: static.
     #[arg(long, default_value = "static")]
     scenario: String,
     /// Output PNG. Default: world.png.
@@ -64,6 +70,51 @@ struct BenchArgs {
     scenarios: Vec<String>,
 }
 
+/// A controller named on the command line.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum ControllerName {
+    /// Action 4 (full left turn) forever.
+    Circle,
+    /// Scan-only avoider on the 28-value state.
+    Reactive,
+    /// Planner with the obstacles' true states (once per margin and position error).
+    Oracle,
+}
+
+/// Arguments of `sim-host baseline`.
+#[derive(Args, Debug)]
+struct BaselineArgs {
+    /// Builtin scenarios or paths to .toml scenario files. Default: static.
+    #[arg(long, value_delimiter = ',', default_values_t = ["static".to_string()])]
+    scenarios: Vec<String>,
+    /// Controllers to run. Default: circle, reactive, oracle.
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [ControllerName::Circle, ControllerName::Reactive, ControllerName::Oracle])]
+    controllers: Vec<ControllerName>,
+    /// Evaluation episodes (the targets of issue 12 use 100). Default: 100.
+    #[arg(long, default_value_t = 100)]
+    episodes: u32,
+    /// Run seed of the evaluation episodes (as `trainer-host eval --seed`). Default: 1.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// The reactive controller's clearances beyond the collision distance (m), one row each.
+    /// Default: 0.15 (`sim_host::baseline::REACTIVE_MARGIN`).
+    #[arg(long, value_delimiter = ',', default_values_t = [sim_host::baseline::REACTIVE_MARGIN])]
+    reactive_margins: Vec<f32>,
+    /// The oracle's clearances beyond the collision distance (m), one row each. Default: 0.02.
+    #[arg(long, value_delimiter = ',', default_values_t = [0.02])]
+    margins: Vec<f32>,
+    /// The oracle's error of the obstacle positions it is told (sd, m, per axis), one row each.
+    /// Default: 0 (exact).
+    #[arg(long, value_delimiter = ',', default_values_t = [0.0])]
+    position_errors: Vec<f32>,
+    /// Steps per episode (SPEC section 4). Default: 500.
+    #[arg(long, default_value_t = 500)]
+    max_steps: u32,
+    /// Trajectory CSV of the last row run (for `sim-host render --trajectory`). Default: none.
+    #[arg(long)]
+    trajectory: Option<PathBuf>,
+}
+
 fn main() -> ExitCode {
     match run() {
         Ok(code) => code,
@@ -78,6 +129,7 @@ fn run() -> anyhow::Result<ExitCode> {
     match Cli::parse().command {
         Command::Render(a) => render(a),
         Command::Bench(a) => bench(a),
+        Command::Baseline(a) => baseline(a),
         Command::Robot(a) => robot(a),
     }
 }
@@ -135,6 +187,97 @@ fn bench(a: BenchArgs) -> anyhow::Result<ExitCode> {
         }
     }
     println!("{}", table(&rows));
+    Ok(ExitCode::SUCCESS)
+}
+
+fn baseline(a: BaselineArgs) -> anyhow::Result<ExitCode> {
+    use sim_host::baseline::{Controller, run_baseline};
+    let params = EnvParams {
+        max_steps: a.max_steps,
+        ..EnvParams::default()
+    };
+    for &m in a
+        .margins
+        .iter()
+        .chain(&a.position_errors)
+        .chain(&a.reactive_margins)
+    {
+        anyhow::ensure!(
+            m.is_finite() && m >= 0.0,
+            "--margins, --reactive-margins and --position-errors must be >= 0 (m), got {m}"
+        );
+    }
+    let mut controllers = Vec::new();
+    for c in &a.controllers {
+        match c {
+            ControllerName::Circle => controllers.push(Controller::Circle),
+            ControllerName::Reactive => controllers.extend(
+                a.reactive_margins
+                    .iter()
+                    .map(|&margin| Controller::Reactive { margin }),
+            ),
+            ControllerName::Oracle => {
+                for &margin in &a.margins {
+                    for &position_error in &a.position_errors {
+                        controllers.push(Controller::Oracle {
+                            margin,
+                            position_error,
+                        });
+                    }
+                }
+            }
+        }
+    }
+    println!(
+        "| scenario | controller | episodes | collision-free % | goals/episode | completed % (>= N goals) | stalled % | flag |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    let rows = a.scenarios.len() * controllers.len();
+    let mut row = 0;
+    for name in &a.scenarios {
+        let scenario = load_scenario(name)?;
+        let n = scenario.completion_goals;
+        for &c in &controllers {
+            row += 1;
+            let mut writer = match &a.trajectory {
+                Some(p) if row == rows => Some(
+                    sim_host::trajectory::TrajectoryWriter::create(p)
+                        .with_context(|| format!("creating {}", p.display()))?,
+                ),
+                _ => None,
+            };
+            let run =
+                run_baseline(
+                    &scenario,
+                    &params,
+                    c,
+                    a.episodes,
+                    a.seed,
+                    |e, event| match writer.as_mut() {
+                        Some(w) => w.record(e, event),
+                        None => Ok(()),
+                    },
+                )?;
+            if let Some(w) = writer {
+                w.finish()?;
+            }
+            let s = &run.stats;
+            println!(
+                "| {} | {} | {} | {:.1} | {:.2} | {:.1} (N = {n}) | {:.1} | {} |",
+                scenario.name,
+                c.label(),
+                s.episodes,
+                100.0 * s.success_rate(),
+                s.goals_per_episode(),
+                100.0 * s.completion_rate(n),
+                100.0 * s.stall_rate(n),
+                if s.mostly_stalls(n) { "stalls" } else { "" },
+            );
+        }
+    }
+    if let Some(p) = &a.trajectory {
+        eprintln!("wrote {} (the last row's episodes)", p.display());
+    }
     Ok(ExitCode::SUCCESS)
 }
 

@@ -77,7 +77,7 @@ pub struct RobotConfig {
     /// CAN interface. Default `vcan0` (the bus tests' virtual CAN).
     #[cfg_attr(feature = "cli", arg(long, default_value = "vcan0"))]
     pub iface: String,
-    /// Builtin scenario (static, dynamic, complex) or path to a .toml scenario file. Default: static.
+    /// Builtin scenario (static, dynamic, complex, dynamic-robotis, crowd) or path to a .toml scenario file. Default: static.
     #[cfg_attr(feature = "cli", arg(long, default_value = "static"))]
     pub scenario: String,
     /// Run seed; episode e resets the world as `trainer-host eval --seed` does. Default 1

@@ -83,6 +83,19 @@ pub fn run_episode<E>(
     episode: u32,
     seed: u64,
     mut controller: impl FnMut(&Observation) -> Result<Command, E>,
+    observer: impl FnMut(Event<'_>) -> Result<(), E>,
+) -> Result<EpisodeStats, E> {
+    run_episode_seeing_world(env, episode, seed, |_, obs| controller(obs), observer)
+}
+
+/// [`run_episode`] for a controller that may also read the environment (the world's true
+/// obstacle states, the scenario): the oracle of `sim-host baseline`. The robot's own
+/// controllers see only the observation.
+pub fn run_episode_seeing_world<E>(
+    env: &mut Env,
+    episode: u32,
+    seed: u64,
+    mut controller: impl FnMut(&Env, &Observation) -> Result<Command, E>,
     mut observer: impl FnMut(Event<'_>) -> Result<(), E>,
 ) -> Result<EpisodeStats, E> {
     let mut obs = env.reset(seed);
@@ -93,7 +106,7 @@ pub fn run_episode<E>(
     };
     let mut since_goal = 0u64;
     loop {
-        let step = match controller(&obs)? {
+        let step = match controller(env, &obs)? {
             Command::Action(a) => env.step(a),
             Command::Wheels(w) => env.step_command(w),
         };
@@ -114,9 +127,18 @@ pub fn run_episode<E>(
     }
 }
 
+/// Collision-free episodes are counted by goals reached up to this many (more count here too).
+pub const GOAL_BINS: usize = 32;
+
+/// A policy is flagged as one that mostly stalls (circles in place, or wanders without reaching
+/// its goals) when at least this share of its episodes are collision-free but not completed.
+pub const STALL_FLAG_SHARE: f64 = 0.5;
+
 /// The paper's figures over a set of episodes (SPEC section 7): success rate = share of episodes
 /// without a collision; goals per episode; steps and seconds per goal = mean over the goals
-/// reached of the steps since the episode start or the previous goal.
+/// reached of the steps since the episode start or the previous goal. Beside them the figures that
+/// circling cannot win (issue 12): the share of *completed* episodes, collision-free with at
+/// least N goals (`Scenario::completion_goals`), and of *stalled* ones, collision-free with fewer.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RolloutStats {
     /// Episodes counted.
@@ -129,6 +151,9 @@ pub struct RolloutStats {
     pub goal_steps: u64,
     /// Rewards summed.
     pub reward: f64,
+    /// Collision-free episodes by goals reached (`[g]`: exactly g goals; the last bin: that many
+    /// or more).
+    pub collision_free_by_goals: [u32; GOAL_BINS],
 }
 
 impl RolloutStats {
@@ -139,6 +164,28 @@ impl RolloutStats {
         self.goals += u64::from(e.goals);
         self.goal_steps += e.goal_steps;
         self.reward += e.reward;
+        if !e.collision {
+            self.collision_free_by_goals[(e.goals as usize).min(GOAL_BINS - 1)] += 1;
+        }
+    }
+
+    /// Share of episodes that are collision-free and reach at least `n` goals (`n` is clamped to
+    /// [`GOAL_BINS`] - 1).
+    pub fn completion_rate(&self, n: u32) -> f64 {
+        let n = (n as usize).min(GOAL_BINS - 1);
+        let done: u32 = self.collision_free_by_goals[n..].iter().sum();
+        self.per_episode(f64::from(done))
+    }
+
+    /// Share of episodes that are collision-free but reach fewer than `n` goals: time spent
+    /// circling or wandering.
+    pub fn stall_rate(&self, n: u32) -> f64 {
+        self.success_rate() - self.completion_rate(n)
+    }
+
+    /// Whether the episodes mostly stall ([`STALL_FLAG_SHARE`]).
+    pub fn mostly_stalls(&self, n: u32) -> bool {
+        self.episodes > 0 && self.stall_rate(n) >= STALL_FLAG_SHARE
     }
 
     fn per_episode(&self, total: f64) -> f64 {
@@ -205,6 +252,15 @@ mod tests {
         assert_eq!(s.goals_per_episode(), 2.0);
         assert_eq!(s.steps_per_goal(), 55.0);
         assert_eq!(s.mean_reward(), 10.0);
+        assert_eq!(s.completion_rate(3), 0.5);
+        assert_eq!(s.completion_rate(4), 0.0);
+        assert_eq!(s.stall_rate(4), 0.5);
+        assert!(s.mostly_stalls(4) && !s.mostly_stalls(3));
+        // Circling: every episode collision-free, none completed.
+        let circling: RolloutStats = [e(0, 0, false), e(0, 0, false)].iter().collect();
+        assert_eq!(circling.success_rate(), 1.0);
+        assert_eq!(circling.completion_rate(1), 0.0);
+        assert!(circling.mostly_stalls(1));
         assert!(RolloutStats::default().steps_per_goal().is_nan());
         assert_eq!(RolloutStats::default().success_rate(), 0.0);
     }

@@ -13,11 +13,17 @@ use policy_core::state::Pose;
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
 
-/// The scenario files that ship with the crate: the paper's Fig. 7 (a), (b), (c) (SPEC section 5).
-pub const BUILTIN: [(&str, &str); 3] = [
+/// The scenario files that ship with the crate: the paper's Fig. 7 (a), (b), (c) (SPEC section 5),
+/// then (b) at the ROBOTIS stage 3 speed and a crowd of random walkers (issue 12).
+pub const BUILTIN: [(&str, &str); 5] = [
     ("static", include_str!("../scenarios/static.toml")),
     ("dynamic", include_str!("../scenarios/dynamic.toml")),
     ("complex", include_str!("../scenarios/complex.toml")),
+    (
+        "dynamic-robotis",
+        include_str!("../scenarios/dynamic-robotis.toml"),
+    ),
+    ("crowd", include_str!("../scenarios/crowd.toml")),
 ];
 
 /// Why a scenario could not be loaded.
@@ -34,7 +40,8 @@ pub enum ScenarioError {
     },
     /// The name is neither a built-in scenario nor an existing `.toml` path.
     #[error(
-        "unknown scenario `{name}`: expected one of static, dynamic, complex, or a path to a .toml file"
+        "unknown scenario `{name}`: expected one of {}, or a path to a .toml file",
+        builtin_names()
     )]
     UnknownBuiltin {
         /// The name that was given.
@@ -68,6 +75,11 @@ pub enum ScenarioError {
         /// What is wrong with it.
         message: String,
     },
+}
+
+/// The built-in scenarios' names, comma-separated.
+pub fn builtin_names() -> String {
+    BUILTIN.map(|(name, _)| name).join(", ")
 }
 
 fn field_prefix(field: &Option<String>) -> String {
@@ -162,6 +174,10 @@ pub enum GoalRule {
         avoid: Vec<[f32; 2]>,
         /// Half-width of the box around the previous goal (m, exclusive).
         previous_clearance: f32,
+        /// Distance (m, inclusive) from every orbiting obstacle's circle (the path of its centre)
+        /// within which no goal may appear: `| |p - center| - orbit radius | <= orbit_clearance`.
+        /// 0 (the default, and ROBOTIS's rule) turns it off.
+        orbit_clearance: f32,
     },
     /// ROBOTIS stage 4: goals drawn uniformly from a fixed list, never the same index twice running.
     /// The first goal of an episode is `x[first_index], y[first_index]`.
@@ -199,6 +215,11 @@ pub struct Scenario {
     pub obstacles: Vec<Obstacle>,
     /// The goal rule.
     pub goals: GoalRule,
+    /// An episode is *completed* when it is collision-free and reaches at least this many goals
+    /// (the gaming-proof figure beside the paper's success rate: circling in place is
+    /// collision-free but completes nothing). Default 1; each shipped scenario sets its own from
+    /// the oracle controller's goals per episode (`docs/results/baselines/`).
+    pub completion_goals: u32,
 }
 
 // ---- file structs (spans kept for validation) ----
@@ -215,6 +236,7 @@ struct ScenarioFile {
     #[serde(default)]
     obstacles: Vec<ObstacleFile>,
     goals: GoalsFile,
+    completion_goals: Option<Spanned<i64>>,
 }
 
 #[derive(Deserialize)]
@@ -282,6 +304,7 @@ struct GoalsFile {
     clearance: Option<Spanned<f32>>,
     avoid: Option<Spanned<Vec<[f32; 2]>>>,
     previous_clearance: Option<Spanned<f32>>,
+    orbit_clearance: Option<Spanned<f32>>,
     x: Option<Spanned<Vec<f32>>>,
     y: Option<Spanned<Vec<f32>>>,
     first_index: Option<Spanned<i64>>,
@@ -365,7 +388,7 @@ fn finite2(v: [f32; 2]) -> bool {
 }
 
 impl Scenario {
-    /// One of the scenarios that ship with the crate: `static`, `dynamic` or `complex`.
+    /// One of the scenarios that ship with the crate ([`BUILTIN`]).
     pub fn builtin(name: &str) -> Result<Scenario, ScenarioError> {
         let (_, text) = BUILTIN.iter().find(|(n, _)| *n == name).ok_or_else(|| {
             ScenarioError::UnknownBuiltin {
@@ -522,6 +545,19 @@ fn validate(ctx: &Ctx<'_>, file: ScenarioFile) -> Result<Scenario, ScenarioError
     }
 
     let goals = validate_goals(ctx, &file.goals, &obstacles)?;
+    let completion_goals = match &file.completion_goals {
+        None => 1,
+        Some(s) => match u32::try_from(*s.get_ref()) {
+            Ok(n) if n >= 1 => n,
+            _ => {
+                return ctx.invalid(
+                    s.span(),
+                    "completion_goals",
+                    format!("must be a whole number >= 1, got {}", s.get_ref()),
+                );
+            }
+        },
+    };
     Ok(Scenario {
         name: file.name.into_inner(),
         description: file.description,
@@ -529,6 +565,7 @@ fn validate(ctx: &Ctx<'_>, file: ScenarioFile) -> Result<Scenario, ScenarioError
         walls,
         obstacles,
         goals,
+        completion_goals,
     })
 }
 
@@ -636,11 +673,18 @@ fn validate_goals(
     let (kind_str, allowed): (&str, &[&str]) = match kind {
         GoalKind::Grid => (
             "grid",
-            &["grid", "first", "clearance", "avoid", "previous_clearance"],
+            &[
+                "grid",
+                "first",
+                "clearance",
+                "avoid",
+                "previous_clearance",
+                "orbit_clearance",
+            ],
         ),
         GoalKind::List => ("list", &["x", "y", "first_index"]),
     };
-    let present: [(&str, Option<std::ops::Range<usize>>); 8] = [
+    let present: [(&str, Option<std::ops::Range<usize>>); 9] = [
         ("grid", g.grid.as_ref().map(Spanned::span)),
         ("first", g.first.as_ref().map(Spanned::span)),
         ("clearance", g.clearance.as_ref().map(Spanned::span)),
@@ -648,6 +692,10 @@ fn validate_goals(
         (
             "previous_clearance",
             g.previous_clearance.as_ref().map(Spanned::span),
+        ),
+        (
+            "orbit_clearance",
+            g.orbit_clearance.as_ref().map(Spanned::span),
         ),
         ("x", g.x.as_ref().map(Spanned::span)),
         ("y", g.y.as_ref().map(Spanned::span)),
@@ -702,6 +750,7 @@ fn validate_goals(
             };
             let clearance = nonneg(&g.clearance, "clearance")?;
             let previous_clearance = nonneg(&g.previous_clearance, "previous_clearance")?;
+            let orbit_clearance = nonneg(&g.orbit_clearance, "orbit_clearance")?;
             let avoid = g
                 .avoid
                 .as_ref()
@@ -718,12 +767,13 @@ fn validate_goals(
                 clearance,
                 avoid,
                 previous_clearance,
+                orbit_clearance,
             };
             if crate::goals::admissible_grid(&rule, obstacles).is_empty() {
                 return ctx.invalid(
                     grid.span(),
                     "goals.grid",
-                    "every grid point is rejected by `clearance`: no goal can be spawned",
+                    "every grid point is rejected by `clearance` or `orbit_clearance`: no goal can be spawned",
                 );
             }
             Ok(rule)
@@ -804,6 +854,30 @@ mod tests {
                 .unwrap_or_else(|e| panic!("{e}\n{text}"));
             assert_eq!(s, back);
         }
+    }
+
+    #[test]
+    fn completion_goals_defaults_to_one_and_must_be_positive() {
+        let text = Scenario::builtin("static")
+            .map(|s| toml::to_string(&s).unwrap())
+            .unwrap();
+        let without: String = text
+            .lines()
+            .filter(|l| !l.starts_with("completion_goals"))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert_eq!(
+            Scenario::from_toml_str(&without, "t")
+                .unwrap()
+                .completion_goals,
+            1
+        );
+        let zero = without.replacen("name =", "completion_goals = 0\nname =", 1);
+        let err = Scenario::from_toml_str(&zero, "t").unwrap_err().to_string();
+        assert!(
+            err.contains("field `completion_goals`: must be a whole number >= 1, got 0"),
+            "{err}"
+        );
     }
 
     #[test]

@@ -382,6 +382,55 @@ impl World {
         self.obstacles.len()
     }
 
+    /// Radius of obstacle `i` (m).
+    pub fn obstacle_radius(&self, i: usize) -> f32 {
+        self.obstacles[i].radius
+    }
+
+    /// Current velocity of obstacle `i` (m/s): zero, the orbit's tangent, or a walker's heading at
+    /// its speed.
+    pub fn obstacle_velocity(&self, i: usize) -> [f32; 2] {
+        let o = &self.obstacles[i];
+        match o.motion {
+            Motion::Static => [0.0, 0.0],
+            Motion::Orbit {
+                center,
+                angular_speed,
+            } => {
+                let p = self.obstacle_position(i);
+                let (dx, dy) = (p[0] - center[0], p[1] - center[1]);
+                [-angular_speed * dy, angular_speed * dx]
+            }
+            Motion::RandomWalk { speed, .. } => {
+                let v = heading_velocity(o.heading, speed);
+                [v.x, v.y]
+            }
+        }
+    }
+
+    /// Where obstacle `i` will be `ahead` seconds from now (m), as far as its state tells: exact
+    /// for static cylinders and orbits (closed form, like [`World::advance`]); a random walker
+    /// goes straight on at its current velocity (its next turns and bounces are not known yet).
+    /// For the oracle controller (`baseline`), which may read the world's true state.
+    pub fn predict_obstacle(&self, i: usize, ahead: f32) -> [f32; 2] {
+        let p = self.obstacle_position(i);
+        match self.obstacles[i].motion {
+            Motion::Static => p,
+            Motion::Orbit {
+                center,
+                angular_speed,
+            } => {
+                let (s, c) = (angular_speed * ahead).sin_cos();
+                let (dx, dy) = (p[0] - center[0], p[1] - center[1]);
+                [center[0] + c * dx - s * dy, center[1] + s * dx + c * dy]
+            }
+            Motion::RandomWalk { .. } => {
+                let v = self.obstacle_velocity(i);
+                [p[0] + v[0] * ahead, p[1] + v[1] * ahead]
+            }
+        }
+    }
+
     /// Puts the obstacles back at their start positions; random walkers draw a heading and a turn time.
     pub fn reset(&mut self, rng: &mut impl rand::Rng) {
         for o in &mut self.obstacles {

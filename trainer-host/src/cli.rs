@@ -107,7 +107,7 @@ pub struct EvalArgs {
     /// The exported model (policy-core format).
     #[arg(long)]
     pub model: PathBuf,
-    /// Scenario: static, dynamic, complex or a scenario TOML.
+    /// Scenario: static, dynamic, complex, dynamic-robotis, crowd or a scenario TOML.
     #[arg(long, default_value = "static")]
     pub scenario: String,
     /// Episodes to run.

@@ -57,6 +57,12 @@ pub struct EvalReport {
     pub seconds_per_goal: f64,
     /// Mean episode reward.
     pub mean_reward: f64,
+    /// The scenario's goals for a completed episode (`Scenario::completion_goals`).
+    pub completion_goals: u32,
+    /// Share of episodes collision-free with at least `completion_goals` goals.
+    pub completion_rate: f64,
+    /// Share of episodes collision-free with fewer (circling, wandering).
+    pub stall_rate: f64,
     /// Int8, f32 or int8 through the bus codec.
     pub path: &'static str,
 }
@@ -66,14 +72,22 @@ impl std::fmt::Display for EvalReport {
         write!(
             f,
             "eval/{}: episodes {} success_rate {:.1}% goals/episode {:.2} steps/goal {:.1} \
-             s/goal {:.1} reward/episode {:.1}",
+             s/goal {:.1} reward/episode {:.1} completed(>={}) {:.1}% stalled {:.1}%{}",
             self.path,
             self.episodes,
             100.0 * self.success_rate,
             self.goals_per_episode,
             self.steps_per_goal,
             self.seconds_per_goal,
-            self.mean_reward
+            self.mean_reward,
+            self.completion_goals,
+            100.0 * self.completion_rate,
+            100.0 * self.stall_rate,
+            if self.stall_rate >= sim_host::rollout::STALL_FLAG_SHARE {
+                " (mostly stalls: collision-free without its goals)"
+            } else {
+                ""
+            }
         )
     }
 }
@@ -181,6 +195,7 @@ pub fn eval(options: &EvalOptions) -> Result<EvalReport, TrainError> {
         ..sim_host::EnvParams::default()
     };
     let period = f64::from(params.control_period);
+    let completion_goals = scenario.completion_goals;
     let mut env = sim_host::Env::new(scenario, params);
     let mut trajectory = match &options.trajectory {
         Some(path) => Some((
@@ -230,6 +245,9 @@ pub fn eval(options: &EvalOptions) -> Result<EvalReport, TrainError> {
         steps_per_goal,
         seconds_per_goal: steps_per_goal * period,
         mean_reward: stats.mean_reward(),
+        completion_goals,
+        completion_rate: stats.completion_rate(completion_goals),
+        stall_rate: stats.stall_rate(completion_goals),
         path: match (options.float, options.bus_codec) {
             (true, _) => "f32",
             (false, true) => "int8-bus-codec",

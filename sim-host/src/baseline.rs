@@ -1,0 +1,546 @@
+//! Scripted controllers that bound what a learner can reach in a scenario (issue 12), run through
+//! the same episodes and figures as a learned policy's greedy evaluation (`trainer-host eval`:
+//! evaluation seeds [`eval_episode_seed`], [`RolloutStats`]).
+//!
+//! - [`Controller::Circle`]: action 4 forever. Collision-free almost everywhere, no goal: the
+//!   policy that the paper's success rate alone would call perfect.
+//! - [`Controller::Reactive`]: sees only the 28-value state a learner sees (24 cleaned ranges, goal
+//!   distance and bearing). Each period it follows every action's arc for [`REACTIVE_LOOKAHEAD`]
+//!   periods against the scan's points, keeps the arcs that stay clear, and takes the one that
+//!   ends nearest the goal; with none clear, the one that stays clearest.
+//! - [`Controller::Oracle`]: may read the world's true state: walls, the obstacles' positions and
+//!   velocities and the orbits' future positions ([`World::predict_obstacle`]; a random walker is
+//!   extrapolated at its current velocity). Each period it enumerates the plans of
+//!   [`PLAN_SEGMENTS`] (three held actions, 125 plans over 2.8 s), drops those that come within
+//!   `collision_distance + margin` of a predicted obstacle or a wall at the end of any period (the
+//!   times the simulator checks), and takes the first action of the plan that reaches the goal
+//!   soonest, else of the one that ends nearest it along a grid distance field around the walls
+//!   and fixed cylinders (so that inner walls do not trap it). With no safe plan it takes the one
+//!   that stays safe longest. `position_error` adds Gaussian noise (sd, m, per axis, per period) to
+//!   the obstacle positions it knows, from its own generator: the world's draws are untouched.
+//!
+//! Both scripted controllers are deterministic per seed (tested).
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use policy_core::state::{IDX_GOAL_BEARING, IDX_GOAL_DISTANCE, N_RAYS, Pose};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::rollout::{
+    Command, EpisodeStats, Event, RolloutStats, eval_episode_seed, run_episode_seeing_world,
+};
+use crate::scenario::{Motion, Scenario, Wall};
+use crate::world::{World, gaussian_pair};
+use crate::{Env, EnvParams, Observation, integrate_unicycle};
+
+/// Periods the reactive controller follows each action's arc (1 s).
+pub const REACTIVE_LOOKAHEAD: u32 = 5;
+
+/// Default clearance beyond the collision distance that the reactive controller keeps from scan
+/// points (m): of 0.02, 0.05, 0.10, 0.15, 0.25 (30 episodes each), the smallest that is
+/// collision-free in >= 90% of `dynamic-robotis` episodes; `static` stays at 100% (8 -> 7.6 goals).
+/// `docs/results/baselines/` shows the sweep in every scenario.
+pub const REACTIVE_MARGIN: f32 = 0.15;
+
+/// The oracle's plans: three actions held for these many periods each (2 + 4 + 8 = 14 periods).
+pub const PLAN_SEGMENTS: [u32; 4] = [2, 4, 8, 16];
+
+/// Cell size of the oracle's distance field (m).
+const FIELD_CELL: f32 = 0.05;
+
+/// Extra clearance of the grid's wall check: half a cell's diagonal, the farthest a point is from
+/// its cell's centre (m).
+const FIELD_SLACK: f32 = 0.5 * FIELD_CELL * core::f32::consts::SQRT_2;
+
+/// The oracle prefers to pass moving obstacles at least this much beyond its margin (m) ...
+const CLEARANCE_SOFT: f32 = 0.05;
+
+/// ... at this cost per metre short of it (m of path to the goal per m of clearance).
+const CLEARANCE_WEIGHT: f32 = 4.0;
+
+/// Seed offset of the oracle's own generator (position error), apart from the world's.
+const ORACLE_SEED: u64 = 0x0_0AC1E;
+
+/// A scripted controller.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Controller {
+    /// Action 4 (full left turn) every period.
+    Circle,
+    /// The scan-only avoider.
+    Reactive {
+        /// Clearance beyond the collision distance it keeps from scan points (m).
+        margin: f32,
+    },
+    /// The planner that knows the obstacles' true states.
+    Oracle {
+        /// Clearance beyond the collision distance it keeps (m).
+        margin: f32,
+        /// Standard deviation of the error of the obstacle positions it is told (m, per axis).
+        position_error: f32,
+    },
+}
+
+impl Controller {
+    /// Short name for tables: `circle`, `reactive`, `oracle (margin 2 cm)`, ...
+    pub fn label(&self) -> String {
+        match *self {
+            Controller::Circle => "circle".into(),
+            Controller::Reactive { margin } => {
+                format!("reactive (28-value state, margin {:.0} cm)", 100.0 * margin)
+            }
+            Controller::Oracle {
+                margin,
+                position_error,
+            } if position_error > 0.0 => format!(
+                "oracle (margin {:.0} cm, positions +-{:.0} cm)",
+                100.0 * margin,
+                100.0 * position_error
+            ),
+            Controller::Oracle { margin, .. } => {
+                format!("oracle (margin {:.0} cm)", 100.0 * margin)
+            }
+        }
+    }
+}
+
+/// One controller over a set of evaluation episodes.
+#[derive(Clone, Debug)]
+pub struct BaselineRun {
+    /// Every episode, in order.
+    pub episodes: Vec<EpisodeStats>,
+    /// Their figures.
+    pub stats: RolloutStats,
+}
+
+/// Runs `controller` through evaluation episodes `0..episodes` of run seed `seed` (the episodes
+/// `trainer-host eval --seed` runs). `observe` sees every event with its episode index (for a
+/// trajectory file).
+pub fn run_baseline<E>(
+    scenario: &Scenario,
+    params: &EnvParams,
+    controller: Controller,
+    episodes: u32,
+    seed: u64,
+    mut observe: impl FnMut(u32, Event<'_>) -> Result<(), E>,
+) -> Result<BaselineRun, E> {
+    let mut env = Env::new(scenario.clone(), params.clone());
+    let mut planner = Oracle::new(scenario, params);
+    let mut out = Vec::with_capacity(episodes as usize);
+    for e in 0..episodes {
+        let episode_seed = eval_episode_seed(seed, e);
+        planner.reset(episode_seed);
+        let stats = run_episode_seeing_world(
+            &mut env,
+            e,
+            episode_seed,
+            |env, obs| {
+                Ok(Command::Action(match controller {
+                    Controller::Circle => 4,
+                    Controller::Reactive { margin } => reactive_action(params, obs, margin),
+                    Controller::Oracle {
+                        margin,
+                        position_error,
+                    } => planner.action(env, obs, margin, position_error),
+                }))
+            },
+            |event| observe(e, event),
+        )?;
+        out.push(stats);
+    }
+    let stats = out.iter().collect();
+    Ok(BaselineRun {
+        episodes: out,
+        stats,
+    })
+}
+
+/// The (v, omega) of every action, as the simulator applies them.
+fn action_twists(params: &EnvParams) -> Vec<(f32, f32)> {
+    (0..params.actions.angular.len())
+        .map(|a| params.robot.twist(params.robot.command(&params.actions, a)))
+        .collect()
+}
+
+/// The reactive controller's action for one state (module docs).
+pub fn reactive_action(params: &EnvParams, obs: &Observation, margin: f32) -> usize {
+    let s = &obs.state;
+    let points: Vec<(f32, f32)> = (0..N_RAYS)
+        .filter(|&i| s[i] < params.lidar.range_max)
+        .map(|i| {
+            let a = i as f32 * core::f32::consts::TAU / N_RAYS as f32;
+            (s[i] * a.cos(), s[i] * a.sin())
+        })
+        .collect();
+    let (d, b) = (s[IDX_GOAL_DISTANCE], s[IDX_GOAL_BEARING]);
+    let goal = (d * b.cos(), d * b.sin());
+    let keep = params.collision_distance + margin;
+    // (clear, clearance, distance to goal at the arc's end) per action.
+    let mut best: Option<(usize, bool, f32, f32)> = None;
+    for (a, &(v, w)) in action_twists(params).iter().enumerate() {
+        let mut pose = Pose {
+            x: 0.0,
+            y: 0.0,
+            yaw: 0.0,
+        };
+        let mut clearance = f32::INFINITY;
+        for _ in 0..REACTIVE_LOOKAHEAD {
+            pose = integrate_unicycle(pose, v, w, params.control_period);
+            for &(px, py) in &points {
+                clearance = clearance.min((pose.x - px).hypot(pose.y - py));
+            }
+        }
+        let to_goal = (pose.x - goal.0).hypot(pose.y - goal.1);
+        let clear = clearance >= keep;
+        let better = match best {
+            None => true,
+            Some((_, bc, bclear, bgoal)) => match (clear, bc) {
+                (true, false) => true,
+                (false, true) => false,
+                (true, true) => to_goal < bgoal,
+                (false, false) => clearance > bclear,
+            },
+        };
+        if better {
+            best = Some((a, clear, clearance, to_goal));
+        }
+    }
+    best.map_or(2, |b| b.0)
+}
+
+/// Signed distance from `p` to a wall's box (m, negative inside).
+fn wall_distance(w: &Wall, p: [f32; 2]) -> f32 {
+    let (s, c) = w.yaw.sin_cos();
+    let (dx, dy) = (p[0] - w.center[0], p[1] - w.center[1]);
+    let (qx, qy) = (c * dx + s * dy, -s * dx + c * dy);
+    let (ex, ey) = (qx.abs() - 0.5 * w.size[0], qy.abs() - 0.5 * w.size[1]);
+    ex.max(0.0).hypot(ey.max(0.0)) + ex.max(ey).min(0.0)
+}
+
+/// Distances (m) to the goal around the walls and fixed cylinders, on a grid over the scenario.
+#[derive(Clone, Debug)]
+struct DistanceField {
+    origin: [f32; 2],
+    nx: usize,
+    ny: usize,
+    /// Whether a robot centre in the cell comes too close to a wall or a fixed cylinder.
+    blocked: Vec<bool>,
+    dist: Vec<f32>,
+    goal: [f32; 2],
+}
+
+impl DistanceField {
+    fn new(scenario: &Scenario, keep: f32) -> Self {
+        let (x0, y0, x1, y1) = scenario.bounds();
+        let nx = ((x1 - x0) / FIELD_CELL).ceil() as usize + 1;
+        let ny = ((y1 - y0) / FIELD_CELL).ceil() as usize + 1;
+        let mut blocked = vec![false; nx * ny];
+        for j in 0..ny {
+            for i in 0..nx {
+                let p = [x0 + i as f32 * FIELD_CELL, y0 + j as f32 * FIELD_CELL];
+                let walls = scenario.walls.iter().map(|w| wall_distance(w, p));
+                let fixed = scenario
+                    .obstacles
+                    .iter()
+                    .filter(|o| o.motion == Motion::Static)
+                    .map(|o| (p[0] - o.center[0]).hypot(p[1] - o.center[1]) - o.radius);
+                blocked[j * nx + i] = walls.chain(fixed).any(|d| d < keep);
+            }
+        }
+        Self {
+            origin: [x0, y0],
+            nx,
+            ny,
+            blocked,
+            dist: vec![f32::INFINITY; nx * ny],
+            goal: [f32::NAN; 2],
+        }
+    }
+
+    fn cell(&self, p: [f32; 2]) -> usize {
+        let i = ((p[0] - self.origin[0]) / FIELD_CELL).round();
+        let j = ((p[1] - self.origin[1]) / FIELD_CELL).round();
+        let i = (i.max(0.0) as usize).min(self.nx - 1);
+        let j = (j.max(0.0) as usize).min(self.ny - 1);
+        j * self.nx + i
+    }
+
+    /// Dijkstra from the goal's cell over the free cells (8-connected), when the goal changed.
+    fn set_goal(&mut self, goal: [f32; 2]) {
+        if goal == self.goal {
+            return;
+        }
+        self.goal = goal;
+        self.dist.fill(f32::INFINITY);
+        let start = self.cell(goal);
+        self.dist[start] = 0.0;
+        let mut heap = BinaryHeap::new();
+        heap.push(Reverse(0.0, start));
+        let diag = FIELD_CELL * core::f32::consts::SQRT_2;
+        while let Some(Reverse(d, k)) = heap.pop() {
+            if d > self.dist[k] {
+                continue;
+            }
+            let (i, j) = ((k % self.nx) as i64, (k / self.nx) as i64);
+            for (di, dj) in [
+                (1, 0),
+                (-1, 0),
+                (0, 1),
+                (0, -1),
+                (1, 1),
+                (1, -1),
+                (-1, 1),
+                (-1, -1),
+            ] {
+                let (a, b) = (i + di, j + dj);
+                if a < 0 || b < 0 || a >= self.nx as i64 || b >= self.ny as i64 {
+                    continue;
+                }
+                let n = b as usize * self.nx + a as usize;
+                if self.blocked[n] {
+                    continue;
+                }
+                let nd = d + if di != 0 && dj != 0 { diag } else { FIELD_CELL };
+                if nd < self.dist[n] {
+                    self.dist[n] = nd;
+                    heap.push(Reverse(nd, n));
+                }
+            }
+        }
+    }
+
+    /// Distance to the goal from `p` (m): the field's value plus the step to the cell's centre;
+    /// off the free cells, a large value growing with the straight-line distance.
+    fn at(&self, p: [f32; 2]) -> f32 {
+        let d = self.dist[self.cell(p)];
+        let straight = (p[0] - self.goal[0]).hypot(p[1] - self.goal[1]);
+        if d.is_finite() { d } else { 100.0 + straight }
+    }
+}
+
+/// A min-heap entry (distance, cell).
+#[derive(PartialEq)]
+struct Reverse(f32, usize);
+
+impl Eq for Reverse {}
+
+impl PartialOrd for Reverse {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for Reverse {
+    fn cmp(&self, other: &Self) -> Ordering {
+        other.0.total_cmp(&self.0).then(other.1.cmp(&self.1))
+    }
+}
+
+/// The oracle's planner state: the distance field, its generator and the plan it follows.
+struct Oracle {
+    field: DistanceField,
+    twists: Vec<(f32, f32)>,
+    rng: ChaCha8Rng,
+    /// The margin `field` was built for (m).
+    margin: f32,
+    /// Predicted centres of the moving obstacles per plan period: `[k][m]`, with `movers[m]`.
+    predicted: Vec<Vec<[f32; 2]>>,
+    movers: Vec<usize>,
+    /// The plan chosen last period, one action per period (its rest is a candidate now, so a
+    /// plan found safe stays available while it is followed).
+    plan: Vec<usize>,
+    candidate: Vec<usize>,
+}
+
+/// How a plan fares: periods it stays safe, the period it reaches the goal (`u32::MAX`: not), the
+/// field's distance to the goal where it ends.
+#[derive(Clone, Copy, Debug)]
+struct PlanScore {
+    safe: u32,
+    reached: u32,
+    cost: f32,
+}
+
+impl PlanScore {
+    /// Safe for the whole horizon first, then the sooner goal, then the lower cost; among unsafe
+    /// plans, the one safe longer.
+    fn better_than(&self, other: &PlanScore, horizon: u32) -> bool {
+        let (a, b) = (self.safe >= horizon, other.safe >= horizon);
+        match (a, b) {
+            (true, false) => true,
+            (false, true) => false,
+            (false, false) => {
+                self.safe > other.safe || (self.safe == other.safe && self.cost < other.cost)
+            }
+            (true, true) => {
+                self.reached < other.reached
+                    || (self.reached == other.reached && self.cost < other.cost)
+            }
+        }
+    }
+}
+
+impl Oracle {
+    fn new(scenario: &Scenario, params: &EnvParams) -> Self {
+        Self {
+            field: DistanceField::new(scenario, params.collision_distance + FIELD_SLACK),
+            twists: action_twists(params),
+            rng: ChaCha8Rng::seed_from_u64(ORACLE_SEED),
+            margin: 0.0,
+            predicted: Vec::new(),
+            movers: scenario
+                .obstacles
+                .iter()
+                .enumerate()
+                .filter(|(_, o)| o.motion != Motion::Static)
+                .map(|(i, _)| i)
+                .collect(),
+            plan: Vec::new(),
+            candidate: Vec::new(),
+        }
+    }
+
+    fn reset(&mut self, episode_seed: u64) {
+        self.rng = ChaCha8Rng::seed_from_u64(episode_seed ^ ORACLE_SEED);
+        self.plan.clear();
+    }
+
+    /// Follows `actions` (one per period) from `pose`.
+    fn score(
+        &self,
+        world: &World,
+        params: &EnvParams,
+        pose: Pose,
+        goal: (f32, f32),
+        keep: f32,
+        actions: &[usize],
+    ) -> PlanScore {
+        let dt = params.control_period;
+        let reach = params.goal_radius - 0.02;
+        let mut pose = pose;
+        let mut score = PlanScore {
+            safe: 0,
+            reached: u32::MAX,
+            cost: 0.0,
+        };
+        let mut clearance = f32::INFINITY;
+        for (k, &a) in actions.iter().enumerate() {
+            let (v, w) = self.twists[a];
+            pose = integrate_unicycle(pose, v, w, dt);
+            let p = [pose.x, pose.y];
+            let mut nearest = f32::INFINITY;
+            for (o, &i) in self.predicted[k].iter().zip(&self.movers) {
+                nearest = nearest.min((p[0] - o[0]).hypot(p[1] - o[1]) - world.obstacle_radius(i));
+            }
+            if self.field.blocked[self.field.cell(p)] || nearest < keep {
+                break;
+            }
+            clearance = clearance.min(nearest);
+            score.safe = k as u32 + 1;
+            // After the goal the plan goes on (a goal on a cylinder's path must also be left).
+            if score.reached == u32::MAX && (p[0] - goal.0).hypot(p[1] - goal.1) < reach {
+                score.reached = k as u32 + 1;
+            }
+        }
+        // Passing closer than CLEARANCE_SOFT to a moving obstacle costs as much as ending up to
+        // CLEARANCE_WEIGHT x the shortfall farther from the goal: the margin is a hard limit,
+        // this keeps the planner off it when the way is free (LIDAR noise reads 1 cm sd).
+        let shortfall = (keep + CLEARANCE_SOFT - clearance).max(0.0);
+        score.cost = CLEARANCE_WEIGHT * shortfall
+            + if score.reached == u32::MAX {
+                self.field.at([pose.x, pose.y])
+            } else {
+                0.0
+            };
+        score
+    }
+
+    fn action(&mut self, env: &Env, obs: &Observation, margin: f32, position_error: f32) -> usize {
+        let params = env.params();
+        if margin != self.margin {
+            // Walls and fixed cylinders are checked on the grid, with half a cell's diagonal more
+            // clearance so that the grid never lets the robot closer than the margin.
+            self.field = DistanceField::new(
+                env.scenario(),
+                params.collision_distance + margin + FIELD_SLACK,
+            );
+            self.margin = margin;
+        }
+        self.field.set_goal([obs.goal.0, obs.goal.1]);
+        let world: &World = env.world();
+        let dt = params.control_period;
+        let horizon: u32 = PLAN_SEGMENTS.iter().sum();
+        let offsets: Vec<[f32; 2]> = self
+            .movers
+            .iter()
+            .map(|_| {
+                if position_error > 0.0 {
+                    let (a, b) = gaussian_pair(&mut self.rng);
+                    [position_error * a, position_error * b]
+                } else {
+                    [0.0, 0.0]
+                }
+            })
+            .collect();
+        self.predicted = (1..=horizon)
+            .map(|k| {
+                self.movers
+                    .iter()
+                    .zip(&offsets)
+                    .map(|(&i, off)| {
+                        let p = world.predict_obstacle(i, k as f32 * dt);
+                        [p[0] + off[0], p[1] + off[1]]
+                    })
+                    .collect()
+            })
+            .collect();
+        let keep = params.collision_distance + margin;
+        let n = self.twists.len();
+        let mut best: Option<(PlanScore, Vec<usize>)> = None;
+        // Last period's plan, one period on, held one period longer at its end.
+        if let Some(&last) = self.plan.last() {
+            let mut rest = self.plan[1..].to_vec();
+            rest.push(last);
+            let score = self.score(world, params, obs.pose, obs.goal, keep, &rest);
+            best = Some((score, rest));
+        }
+        for code in 0..n.pow(PLAN_SEGMENTS.len() as u32) {
+            let mut c = code;
+            self.candidate.clear();
+            for &len in &PLAN_SEGMENTS {
+                self.candidate
+                    .extend(std::iter::repeat_n(c % n, len as usize));
+                c /= n;
+            }
+            let score = self.score(world, params, obs.pose, obs.goal, keep, &self.candidate);
+            if best
+                .as_ref()
+                .is_none_or(|(b, _)| score.better_than(b, horizon))
+            {
+                best = Some((score, self.candidate.clone()));
+            }
+        }
+        let (_, plan) = best.expect("at least one plan");
+        self.plan = plan;
+        self.plan[0]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wall_distance_is_the_boxs_signed_distance() {
+        let w = Wall {
+            center: [1.0, 0.0],
+            size: [2.0, 0.2],
+            yaw: core::f32::consts::FRAC_PI_2,
+        };
+        // The box spans x in [0.9, 1.1], y in [-1, 1].
+        assert!((wall_distance(&w, [0.5, 0.0]) - 0.4).abs() < 1e-6);
+        assert!((wall_distance(&w, [1.0, 1.5]) - 0.5).abs() < 1e-6);
+        assert!((wall_distance(&w, [1.0, 0.0]) + 0.1).abs() < 1e-6);
+    }
+}

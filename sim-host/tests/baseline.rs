@@ -1,0 +1,139 @@
+//! The scripted controllers of `sim-host baseline` (issue 12): the oracle never collides in the
+//! static world, every controller is deterministic per seed, and the table reports the figures
+//! that circling cannot win.
+
+use std::process::Command;
+
+use sim_host::baseline::{Controller, run_baseline};
+use sim_host::rollout::Event;
+use sim_host::{EnvParams, Scenario};
+
+const ORACLE: Controller = Controller::Oracle {
+    margin: 0.02,
+    position_error: 0.0,
+};
+
+fn no_observer(_: u32, _: Event<'_>) -> Result<(), ()> {
+    Ok(())
+}
+
+fn params(max_steps: u32) -> EnvParams {
+    EnvParams {
+        max_steps,
+        ..EnvParams::default()
+    }
+}
+
+#[test]
+fn oracle_never_collides_in_the_static_world_and_reaches_goals() {
+    let s = Scenario::builtin("static").unwrap();
+    let run = run_baseline(&s, &params(500), ORACLE, 8, 1, no_observer).unwrap();
+    assert_eq!(run.stats.collisions, 0, "{:?}", run.episodes);
+    assert!(
+        run.episodes.iter().all(|e| e.goals >= 4),
+        "the oracle completes every static episode: {:?}",
+        run.episodes
+    );
+}
+
+#[test]
+fn every_controller_is_deterministic_per_seed() {
+    let controllers = [
+        Controller::Circle,
+        Controller::Reactive { margin: 0.15 },
+        ORACLE,
+        Controller::Oracle {
+            margin: 0.02,
+            position_error: 0.01,
+        },
+    ];
+    for name in ["dynamic", "crowd"] {
+        let s = Scenario::builtin(name).unwrap();
+        for c in controllers {
+            // Every pose of every step, twice, then with another seed.
+            let poses = |seed| {
+                let mut out = Vec::new();
+                let run = run_baseline(&s, &params(150), c, 2, seed, |_, e| {
+                    if let Event::Step(step) = e {
+                        out.push(step.info.pose);
+                    }
+                    Ok::<(), ()>(())
+                })
+                .unwrap();
+                (run.episodes, out)
+            };
+            let a = poses(5);
+            assert_eq!(a, poses(5), "{name}: {}", c.label());
+            if c != Controller::Circle {
+                assert_ne!(a.1, poses(6).1, "{name}: {} sees the seed", c.label());
+            }
+        }
+    }
+}
+
+#[test]
+fn position_error_changes_the_oracle_not_the_world() {
+    // The oracle's noise comes from its own generator: circling (which ignores it) sees the same
+    // world either way, and the noisy oracle's first observation equals the exact one's.
+    let s = Scenario::builtin("dynamic").unwrap();
+    let first_obs = |c| {
+        let mut first = None;
+        run_baseline(&s, &params(20), c, 1, 3, |_, e| {
+            if let Event::Reset(obs) = e {
+                first.get_or_insert(obs.state);
+            }
+            Ok::<(), ()>(())
+        })
+        .unwrap();
+        first.unwrap()
+    };
+    let noisy = Controller::Oracle {
+        margin: 0.02,
+        position_error: 0.03,
+    };
+    assert_eq!(first_obs(ORACLE), first_obs(noisy));
+}
+
+#[test]
+fn the_table_flags_circling_and_counts_completed_episodes() {
+    let out = Command::new(env!("CARGO_BIN_EXE_sim-host"))
+        .args([
+            "baseline",
+            "--scenarios",
+            "static",
+            "--controllers",
+            "circle,oracle",
+            "--episodes",
+            "2",
+            "--max-steps",
+            "300",
+        ])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let circle = text.lines().find(|l| l.contains("| circle |")).unwrap();
+    // Collision-free in every episode, no episode completed: flagged.
+    assert!(
+        circle.contains("| 100.0 | 0.00 | 0.0 (N = 4) | 100.0 | stalls |"),
+        "{circle}"
+    );
+    let oracle = text.lines().find(|l| l.contains("| oracle")).unwrap();
+    assert!(!oracle.contains("stalls"), "{oracle}");
+}
+
+#[test]
+fn bad_values_are_refused_with_one_line() {
+    let out = Command::new(env!("CARGO_BIN_EXE_sim-host"))
+        .args(["baseline", "--margins=-0.01"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("must be >= 0 (m), got -0.01"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+}
