@@ -11,7 +11,7 @@
 //! - [`Controller::Oracle`]: may read the world's true state: walls, the obstacles' positions and
 //!   velocities and the orbits' future positions ([`World::predict_obstacle`]; a random walker is
 //!   extrapolated at its current velocity). Each period it enumerates the plans of
-//!   [`PLAN_SEGMENTS`] (three held actions, 125 plans over 2.8 s), drops those that come within
+//!   [`PLAN_SEGMENTS`] (four held actions, 625 plans over 6 s), drops those that come within
 //!   `collision_distance + margin` of a predicted obstacle or a wall at the end of any period (the
 //!   times the simulator checks), and takes the first action of the plan that reaches the goal
 //!   soonest, else of the one that ends nearest it along a grid distance field around the walls
@@ -126,11 +126,16 @@ pub fn run_baseline<E>(
     mut observe: impl FnMut(u32, Event<'_>) -> Result<(), E>,
 ) -> Result<BaselineRun, E> {
     let mut env = Env::new(scenario.clone(), params.clone());
-    let mut planner = Oracle::new(scenario, params);
+    let mut planner = match controller {
+        Controller::Oracle { margin, .. } => Some(Oracle::new(scenario, params, margin)),
+        _ => None,
+    };
     let mut out = Vec::with_capacity(episodes as usize);
     for e in 0..episodes {
         let episode_seed = eval_episode_seed(seed, e);
-        planner.reset(episode_seed);
+        if let Some(p) = planner.as_mut() {
+            p.reset(episode_seed);
+        }
         let stats = run_episode_seeing_world(
             &mut env,
             e,
@@ -139,10 +144,10 @@ pub fn run_baseline<E>(
                 Ok(Command::Action(match controller {
                     Controller::Circle => 4,
                     Controller::Reactive { margin } => reactive_action(params, obs, margin),
-                    Controller::Oracle {
-                        margin,
-                        position_error,
-                    } => planner.action(env, obs, margin, position_error),
+                    Controller::Oracle { position_error, .. } => planner
+                        .as_mut()
+                        .expect("built for the oracle")
+                        .action(env, obs, position_error),
                 }))
             },
             |event| observe(e, event),
@@ -342,7 +347,7 @@ struct Oracle {
     field: DistanceField,
     twists: Vec<(f32, f32)>,
     rng: ChaCha8Rng,
-    /// The margin `field` was built for (m).
+    /// Clearance beyond the collision distance it keeps (m).
     margin: f32,
     /// Predicted centres of the moving obstacles per plan period: `[k][m]`, with `movers[m]`.
     predicted: Vec<Vec<[f32; 2]>>,
@@ -351,6 +356,16 @@ struct Oracle {
     /// plan found safe stays available while it is followed).
     plan: Vec<usize>,
     candidate: Vec<usize>,
+}
+
+/// Plan `code` (its segments' actions as base-`n` digits) as one action per period, into `out`.
+fn expand_plan(code: usize, n: usize, out: &mut Vec<usize>) {
+    out.clear();
+    let mut c = code;
+    for &len in &PLAN_SEGMENTS {
+        out.extend(std::iter::repeat_n(c % n, len as usize));
+        c /= n;
+    }
 }
 
 /// How a plan fares: periods it stays safe, the period it reaches the goal (`u32::MAX`: not), the
@@ -382,12 +397,14 @@ impl PlanScore {
 }
 
 impl Oracle {
-    fn new(scenario: &Scenario, params: &EnvParams) -> Self {
+    fn new(scenario: &Scenario, params: &EnvParams, margin: f32) -> Self {
         Self {
-            field: DistanceField::new(scenario, params.collision_distance + FIELD_SLACK),
+            // Walls and fixed cylinders are checked on the grid, with half a cell's diagonal more
+            // clearance so that the grid never lets the robot closer than the margin.
+            field: DistanceField::new(scenario, params.collision_distance + margin + FIELD_SLACK),
             twists: action_twists(params),
             rng: ChaCha8Rng::seed_from_u64(ORACLE_SEED),
-            margin: 0.0,
+            margin,
             predicted: Vec::new(),
             movers: scenario
                 .obstacles
@@ -456,17 +473,9 @@ impl Oracle {
         score
     }
 
-    fn action(&mut self, env: &Env, obs: &Observation, margin: f32, position_error: f32) -> usize {
+    fn action(&mut self, env: &Env, obs: &Observation, position_error: f32) -> usize {
         let params = env.params();
-        if margin != self.margin {
-            // Walls and fixed cylinders are checked on the grid, with half a cell's diagonal more
-            // clearance so that the grid never lets the robot closer than the margin.
-            self.field = DistanceField::new(
-                env.scenario(),
-                params.collision_distance + margin + FIELD_SLACK,
-            );
-            self.margin = margin;
-        }
+        let margin = self.margin;
         self.field.set_goal([obs.goal.0, obs.goal.1]);
         let world: &World = env.world();
         let dt = params.control_period;
@@ -497,32 +506,28 @@ impl Oracle {
             .collect();
         let keep = params.collision_distance + margin;
         let n = self.twists.len();
-        let mut best: Option<(PlanScore, Vec<usize>)> = None;
+        // The best plan's score and its code (`None`: the carried-over plan, in `self.plan`).
+        let mut best: Option<(PlanScore, Option<usize>)> = None;
         // Last period's plan, one period on, held one period longer at its end.
         if let Some(&last) = self.plan.last() {
-            let mut rest = self.plan[1..].to_vec();
-            rest.push(last);
-            let score = self.score(world, params, obs.pose, obs.goal, keep, &rest);
-            best = Some((score, rest));
+            self.plan.remove(0);
+            self.plan.push(last);
+            let score = self.score(world, params, obs.pose, obs.goal, keep, &self.plan);
+            best = Some((score, None));
         }
         for code in 0..n.pow(PLAN_SEGMENTS.len() as u32) {
-            let mut c = code;
-            self.candidate.clear();
-            for &len in &PLAN_SEGMENTS {
-                self.candidate
-                    .extend(std::iter::repeat_n(c % n, len as usize));
-                c /= n;
-            }
+            expand_plan(code, n, &mut self.candidate);
             let score = self.score(world, params, obs.pose, obs.goal, keep, &self.candidate);
             if best
                 .as_ref()
                 .is_none_or(|(b, _)| score.better_than(b, horizon))
             {
-                best = Some((score, self.candidate.clone()));
+                best = Some((score, Some(code)));
             }
         }
-        let (_, plan) = best.expect("at least one plan");
-        self.plan = plan;
+        if let Some((_, Some(code))) = best {
+            expand_plan(code, n, &mut self.plan);
+        }
         self.plan[0]
     }
 }
