@@ -47,6 +47,10 @@ for (sc, algo, seed), rows in eps.items():
     c["int8"].append(100 * float(run["eval_int8/success_rate"]))
     c["f32"].append(100 * float(run["eval_f32/success_rate"]))
     c["int8_goals"].append(float(run["eval_int8/goals_per_episode"]))
+    # The completed/stalled columns (issue 12), in reports made since they exist.
+    for key in ("completion_rate", "stall_rate"):
+        value = run.get(f"eval_int8/{key}") or ""
+        c[key].append(100 * float(value) if value else None)
 
 bad = 0
 checked = 0
@@ -59,6 +63,9 @@ for (sc, algo), c in sorted(cells.items()):
     evals = re.findall(rf"^\| {re.escape(algo)} \| (.*)$", section, re.M)[1]
     ecols = [x.strip() for x in evals.split("|")]
     eexpect = {0: pm(c["int8"], 1), 1: pm(c["f32"], 1), 3: pm(c["int8_goals"], 2)}
+    if any(v is not None for v in c["completion_rate"]):
+        eexpect[8] = pm(c["completion_rate"], 1)
+        eexpect[9] = pm(c["stall_rate"], 1)
     for got, exp, what in [(cols, expect, "training"), (ecols, eexpect, "greedy")]:
         for i, v in exp.items():
             checked += 1

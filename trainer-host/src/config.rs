@@ -125,6 +125,14 @@ pub struct TrainConfig {
     /// Lower clip of the Munchausen bonus `tau log pi`. Default -1: Vieillard et al. 2020 / SPEC 6.
     #[arg(long, default_value_t = -1.0, allow_negative_numbers = true)]
     pub m_clip: f64,
+    /// Multiplier of every reward the learner sees (replay and targets; the metrics keep the
+    /// world's reward). Default 1: the paper's rewards (goal +500, collision -1000). With Q near
+    /// 800, tau 0.03 makes `softmax(q / tau)` a hard argmax and the Munchausen terms nearly
+    /// constant; 0.01 brings the rewards near the scale of Vieillard et al. 2020 (issue 12's
+    /// ablation, docs/results/ablation). Scaling by c is tau / c and l0 / c at scale 1, plus
+    /// Adam's epsilon and the loss's scale.
+    #[arg(long, default_value_t = 1.0)]
+    pub reward_scale: f64,
     /// TD loss. Default `mse`: the paper's Algorithm 1, line 18.
     #[arg(long, value_enum, default_value_t = LossKind::Mse)]
     pub loss: LossKind,
@@ -273,6 +281,12 @@ impl TrainConfig {
         check(self.m_tau > 0.0, "m_tau", self.m_tau, "> 0")?;
         check(self.m_clip <= 0.0, "m_clip", self.m_clip, "<= 0")?;
         check(
+            self.reward_scale > 0.0 && self.reward_scale <= 1e3,
+            "reward_scale",
+            self.reward_scale,
+            "0 < reward_scale <= 1000",
+        )?;
+        check(
             self.huber_delta > 0.0,
             "huber_delta",
             self.huber_delta,
@@ -359,6 +373,7 @@ mod tests {
         assert_eq!((c.m_alpha, c.m_tau, c.m_clip), (0.9, 0.03, -1.0));
         assert_eq!((c.per_alpha, c.per_beta_start, c.per_eps), (0.6, 0.4, 1e-6));
         assert_eq!(c.threads, 1);
+        assert_eq!(c.reward_scale, 1.0);
         c.validate().unwrap();
     }
 
@@ -382,6 +397,11 @@ mod tests {
         let e = TrainConfig::from_toml_str("gamma = \"high\"\n", "t.toml").unwrap_err();
         assert!(!e.to_string().contains('\n'), "{e}");
         assert!(e.to_string().starts_with("config t.toml:"), "{e}");
+        let e = TrainConfig::from_toml_str("reward_scale = 0\n", "t.toml").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "config: reward_scale = 0 is out of range (allowed: 0 < reward_scale <= 1000)"
+        );
         let e = TrainConfig::from_toml_str("gama = 0.9\n", "t.toml").unwrap_err();
         assert!(e.to_string().contains("gama"), "{e}");
     }

@@ -437,6 +437,7 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
         total_steps,
     );
     let gamma = config.gamma as f32;
+    let reward_scale = config.reward_scale as f32;
 
     for episode in start_episode..config.episodes {
         let epsilon = schedules::epsilon(
@@ -466,7 +467,7 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
             let next = norm.apply(&step.obs.state);
             // A collision is terminal (no bootstrap); the time limit is not.
             let discount = if step.terminated { 0.0 } else { gamma };
-            learner.remember(&state, action, step.reward, discount, &next);
+            learner.remember(&state, action, step.reward * reward_scale, discount, &next);
             total_steps += 1;
             if let Some(stats) = learner.update(beta, &mut rng) {
                 loss_sum += stats.loss;

@@ -124,12 +124,20 @@ fn scenario_section(
          the robot's runtime) and f32:\n",
         args.eval_episodes
     );
+    // The scenario's `completion_goals`, as its runs recorded it (runs from before issue 12 have
+    // none: their column shows "-").
+    let completion = runs
+        .iter()
+        .find_map(|r| r.result.eval_int8.completion_goals)
+        .map_or_else(|| "N".to_string(), |n| n.to_string());
     let _ = writeln!(
         out,
         "| algorithm | int8 success % | f32 success % | int8 - f32, points | int8 goals/episode | \
-         f32 goals/episode | int8 steps/goal | int8 s/goal | int8 reward/episode |"
+         f32 goals/episode | int8 steps/goal | int8 s/goal | int8 reward/episode | int8 completed \
+         % (>= {completion} goals) | int8 stalled % |"
     );
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut stallers = Vec::new();
     for &algo in &args.algos {
         let mine: Vec<&&FinishedRun> = runs.iter().filter(|r| r.spec.algo == algo).collect();
         let get = |f: &dyn Fn(&RunResult) -> Option<f64>| -> Vec<Option<f64>> {
@@ -137,7 +145,7 @@ fn scenario_section(
         };
         let _ = writeln!(
             out,
-            "| {algo} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {algo} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             pm(&get(&|r| Some(100.0 * r.eval_int8.success_rate)), 1),
             pm(&get(&|r| Some(100.0 * r.eval_f32.success_rate)), 1),
             pm(
@@ -149,6 +157,23 @@ fn scenario_section(
             pm(&get(&|r| r.eval_int8.steps_per_goal), 1),
             pm(&get(&|r| r.eval_int8.seconds_per_goal), 1),
             pm(&get(&|r| Some(r.eval_int8.mean_reward)), 0),
+            pm(&get(&|r| r.eval_int8.completion_rate.map(|x| 100.0 * x)), 1),
+            pm(&get(&|r| r.eval_int8.stall_rate.map(|x| 100.0 * x)), 1),
+        );
+        let stalls: Vec<f64> = mine.iter().filter_map(|r| r.result.eval_int8.stall_rate).collect();
+        if let Some((mean, _)) = mean_std(&stalls)
+            && mean >= sim_host::rollout::STALL_FLAG_SHARE
+        {
+            stallers.push(format!("{algo} ({:.0}% of episodes)", 100.0 * mean));
+        }
+    }
+    if !stallers.is_empty() {
+        let _ = writeln!(
+            out,
+            "\n**Mostly stalls** (collision-free without completing, in at least {:.0}% of the \
+             greedy episodes: circling or wandering, not avoiding): {}.",
+            100.0 * sim_host::rollout::STALL_FLAG_SHARE,
+            stallers.join(", ")
         );
     }
     // Ranking by training success, ours and the paper's.

@@ -143,6 +143,15 @@ pub struct EvalFigures {
     pub seconds_per_goal: Option<f64>,
     /// Mean episode reward.
     pub mean_reward: f64,
+    /// The scenario's goals for a completed episode (null in runs finished before issue 12).
+    #[serde(default)]
+    pub completion_goals: Option<u32>,
+    /// Share of episodes collision-free with at least `completion_goals` goals (null: as above).
+    #[serde(default)]
+    pub completion_rate: Option<f64>,
+    /// Share of episodes collision-free with fewer goals (null: as above).
+    #[serde(default)]
+    pub stall_rate: Option<f64>,
 }
 
 impl From<&EvalReport> for EvalFigures {
@@ -155,6 +164,9 @@ impl From<&EvalReport> for EvalFigures {
             steps_per_goal: finite(r.steps_per_goal),
             seconds_per_goal: finite(r.seconds_per_goal),
             mean_reward: r.mean_reward,
+            completion_goals: Some(r.completion_goals),
+            completion_rate: Some(r.completion_rate),
+            stall_rate: Some(r.stall_rate),
         }
     }
 }

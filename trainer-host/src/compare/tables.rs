@@ -123,6 +123,19 @@ pub struct RunRecord {
     /// Greedy f32 mean episode reward.
     #[serde(rename = "eval_f32/mean_reward", serialize_with = "fixed::<4, _>")]
     pub f32_mean_reward: f64,
+    /// Goals a completed episode needs (the scenario's `completion_goals`; empty in runs
+    /// finished before issue 12).
+    #[serde(rename = "eval_int8/completion_goals")]
+    pub int8_completion_goals: Option<u32>,
+    /// Greedy int8 share of episodes collision-free with at least that many goals.
+    #[serde(
+        rename = "eval_int8/completion_rate",
+        serialize_with = "fixed_opt::<4, _>"
+    )]
+    pub int8_completion_rate: Option<f64>,
+    /// Greedy int8 share of episodes collision-free with fewer goals (stalled).
+    #[serde(rename = "eval_int8/stall_rate", serialize_with = "fixed_opt::<4, _>")]
+    pub int8_stall_rate: Option<f64>,
 }
 
 /// The run's scenario and transfer source, as stems.
@@ -179,6 +192,9 @@ impl From<&FinishedRun> for RunRecord {
             f32_goals_per_episode: f.goals_per_episode,
             f32_steps_per_goal: f.steps_per_goal,
             f32_mean_reward: f.mean_reward,
+            int8_completion_goals: i.completion_goals,
+            int8_completion_rate: i.completion_rate,
+            int8_stall_rate: i.stall_rate,
         }
     }
 }
@@ -268,9 +284,15 @@ mod tests {
             f32_goals_per_episode: 6.76,
             f32_steps_per_goal: Some(66.5074),
             f32_mean_reward: -3582.8466,
+            int8_completion_goals: Some(4),
+            int8_completion_rate: Some(0.93),
+            int8_stall_rate: Some(0.06),
         };
         let no_convergence = RunRecord {
             train_convergence_episode: None,
+            int8_completion_goals: None,
+            int8_completion_rate: None,
+            int8_stall_rate: None,
             transfer_from: Some("static".into()),
             ..row.clone()
         };
@@ -282,11 +304,12 @@ mod tests {
              train/mean_reward_last100,train/convergence_episode,time/train_wall_s,\
              time/export_eval_wall_s,eval_int8/success_rate,eval_int8/goals_per_episode,\
              eval_int8/steps_per_goal,eval_int8/mean_reward,eval_f32/success_rate,\
-             eval_f32/goals_per_episode,eval_f32/steps_per_goal,eval_f32/mean_reward\n\
+             eval_f32/goals_per_episode,eval_f32/steps_per_goal,eval_f32/mean_reward,\
+             eval_int8/completion_goals,eval_int8/completion_rate,eval_int8/stall_rate\n\
              static,per-d2mqn,3,,500,0.5740,3.4900,92.1020,1151.7172,3458.1723,416,35.249,1.083,\
-             0.9900,6.8100,,3630.7762,1.0000,6.7600,66.5074,-3582.8466\n\
+             0.9900,6.8100,,3630.7762,1.0000,6.7600,66.5074,-3582.8466,4,0.9300,0.0600\n\
              static,per-d2mqn,3,static,500,0.5740,3.4900,92.1020,1151.7172,3458.1723,,35.249,\
-             1.083,0.9900,6.8100,,3630.7762,1.0000,6.7600,66.5074,-3582.8466\n"
+             1.083,0.9900,6.8100,,3630.7762,1.0000,6.7600,66.5074,-3582.8466,,,\n"
         );
         let back: Vec<RunRecord> = parse(&bytes);
         assert_eq!(back, [row, no_convergence]);
