@@ -11,12 +11,18 @@ from gymnasium.utils.env_checker import check_env
 
 import turtlenav
 
-SCENARIOS = ["static", "dynamic", "complex"]
+SCENARIOS = turtlenav.builtin_scenarios()
+
+
+def test_every_builtin_scenario_has_a_camel_case_id() -> None:
+    assert SCENARIOS == ["static", "dynamic", "complex", "dynamic-robotis", "crowd"]
+    assert turtlenav.env_id("dynamic-robotis") == "turtlenav/DynamicRobotis-v0"
+    assert {turtlenav.env_id(s) for s in SCENARIOS} <= set(gymnasium.registry)
 
 
 @pytest.mark.parametrize("scenario", SCENARIOS)
 def test_check_env_passes_without_a_warning(scenario: str) -> None:
-    env = gymnasium.make(f"turtlenav/{scenario.capitalize()}-v0", render_mode="rgb_array")
+    env = gymnasium.make(turtlenav.env_id(scenario), render_mode="rgb_array")
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # any checker warning fails the test
         check_env(env.unwrapped)

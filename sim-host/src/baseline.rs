@@ -18,6 +18,8 @@
 //!   and fixed cylinders (so that inner walls do not trap it). With no safe plan it takes the one
 //!   that stays safe longest. `position_error` adds Gaussian noise (sd, m, per axis, per period) to
 //!   the obstacle positions it knows, from its own generator: the world's draws are untouched.
+//!   With [`Futures::Simulated`] it also knows the random walkers' future turns and bounces (it
+//!   steps a copy of the environment): the bound of a world whose walkers cannot be predicted.
 //!
 //! Both scripted controllers are deterministic per seed (tested).
 
@@ -79,7 +81,22 @@ pub enum Controller {
         margin: f32,
         /// Standard deviation of the error of the obstacle positions it is told (m, per axis).
         position_error: f32,
+        /// How it predicts the random walkers.
+        futures: Futures,
     },
+}
+
+/// How the oracle predicts the obstacles over its plan horizon.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Futures {
+    /// [`World::predict_obstacle`]: orbits exactly, random walkers straight on at their current
+    /// velocity (what their state tells).
+    Extrapolated,
+    /// A copy of the environment stepped with the robot stopped: the walkers' next turns and
+    /// bounces too (they come from the world's generator, and the robot takes no part in their
+    /// collisions). Exact until the robot reaches a goal (the new goal's draw shifts the
+    /// generator). A bound, not a controller a robot could run.
+    Simulated,
 }
 
 impl Controller {
@@ -93,13 +110,16 @@ impl Controller {
             Controller::Oracle {
                 margin,
                 position_error,
-            } if position_error > 0.0 => format!(
-                "oracle (margin {:.0} cm, positions +-{:.0} cm)",
-                100.0 * margin,
-                100.0 * position_error
-            ),
-            Controller::Oracle { margin, .. } => {
-                format!("oracle (margin {:.0} cm)", 100.0 * margin)
+                futures,
+            } => {
+                let mut label = format!("oracle (margin {:.0} cm", 100.0 * margin);
+                if position_error > 0.0 {
+                    label += &format!(", positions +-{:.0} cm", 100.0 * position_error);
+                }
+                if futures == Futures::Simulated {
+                    label += ", walkers' futures known";
+                }
+                label + ")"
             }
         }
     }
@@ -144,10 +164,16 @@ pub fn run_baseline<E>(
                 Ok(Command::Action(match controller {
                     Controller::Circle => 4,
                     Controller::Reactive { margin } => reactive_action(params, obs, margin),
-                    Controller::Oracle { position_error, .. } => planner
-                        .as_mut()
-                        .expect("built for the oracle")
-                        .action(env, obs, position_error),
+                    Controller::Oracle {
+                        position_error,
+                        futures,
+                        ..
+                    } => planner.as_mut().expect("built for the oracle").action(
+                        env,
+                        obs,
+                        position_error,
+                        futures,
+                    ),
                 }))
             },
             |event| observe(e, event),
@@ -473,7 +499,13 @@ impl Oracle {
         score
     }
 
-    fn action(&mut self, env: &Env, obs: &Observation, position_error: f32) -> usize {
+    fn action(
+        &mut self,
+        env: &Env,
+        obs: &Observation,
+        position_error: f32,
+        futures: Futures,
+    ) -> usize {
         let params = env.params();
         let margin = self.margin;
         self.field.set_goal([obs.goal.0, obs.goal.1]);
@@ -492,13 +524,21 @@ impl Oracle {
                 }
             })
             .collect();
+        let mut copy = (futures == Futures::Simulated).then(|| env.clone());
         self.predicted = (1..=horizon)
             .map(|k| {
+                if let Some(copy) = copy.as_mut() {
+                    // An action past the table is a stop (`Env::step`).
+                    copy.step(usize::MAX);
+                }
                 self.movers
                     .iter()
                     .zip(&offsets)
                     .map(|(&i, off)| {
-                        let p = world.predict_obstacle(i, k as f32 * dt);
+                        let p = match &copy {
+                            Some(copy) => copy.world().obstacle_position(i),
+                            None => world.predict_obstacle(i, k as f32 * dt),
+                        };
                         [p[0] + off[0], p[1] + off[1]]
                     })
                     .collect()

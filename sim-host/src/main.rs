@@ -79,6 +79,8 @@ enum ControllerName {
     Reactive,
     /// Planner with the obstacles' true states (once per margin and position error).
     Oracle,
+    /// The oracle that also knows the random walkers' future turns and bounces (a bound only).
+    OracleFutures,
 }
 
 /// Arguments of `sim-host baseline`.
@@ -191,7 +193,7 @@ fn bench(a: BenchArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn baseline(a: BaselineArgs) -> anyhow::Result<ExitCode> {
-    use sim_host::baseline::{Controller, run_baseline};
+    use sim_host::baseline::{Controller, Futures, run_baseline};
     let params = EnvParams {
         max_steps: a.max_steps,
         ..EnvParams::default()
@@ -216,12 +218,17 @@ fn baseline(a: BaselineArgs) -> anyhow::Result<ExitCode> {
                     .iter()
                     .map(|&margin| Controller::Reactive { margin }),
             ),
-            ControllerName::Oracle => {
+            ControllerName::Oracle | ControllerName::OracleFutures => {
+                let futures = match c {
+                    ControllerName::Oracle => Futures::Extrapolated,
+                    _ => Futures::Simulated,
+                };
                 for &margin in &a.margins {
                     for &position_error in &a.position_errors {
                         controllers.push(Controller::Oracle {
                             margin,
                             position_error,
+                            futures,
                         });
                     }
                 }

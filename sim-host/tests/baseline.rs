@@ -4,13 +4,14 @@
 
 use std::process::Command;
 
-use sim_host::baseline::{Controller, run_baseline};
+use sim_host::baseline::{Controller, Futures, run_baseline};
 use sim_host::rollout::Event;
 use sim_host::{EnvParams, Scenario};
 
 const ORACLE: Controller = Controller::Oracle {
     margin: 0.02,
     position_error: 0.0,
+    futures: Futures::Extrapolated,
 };
 
 fn no_observer(_: u32, _: Event<'_>) -> Result<(), ()> {
@@ -45,6 +46,12 @@ fn every_controller_is_deterministic_per_seed() {
         Controller::Oracle {
             margin: 0.02,
             position_error: 0.01,
+            futures: Futures::Extrapolated,
+        },
+        Controller::Oracle {
+            margin: 0.02,
+            position_error: 0.0,
+            futures: Futures::Simulated,
         },
     ];
     for name in ["dynamic", "crowd"] {
@@ -90,6 +97,7 @@ fn position_error_changes_the_oracle_not_the_world() {
     let noisy = Controller::Oracle {
         margin: 0.02,
         position_error: 0.03,
+        futures: Futures::Extrapolated,
     };
     assert_eq!(first_obs(ORACLE), first_obs(noisy));
 }
@@ -136,4 +144,27 @@ fn bad_values_are_refused_with_one_line() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("must be >= 0 (m), got -0.01"), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "{err}");
+}
+
+/// What `Futures::Simulated` rests on: a copy of the environment stepped with the robot stopped
+/// puts the random walkers where the original puts them whatever the robot does (until a goal
+/// is reached), and stepping the copy leaves the original alone.
+#[test]
+fn a_stopped_copy_predicts_the_walkers_exactly() {
+    let mut env = sim_host::Env::new(Scenario::builtin("crowd").unwrap(), params(500));
+    env.reset(7);
+    let mut copy = env.clone();
+    let walkers = Scenario::builtin("crowd").unwrap().obstacles.len();
+    for step in 0..40 {
+        copy.step(usize::MAX);
+        let s = env.step(step % 5);
+        assert_eq!(s.info.goals, 0, "a goal shifts the generator: pick another seed");
+        for i in 0..walkers {
+            assert_eq!(
+                copy.world().obstacle_position(i),
+                env.world().obstacle_position(i),
+                "walker {i} at step {step}"
+            );
+        }
+    }
 }

@@ -7,8 +7,8 @@
 >>> policy = turtlenav.Policy.load("models/per-d2mqn-static.postcard")  # doctest: +SKIP
 >>> policy.act(obs[None])                                               # doctest: +SKIP
 
-Registered ids: ``turtlenav/Static-v0``, ``turtlenav/Dynamic-v0``, ``turtlenav/Complex-v0``
-(the paper's scenarios (a), (b), (c)); ``gymnasium.make_vec(id, num_envs=8,
+Registered ids: ``turtlenav/Static-v0``, ``Dynamic-v0``, ``Complex-v0``, ``DynamicRobotis-v0``, ``Crowd-v0``
+(the paper's scenarios (a), (b), (c), and issue 12's two); ``gymnasium.make_vec(id, num_envs=8,
 vectorization_mode="vector_entry_point")`` gives the threaded `TurtleNavVectorEnv`.
 """
 
@@ -35,6 +35,7 @@ __all__ = [
     "TurtleNavEnv",
     "TurtleNavVectorEnv",
     "builtin_scenarios",
+    "env_id",
     "make",
     "make_vec",
 ]
@@ -50,8 +51,15 @@ def make_vec(scenario: str = "static", num_envs: int = 8, **kwargs: Any) -> Turt
     return TurtleNavVectorEnv(scenario, num_envs, **kwargs)
 
 
+def env_id(scenario: str) -> str:
+    """The registered Gymnasium id of a built-in scenario: ``dynamic-robotis`` ->
+    ``turtlenav/DynamicRobotis-v0``."""
+    camel = "".join(part.capitalize() for part in scenario.split("-"))
+    return f"turtlenav/{camel}-v0"
+
+
 for _name in builtin_scenarios():
-    _id = f"turtlenav/{_name.capitalize()}-v0"
+    _id = env_id(_name)
     if _id not in gymnasium.registry:
         gymnasium.register(
             id=_id,
