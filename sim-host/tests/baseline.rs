@@ -158,7 +158,10 @@ fn a_stopped_copy_predicts_the_walkers_exactly() {
     for step in 0..40 {
         copy.step(usize::MAX);
         let s = env.step(step % 5);
-        assert_eq!(s.info.goals, 0, "a goal shifts the generator: pick another seed");
+        assert_eq!(
+            s.info.goals, 0,
+            "a goal shifts the generator: pick another seed"
+        );
         for i in 0..walkers {
             assert_eq!(
                 copy.world().obstacle_position(i),

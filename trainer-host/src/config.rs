@@ -133,6 +133,10 @@ pub struct TrainConfig {
     /// Adam's epsilon and the loss's scale.
     #[arg(long, default_value_t = 1.0)]
     pub reward_scale: f64,
+    /// Rewards summed before bootstrapping (n-step returns, `crate::nstep`). Default 1: the
+    /// paper's one-step target (Algorithm 1, line 13).
+    #[arg(long, default_value_t = 1)]
+    pub n_step: u32,
     /// TD loss. Default `mse`: the paper's Algorithm 1, line 18.
     #[arg(long, value_enum, default_value_t = LossKind::Mse)]
     pub loss: LossKind,
@@ -287,6 +291,12 @@ impl TrainConfig {
             "0 < reward_scale <= 1000",
         )?;
         check(
+            (1..=50).contains(&self.n_step),
+            "n_step",
+            self.n_step,
+            "1..=50",
+        )?;
+        check(
             self.huber_delta > 0.0,
             "huber_delta",
             self.huber_delta,
@@ -373,7 +383,7 @@ mod tests {
         assert_eq!((c.m_alpha, c.m_tau, c.m_clip), (0.9, 0.03, -1.0));
         assert_eq!((c.per_alpha, c.per_beta_start, c.per_eps), (0.6, 0.4, 1e-6));
         assert_eq!(c.threads, 1);
-        assert_eq!(c.reward_scale, 1.0);
+        assert_eq!((c.reward_scale, c.n_step), (1.0, 1));
         c.validate().unwrap();
     }
 

@@ -13,6 +13,7 @@ pub mod export;
 pub mod learner;
 pub mod machine;
 pub mod nets;
+pub mod nstep;
 pub mod plot;
 pub mod replay;
 pub mod schedules;

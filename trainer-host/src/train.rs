@@ -438,6 +438,7 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
     );
     let gamma = config.gamma as f32;
     let reward_scale = config.reward_scale as f32;
+    let mut n_step = crate::nstep::NStep::new(config.n_step as usize, gamma);
 
     for episode in start_episode..config.episodes {
         let epsilon = schedules::epsilon(
@@ -466,8 +467,11 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
             let step = env.step(action);
             let next = norm.apply(&step.obs.state);
             // A collision is terminal (no bootstrap); the time limit is not.
-            let discount = if step.terminated { 0.0 } else { gamma };
-            learner.remember(&state, action, step.reward * reward_scale, discount, &next);
+            let over = step.terminated || step.truncated;
+            let reward = step.reward * reward_scale;
+            n_step.push(&state, action, reward, &next, step.terminated, over, |t| {
+                learner.remember(&t.state, t.action, t.reward, t.discount, &t.next);
+            });
             total_steps += 1;
             if let Some(stats) = learner.update(beta, &mut rng) {
                 loss_sum += stats.loss;

@@ -34,5 +34,7 @@ export -f one
 export name out trainer
 flags=""
 [ $# -eq 0 ] || flags=$(printf '%q ' "$@")
+# $0 and $1 are the inner shell's (scenario, seed), expanded there, not here.
+# shellcheck disable=SC2016
 for sc in $scenarios; do for s in $seeds; do echo "$sc $s"; done; done |
   xargs -P "${ABLATION_JOBS:-2}" -L 1 bash -c 'one "$0" "$1" '"$flags"

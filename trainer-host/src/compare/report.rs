@@ -160,7 +160,10 @@ fn scenario_section(
             pm(&get(&|r| r.eval_int8.completion_rate.map(|x| 100.0 * x)), 1),
             pm(&get(&|r| r.eval_int8.stall_rate.map(|x| 100.0 * x)), 1),
         );
-        let stalls: Vec<f64> = mine.iter().filter_map(|r| r.result.eval_int8.stall_rate).collect();
+        let stalls: Vec<f64> = mine
+            .iter()
+            .filter_map(|r| r.result.eval_int8.stall_rate)
+            .collect();
         if let Some((mean, _)) = mean_std(&stalls)
             && mean >= sim_host::rollout::STALL_FLAG_SHARE
         {

@@ -1,0 +1,172 @@
+//! n-step returns (Sutton & Barto 2018, section 7.1; as in Rainbow, Hessel et al. 2018): the
+//! replay holds `(s_t, a_t, r_t + g r_{t+1} + ... + g^{n-1} r_{t+n-1}, g^n (1 - d), s_{t+n})`, so a
+//! collision's -1000 reaches the states n periods before it in one update instead of n. The
+//! learner's targets already bootstrap with the stored discount, so nothing else changes; the
+//! Munchausen bonus stays that of `(s_t, a_t)`. With n = 1 (the default, the paper's one-step
+//! target) every transition is the one-step transition, bit for bit.
+//!
+//! An episode's last transitions are flushed when it ends: a collision with discount 0, a
+//! truncation bootstrapped from the last state with `g^m` for the m steps left. Checkpoints are
+//! written between episodes, when nothing is pending, so resume stays exact.
+
+use std::collections::VecDeque;
+
+use crate::nets::STATE_LEN;
+
+/// One transition as the replay stores it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Transition {
+    /// `s_t` (normalised).
+    pub state: [f32; STATE_LEN],
+    /// `a_t`.
+    pub action: usize,
+    /// The discounted sum of the (up to) n rewards.
+    pub reward: f32,
+    /// `g^m` for the m rewards summed, 0 after a terminal step.
+    pub discount: f32,
+    /// `s_{t+m}` (normalised).
+    pub next: [f32; STATE_LEN],
+}
+
+/// The steps of the current episode that do not have their n rewards yet.
+#[derive(Clone, Debug)]
+pub struct NStep {
+    n: usize,
+    gamma: f32,
+    pending: VecDeque<([f32; STATE_LEN], usize, f32)>,
+}
+
+impl NStep {
+    /// n-step returns with discount `gamma` (n >= 1).
+    pub fn new(n: usize, gamma: f32) -> Self {
+        assert!(n >= 1, "n-step needs n >= 1");
+        Self {
+            n,
+            gamma,
+            pending: VecDeque::with_capacity(n),
+        }
+    }
+
+    /// Adds the step `(state, action, reward) -> next`; `terminated` is a collision (no
+    /// bootstrap), `episode_over` any end of the episode. Calls `emit` for every transition that
+    /// is complete: the oldest pending one once n rewards are in, all of them when the episode
+    /// ends.
+    pub fn push(
+        &mut self,
+        state: &[f32; STATE_LEN],
+        action: usize,
+        reward: f32,
+        next: &[f32; STATE_LEN],
+        terminated: bool,
+        episode_over: bool,
+        mut emit: impl FnMut(Transition),
+    ) {
+        self.pending.push_back((*state, action, reward));
+        if self.pending.len() == self.n {
+            emit(self.oldest(next, terminated));
+        }
+        if episode_over {
+            while !self.pending.is_empty() {
+                emit(self.oldest(next, terminated));
+            }
+        }
+    }
+
+    /// Pops the oldest pending step as a transition to `next` over every pending reward.
+    fn oldest(&mut self, next: &[f32; STATE_LEN], terminated: bool) -> Transition {
+        let mut rewards = self.pending.iter().map(|p| p.2);
+        // Starting from the first reward (not 0 + it) keeps n = 1 bit-identical to one step.
+        let mut sum = rewards.next().expect("a pending step");
+        let mut factor = self.gamma;
+        for r in rewards {
+            sum += factor * r;
+            factor *= self.gamma;
+        }
+        let (state, action, _) = self.pending.pop_front().expect("a pending step");
+        Transition {
+            state,
+            action,
+            reward: sum,
+            discount: if terminated { 0.0 } else { factor },
+            next: *next,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn s(x: f32) -> [f32; STATE_LEN] {
+        [x; STATE_LEN]
+    }
+
+    fn run(n: usize, steps: &[(f32, bool, bool)]) -> Vec<Transition> {
+        let mut q = NStep::new(n, 0.5);
+        let mut out = Vec::new();
+        for (t, &(r, terminated, over)) in steps.iter().enumerate() {
+            q.push(
+                &s(t as f32),
+                t,
+                r,
+                &s(t as f32 + 1.0),
+                terminated,
+                over,
+                |tr| out.push(tr),
+            );
+        }
+        out
+    }
+
+    #[test]
+    fn one_step_is_the_one_step_transition() {
+        let out = run(
+            1,
+            &[(1.0, false, false), (2.0, false, false), (-4.0, true, true)],
+        );
+        let got: Vec<_> = out
+            .iter()
+            .map(|t| (t.action, t.reward, t.discount, t.next[0]))
+            .collect();
+        assert_eq!(
+            got,
+            [(0, 1.0, 0.5, 1.0), (1, 2.0, 0.5, 2.0), (2, -4.0, 0.0, 3.0)]
+        );
+    }
+
+    #[test]
+    fn three_step_sums_discounted_rewards_and_flushes_at_a_collision() {
+        let out = run(
+            3,
+            &[
+                (1.0, false, false),
+                (2.0, false, false),
+                (4.0, false, false),
+                (8.0, true, true),
+            ],
+        );
+        let got: Vec<_> = out
+            .iter()
+            .map(|t| (t.action, t.reward, t.discount, t.next[0]))
+            .collect();
+        assert_eq!(
+            got,
+            [
+                (0, 1.0 + 0.5 * 2.0 + 0.25 * 4.0, 0.125, 3.0),
+                (1, 2.0 + 0.5 * 4.0 + 0.25 * 8.0, 0.0, 4.0),
+                (2, 4.0 + 0.5 * 8.0, 0.0, 4.0),
+                (3, 8.0, 0.0, 4.0),
+            ]
+        );
+    }
+
+    #[test]
+    fn a_truncation_bootstraps_from_the_last_state_with_the_steps_left() {
+        let out = run(3, &[(1.0, false, false), (2.0, false, true)]);
+        let got: Vec<_> = out
+            .iter()
+            .map(|t| (t.action, t.reward, t.discount, t.next[0]))
+            .collect();
+        assert_eq!(got, [(0, 1.0 + 0.5 * 2.0, 0.25, 2.0), (1, 2.0, 0.5, 2.0)]);
+    }
+}
