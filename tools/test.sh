@@ -19,7 +19,7 @@ tools/lib-test.sh
 
 step "docs/results/check_report.py (the reports' tables against their CSV files)"
 # It exits 1 on a mismatch; the count line also proves that it found cells to check.
-for report_dir in docs/results docs/results/ranking-10; do
+for report_dir in docs/results docs/results/ranking-10 docs/results/new-scenarios; do
   report_check=$(python3 docs/results/check_report.py "$report_dir")
   echo "$report_dir: $report_check"
   grep -qE '^[1-9][0-9]* cells checked, 0 mismatches' <<<"$report_check" ||

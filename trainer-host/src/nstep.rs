@@ -28,6 +28,17 @@ pub struct Transition {
     pub next: [f32; STATE_LEN],
 }
 
+/// How a step left the episode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StepEnd {
+    /// The episode goes on.
+    Running,
+    /// A collision: terminal, no bootstrap.
+    Terminal,
+    /// The step limit: the episode ends but bootstraps.
+    Truncated,
+}
+
 /// The steps of the current episode that do not have their n rewards yet.
 #[derive(Clone, Debug)]
 pub struct NStep {
@@ -47,25 +58,24 @@ impl NStep {
         }
     }
 
-    /// Adds the step `(state, action, reward) -> next`; `terminated` is a collision (no
-    /// bootstrap), `episode_over` any end of the episode. Calls `emit` for every transition that
-    /// is complete: the oldest pending one once n rewards are in, all of them when the episode
-    /// ends.
+    /// Adds the step `(state, action, reward) -> next` and calls `emit` for every transition
+    /// that is complete: the oldest pending one once n rewards are in, all of them when the
+    /// episode ends.
     pub fn push(
         &mut self,
         state: &[f32; STATE_LEN],
         action: usize,
         reward: f32,
         next: &[f32; STATE_LEN],
-        terminated: bool,
-        episode_over: bool,
+        end: StepEnd,
         mut emit: impl FnMut(Transition),
     ) {
+        let terminated = end == StepEnd::Terminal;
         self.pending.push_back((*state, action, reward));
         if self.pending.len() == self.n {
             emit(self.oldest(next, terminated));
         }
-        if episode_over {
+        if end != StepEnd::Running {
             while !self.pending.is_empty() {
                 emit(self.oldest(next, terminated));
             }
@@ -95,35 +105,27 @@ impl NStep {
 
 #[cfg(test)]
 mod tests {
+    use super::StepEnd::{Running, Terminal, Truncated};
     use super::*;
 
     fn s(x: f32) -> [f32; STATE_LEN] {
         [x; STATE_LEN]
     }
 
-    fn run(n: usize, steps: &[(f32, bool, bool)]) -> Vec<Transition> {
+    fn run(n: usize, steps: &[(f32, StepEnd)]) -> Vec<Transition> {
         let mut q = NStep::new(n, 0.5);
         let mut out = Vec::new();
-        for (t, &(r, terminated, over)) in steps.iter().enumerate() {
-            q.push(
-                &s(t as f32),
-                t,
-                r,
-                &s(t as f32 + 1.0),
-                terminated,
-                over,
-                |tr| out.push(tr),
-            );
+        for (t, &(r, end)) in steps.iter().enumerate() {
+            q.push(&s(t as f32), t, r, &s(t as f32 + 1.0), end, |tr| {
+                out.push(tr)
+            });
         }
         out
     }
 
     #[test]
     fn one_step_is_the_one_step_transition() {
-        let out = run(
-            1,
-            &[(1.0, false, false), (2.0, false, false), (-4.0, true, true)],
-        );
+        let out = run(1, &[(1.0, Running), (2.0, Running), (-4.0, Terminal)]);
         let got: Vec<_> = out
             .iter()
             .map(|t| (t.action, t.reward, t.discount, t.next[0]))
@@ -139,10 +141,10 @@ mod tests {
         let out = run(
             3,
             &[
-                (1.0, false, false),
-                (2.0, false, false),
-                (4.0, false, false),
-                (8.0, true, true),
+                (1.0, Running),
+                (2.0, Running),
+                (4.0, Running),
+                (8.0, Terminal),
             ],
         );
         let got: Vec<_> = out
@@ -162,7 +164,7 @@ mod tests {
 
     #[test]
     fn a_truncation_bootstraps_from_the_last_state_with_the_steps_left() {
-        let out = run(3, &[(1.0, false, false), (2.0, false, true)]);
+        let out = run(3, &[(1.0, Running), (2.0, Truncated)]);
         let got: Vec<_> = out
             .iter()
             .map(|t| (t.action, t.reward, t.discount, t.next[0]))

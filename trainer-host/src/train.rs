@@ -26,6 +26,7 @@ use crate::config::{ConfigError, TrainConfig};
 use crate::csvio;
 use crate::learner::{Learner, adam_params};
 use crate::nets::{NetKind, QNet};
+use crate::nstep::{NStep, StepEnd};
 use crate::replay::ReplayState;
 use crate::schedules;
 use crate::tensorboard::{EventFileWriter, TensorBoardError};
@@ -438,7 +439,7 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
     );
     let gamma = config.gamma as f32;
     let reward_scale = config.reward_scale as f32;
-    let mut n_step = crate::nstep::NStep::new(config.n_step as usize, gamma);
+    let mut n_step = NStep::new(config.n_step as usize, gamma);
 
     for episode in start_episode..config.episodes {
         let epsilon = schedules::epsilon(
@@ -467,9 +468,15 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
             let step = env.step(action);
             let next = norm.apply(&step.obs.state);
             // A collision is terminal (no bootstrap); the time limit is not.
-            let over = step.terminated || step.truncated;
+            let end = if step.terminated {
+                StepEnd::Terminal
+            } else if step.truncated {
+                StepEnd::Truncated
+            } else {
+                StepEnd::Running
+            };
             let reward = step.reward * reward_scale;
-            n_step.push(&state, action, reward, &next, step.terminated, over, |t| {
+            n_step.push(&state, action, reward, &next, end, |t| {
                 learner.remember(&t.state, t.action, t.reward, t.discount, &t.next);
             });
             total_steps += 1;
