@@ -450,3 +450,78 @@ fn bad_input_gets_a_one_line_error_and_loses_nothing() {
     ]);
     assert!(e.contains("not a policy-core model"), "{e}");
 }
+
+/// The replay rows of a one-episode run (episode 0: epsilon 1, so its actions do not depend on
+/// the rewards), with `flags`.
+fn replay_rows(name: &str, flags: &[&str]) -> Vec<Vec<f32>> {
+    let dir = scratch(name);
+    let out = dir.join("run");
+    let out_s = out.to_str().unwrap();
+    let mut args = vec![
+        "train",
+        "-q",
+        "--scenario",
+        "static",
+        "--episodes",
+        "1",
+        "--max-steps",
+        "30",
+        "--seed",
+        "5",
+        "--out",
+        out_s,
+    ];
+    args.extend_from_slice(flags);
+    ok(&args);
+    let (_, tensors) = trainer_host::train::read_checkpoint(&out).unwrap();
+    tensors
+        .replay_rows
+        .chunks_exact(trainer_host::replay::ROW)
+        .map(<[f32]>::to_vec)
+        .collect()
+}
+
+/// Issue 12's learner flags reach the replay: `--reward-scale` multiplies every stored reward
+/// and changes nothing else; `--n-step 3` stores each step's three discounted rewards and
+/// bootstraps three steps on, flushing at the episode's end.
+#[test]
+fn reward_scale_and_n_step_shape_what_the_replay_stores() {
+    use trainer_host::replay::{COL_DISCOUNT, COL_REWARD};
+    const S: usize = policy_core::STATE_LEN;
+    let one = replay_rows("replay-one-step", &[]);
+    assert_eq!(one.len(), 30, "30 steps, no collision in this episode");
+    let scaled = replay_rows("replay-scaled", &["--reward-scale", "0.25"]);
+    assert_eq!(scaled.len(), one.len());
+    for (a, b) in one.iter().zip(&scaled) {
+        assert_eq!(b[COL_REWARD], 0.25 * a[COL_REWARD]);
+        let rest = |r: &[f32]| {
+            let mut r = r.to_vec();
+            r[COL_REWARD] = 0.0;
+            r
+        };
+        assert_eq!(rest(a), rest(b));
+    }
+    let three = replay_rows("replay-n3", &["--n-step", "3"]);
+    assert_eq!(three.len(), one.len());
+    let g = 0.99f32;
+    for (t, row) in three.iter().enumerate() {
+        let m = (one.len() - t).min(3);
+        let mut want = one[t][COL_REWARD];
+        let mut factor = g;
+        for k in 1..m {
+            want += factor * one[t + k][COL_REWARD];
+            factor *= g;
+        }
+        assert_eq!(row[..S], one[t][..S], "s_t of row {t}");
+        assert_eq!(
+            row[S..2 * S],
+            one[t + m - 1][S..2 * S],
+            "s_(t+{m}) of row {t}"
+        );
+        assert_eq!(
+            (row[COL_REWARD], row[COL_DISCOUNT]),
+            (want, factor),
+            "row {t}"
+        );
+    }
+}
