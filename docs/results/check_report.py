@@ -2,26 +2,15 @@
 """Recomputes report.md's training and greedy-evaluation tables from episodes.csv and runs.csv
 (standard library only) and fails on any cell that differs: `python3 check_report.py [DIR]`."""
 import csv
-import math
 import re
 import sys
 from collections import defaultdict
 from pathlib import Path
 
+from seedstats import pm
+
 d = Path(sys.argv[1] if len(sys.argv) > 1 else Path(__file__).parent)
 report = (d / "report.md").read_text()
-
-
-def pm(values, digits):
-    values = [v for v in values if v is not None]
-    if not values:
-        return "-"
-    m = sum(values) / len(values)
-    if len(values) < 2:
-        return f"{m:.{digits}f}"
-    sd = math.sqrt(sum((v - m) ** 2 for v in values) / (len(values) - 1))
-    return f"{m:.{digits}f} +- {sd:.{digits}f}"
-
 
 eps = defaultdict(list)
 for r in csv.DictReader(open(d / "episodes.csv")):

@@ -524,7 +524,9 @@ impl Oracle {
                 }
             })
             .collect();
-        let mut copy = (futures == Futures::Simulated).then(|| env.clone());
+        // Only moving obstacles are predicted: with none, there is nothing to simulate.
+        let simulate = futures == Futures::Simulated && !self.movers.is_empty();
+        let mut copy = simulate.then(|| env.clone());
         self.predicted = (1..=horizon)
             .map(|k| {
                 if let Some(copy) = copy.as_mut() {

@@ -63,6 +63,8 @@ pub struct EvalReport {
     pub completion_rate: f64,
     /// Share of episodes collision-free with fewer (circling, wandering).
     pub stall_rate: f64,
+    /// Whether that share is the flag's ([`sim_host::rollout::RolloutStats::mostly_stalls`]).
+    pub mostly_stalls: bool,
     /// Int8, f32 or int8 through the bus codec.
     pub path: &'static str,
 }
@@ -83,7 +85,7 @@ impl std::fmt::Display for EvalReport {
             self.completion_goals,
             100.0 * self.completion_rate,
             100.0 * self.stall_rate,
-            if self.stall_rate >= sim_host::rollout::STALL_FLAG_SHARE {
+            if self.mostly_stalls {
                 " (mostly stalls: collision-free without its goals)"
             } else {
                 ""
@@ -248,6 +250,7 @@ pub fn eval(options: &EvalOptions) -> Result<EvalReport, TrainError> {
         completion_goals,
         completion_rate: stats.completion_rate(completion_goals),
         stall_rate: stats.stall_rate(completion_goals),
+        mostly_stalls: stats.mostly_stalls(completion_goals),
         path: match (options.float, options.bus_codec) {
             (true, _) => "f32",
             (false, true) => "int8-bus-codec",

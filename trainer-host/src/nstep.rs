@@ -112,12 +112,14 @@ mod tests {
         [x; STATE_LEN]
     }
 
-    fn run(n: usize, steps: &[(f32, StepEnd)]) -> Vec<Transition> {
+    /// The transitions of `steps` (step t: state t, action t, next state t + 1) as
+    /// `(action, reward, discount, next state's value)`.
+    fn run(n: usize, steps: &[(f32, StepEnd)]) -> Vec<(usize, f32, f32, f32)> {
         let mut q = NStep::new(n, 0.5);
         let mut out = Vec::new();
         for (t, &(r, end)) in steps.iter().enumerate() {
             q.push(&s(t as f32), t, r, &s(t as f32 + 1.0), end, |tr| {
-                out.push(tr)
+                out.push((tr.action, tr.reward, tr.discount, tr.next[0]))
             });
         }
         out
@@ -125,11 +127,7 @@ mod tests {
 
     #[test]
     fn one_step_is_the_one_step_transition() {
-        let out = run(1, &[(1.0, Running), (2.0, Running), (-4.0, Terminal)]);
-        let got: Vec<_> = out
-            .iter()
-            .map(|t| (t.action, t.reward, t.discount, t.next[0]))
-            .collect();
+        let got = run(1, &[(1.0, Running), (2.0, Running), (-4.0, Terminal)]);
         assert_eq!(
             got,
             [(0, 1.0, 0.5, 1.0), (1, 2.0, 0.5, 2.0), (2, -4.0, 0.0, 3.0)]
@@ -138,7 +136,7 @@ mod tests {
 
     #[test]
     fn three_step_sums_discounted_rewards_and_flushes_at_a_collision() {
-        let out = run(
+        let got = run(
             3,
             &[
                 (1.0, Running),
@@ -147,10 +145,6 @@ mod tests {
                 (8.0, Terminal),
             ],
         );
-        let got: Vec<_> = out
-            .iter()
-            .map(|t| (t.action, t.reward, t.discount, t.next[0]))
-            .collect();
         assert_eq!(
             got,
             [
@@ -164,11 +158,7 @@ mod tests {
 
     #[test]
     fn a_truncation_bootstraps_from_the_last_state_with_the_steps_left() {
-        let out = run(3, &[(1.0, Running), (2.0, Truncated)]);
-        let got: Vec<_> = out
-            .iter()
-            .map(|t| (t.action, t.reward, t.discount, t.next[0]))
-            .collect();
+        let got = run(3, &[(1.0, Running), (2.0, Truncated)]);
         assert_eq!(got, [(0, 1.0 + 0.5 * 2.0, 0.25, 2.0), (1, 2.0, 0.5, 2.0)]);
     }
 }

@@ -4,11 +4,13 @@
 RUNS_DIR (default runs/ablation) holds NAME/flags.txt and NAME/SCENARIO-sSEED/eval.txt. One row
 per NAME (in the order given, else sorted), one column group per scenario: greedy int8
 collision-free %, goals per episode, completed % and stalled % (mean +- std over seeds)."""
-import math
 import re
 import sys
 from collections import defaultdict
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from seedstats import pm  # noqa: E402  (docs/results/seedstats.py)
 
 root = Path(sys.argv[1] if len(sys.argv) > 1 else "runs/ablation")
 names = sys.argv[2:] or sorted(p.name for p in root.iterdir() if (p / "flags.txt").exists())
@@ -18,16 +20,6 @@ FIELDS = {
     "completed": r"completed\(>=\d+\) ([\d.]+)%",
     "stalled": r"stalled ([\d.]+)%",
 }
-
-
-def pm(values, digits):
-    if not values:
-        return "-"
-    m = sum(values) / len(values)
-    if len(values) < 2:
-        return f"{m:.{digits}f}"
-    sd = math.sqrt(sum((v - m) ** 2 for v in values) / (len(values) - 1))
-    return f"{m:.{digits}f} +- {sd:.{digits}f}"
 
 
 cells = defaultdict(lambda: defaultdict(list))
