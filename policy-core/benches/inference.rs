@@ -54,7 +54,7 @@ fn inference(c: &mut Criterion) {
             b.iter(|| net.infer(&n, &next_state(&mut i)).action)
         });
         group.bench_function(format!("int/{kind:?}"), |b| {
-            b.iter(|| model.infer(&next_state(&mut i)).action)
+            b.iter(|| model.infer(&next_state(&mut i)).unwrap().action)
         });
     }
     // The three layers alone on one input, both kernels in the same run: the dispatched one
@@ -66,7 +66,8 @@ fn inference(c: &mut Criterion) {
     let codes = Codes(core::array::from_fn(|i| {
         quantise_input(x[i], 1.0 / model.input_scale())
     }));
-    let layers = (model.hidden1(), model.hidden2(), model.head());
+    let hidden1 = model.hidden1().expect("a paper-layout model");
+    let layers = (hidden1, model.hidden2(), model.head());
     group.bench_function(format!("network/{:?}", model.kernel()), |b| {
         b.iter(|| network(black_box(layers), black_box(&codes)))
     });

@@ -21,4 +21,7 @@ pub mod writer;
 pub use action::{ActionTable, N_ACTIONS, RobotLimits, WheelCommand};
 pub use model::{Model, ModelError};
 pub use net::{FloatHead, FloatNetwork, HeadKind, Inference, Normalisation};
-pub use state::{LidarLimits, N_RAYS, Pose, STATE_LEN, assemble_state};
+pub use state::{
+    HISTORY_STATE_LEN, LidarLimits, MAX_STATE_LEN, N_RAYS, Pose, STATE_LEN, StateHistory, StateLayout,
+    assemble_state,
+};

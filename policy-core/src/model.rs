@@ -1,7 +1,7 @@
 //! The model file (`SPEC.md` section 8): reading it without copying the weights, and running the
 //! int8 network it holds.
 //!
-//! # Layout (version 2)
+//! # Layout (versions 2 and 3)
 //! ```text
 //! offset  size  field
 //! 0       4     magic  b"TB3Q"                         (MAGIC)
@@ -12,13 +12,19 @@
 //! ```
 //! The body, in postcard's encoding (varints for integers, f32 as 4 little-endian bytes, byte
 //! strings as a varint length and the bytes), in this order: provenance (str), control period (f32,
-//! s), [`ActionTable`], [`Normalisation`], input scale `s_in` (f32), head kind (varint: 0 dueling,
-//! 1 plain), then the layers `hidden1` (64x28), `hidden2` (128x64) and `head` (6x128: dueling row 0
+//! s), [`ActionTable`], in version 3 only the state layout (varint: 0 the paper's 28 values, 1 the
+//! 36 with motion, [`StateLayout`]; a version 2 file is the paper's), [`Normalisation`] (N scales
+//! then N offsets, N the layout's length), input scale `s_in` (f32), head kind (varint: 0 dueling,
+//! 1 plain), then the layers `hidden1` (64xN), `hidden2` (128x64) and `head` (6x128: dueling row 0
 //! is V and rows 1-5 are A; plain rows 0-4 are Q and row 5 is padding). A layer is: outputs
 //! (varint), inputs (varint), bytes per weight (u8: 1 int8, 2 12-bit codes as i16), padding (byte
 //! string of 0-3 zero bytes, so that the next field's bytes start at a file offset that is a
 //! multiple of 4), packed (byte string, the row-pair layout of [`crate::quant`]). The number
 //! formats are those of [`crate::quant`].
+//!
+//! The writer writes version 2 for the paper's layout, so that those files stay byte for byte what
+//! earlier writers made and what firmware built before version 3 reads, and version 3 for any
+//! other layout. [`Model::infer`] refuses a state of another layout than the file's.
 //!
 //! Version 1 (int8 activations and weights, separate value and advantage layers) is no longer read:
 //! its 8-bit activations flipped the greedy action on 5% of a trained model's states.
@@ -31,6 +37,7 @@ use core::fmt;
 
 use crate::action::{ActionTable, N_ACTIONS};
 use crate::net::{HIDDEN1, HIDDEN2, HeadKind, Inference, Normalisation, dueling_q};
+use crate::state::{HISTORY_STATE_LEN, StateLayout};
 use crate::quant::{
     BIAS_LIMIT, Codes, Kernel, PackedLayer, SCALE_MAX, WeightWidth, network, quantise_input,
 };
@@ -38,8 +45,18 @@ use crate::state::STATE_LEN;
 
 /// First four bytes of every model file.
 pub const MAGIC: [u8; 4] = *b"TB3Q";
-/// The format version this crate reads and writes.
-pub const FORMAT_VERSION: u16 = 2;
+/// The newest format version: 3 records the state layout. This crate reads 2 and 3.
+pub const FORMAT_VERSION: u16 = 3;
+/// The version without a layout field (the paper's state), still written for that layout.
+pub const FORMAT_VERSION_PAPER: u16 = 2;
+
+/// The version a model of `layout` is written in (see the module docs).
+pub const fn format_version(layout: StateLayout) -> u16 {
+    match layout {
+        StateLayout::Paper => FORMAT_VERSION_PAPER,
+        StateLayout::History => FORMAT_VERSION,
+    }
+}
 /// Rows of the head layer: the dueling value and five advantages, or five Q values and a padding
 /// row.
 pub const HEAD_ROWS: usize = 6;
@@ -51,7 +68,7 @@ pub const CRC_LEN: usize = 4;
 /// The layers of a model, as named in errors.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum LayerId {
-    /// First hidden layer, 64x28.
+    /// First hidden layer, 64xN (N the state layout's length).
     Hidden1,
     /// Second hidden layer, 128x64.
     Hidden2,
@@ -60,10 +77,10 @@ pub enum LayerId {
 }
 
 impl LayerId {
-    /// The shape this layer must have.
-    pub const fn shape(self) -> Shape {
+    /// The shape this layer must have in a model of `layout`.
+    pub const fn shape(self, layout: StateLayout) -> Shape {
         let (outputs, inputs) = match self {
-            Self::Hidden1 => (HIDDEN1, STATE_LEN),
+            Self::Hidden1 => (HIDDEN1, layout.state_len()),
             Self::Hidden2 => (HIDDEN2, HIDDEN1),
             Self::Head => (HEAD_ROWS, HIDDEN2),
         };
@@ -175,6 +192,13 @@ pub enum ModelError {
     },
     /// An input normalisation scale or offset is not finite.
     InvalidNormalisation,
+    /// The state given to [`Model::infer`] is not of the layout the model was trained on.
+    StateLayoutMismatch {
+        /// The layout the model expects.
+        expected: StateLayout,
+        /// Number of values given.
+        found: usize,
+    },
     /// A speed in the action table is not finite.
     InvalidActionTable,
     /// The control period is not finite and positive.
@@ -189,7 +213,8 @@ impl fmt::Display for ModelError {
             BadMagic => f.write_str("not a model file (bad magic)"),
             UnsupportedVersion { found } => write!(
                 f,
-                "model format version {found} is not supported (this runtime reads version {FORMAT_VERSION})"
+                "model format version {found} is not supported (this runtime reads versions \
+                 {FORMAT_VERSION_PAPER} and {FORMAT_VERSION})"
             ),
             TrailingBytes => f.write_str("bytes follow the end of the model file"),
             ChecksumMismatch { stored, computed } => write!(
@@ -217,6 +242,11 @@ impl fmt::Display for ModelError {
             InvalidInputScale => f.write_str("input scale out of range"),
             BiasOutOfRange { layer } => write!(f, "layer {layer}: bias out of range"),
             InvalidNormalisation => f.write_str("input normalisation is not finite"),
+            StateLayoutMismatch { expected, found } => write!(
+                f,
+                "the model expects the {expected} state, got {found} values (train and run with \
+                 the same --state)"
+            ),
             InvalidActionTable => f.write_str("action table is not finite"),
             InvalidControlPeriod => f.write_str("control period is not finite and positive"),
         }
@@ -262,22 +292,35 @@ pub(crate) enum WireHeadKind {
     Plain,
 }
 
-/// The body as stored.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub(crate) struct WireBody<'a> {
-    #[serde(borrow)]
-    pub provenance: &'a str,
-    pub control_period: f32,
-    pub actions: ActionTable,
-    pub normalisation: Normalisation,
-    pub input_scale: f32,
-    pub head_kind: WireHeadKind,
-    #[serde(borrow)]
-    pub hidden1: WireLayer<'a>,
-    #[serde(borrow)]
-    pub hidden2: WireLayer<'a>,
-    #[serde(borrow)]
-    pub head: WireLayer<'a>,
+/// The state layout as stored (version 3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub(crate) enum WireStateLayout {
+    Paper,
+    History,
+}
+
+impl WireStateLayout {
+    pub(crate) fn of(layout: StateLayout) -> Self {
+        match layout {
+            StateLayout::Paper => Self::Paper,
+            StateLayout::History => Self::History,
+        }
+    }
+}
+
+/// The body's fields before the normalisation (version 3 adds the layout after them).
+type WireMeta<'a> = (&'a str, f32, ActionTable);
+/// The body's fields after the normalisation: input scale, head kind, the three layers.
+type WireTail<'a> = (f32, WireHeadKind, WireLayer<'a>, WireLayer<'a>, WireLayer<'a>);
+
+/// The first layer and the normalisation in front of it, for each state layout.
+#[derive(Clone, Copy, Debug)]
+enum Input<'a> {
+    Paper(Normalisation<STATE_LEN>, PackedLayer<'a, STATE_LEN, HIDDEN1>),
+    History(
+        Normalisation<HISTORY_STATE_LEN>,
+        PackedLayer<'a, HISTORY_STATE_LEN, HIDDEN1>,
+    ),
 }
 
 /// Where a layer's values must lie: hidden layers carry requantisation multipliers, the head
@@ -296,7 +339,10 @@ fn layer<'a, const IN: usize, const OUT: usize>(
     base: *const u8,
     post: Post,
 ) -> Result<PackedLayer<'a, IN, OUT>, ModelError> {
-    let expected = id.shape();
+    let expected = Shape {
+        outputs: OUT as u32,
+        inputs: IN as u32,
+    };
     let found = Shape {
         outputs: wire.outputs,
         inputs: wire.inputs,
@@ -342,23 +388,23 @@ fn layer<'a, const IN: usize, const OUT: usize>(
 }
 
 /// A validated model borrowing its weights from the file's bytes (a `&'static` flash slice on the
-/// robot). Under 400 bytes (the normalisation and references): the weights stay where they are.
+/// robot). Under 480 bytes (the normalisation and references): the weights stay where they are.
 #[derive(Clone, Copy, Debug)]
 pub struct Model<'a> {
     provenance: &'a str,
     control_period: f32,
     actions: ActionTable,
-    normalisation: Normalisation,
+    input: Input<'a>,
     input_scale: f32,
     head_kind: HeadKind,
-    hidden1: PackedLayer<'a, STATE_LEN, HIDDEN1>,
     hidden2: PackedLayer<'a, HIDDEN1, HIDDEN2>,
     head: PackedLayer<'a, HIDDEN2, HEAD_ROWS>,
     head_scales: [f32; HEAD_ROWS],
 }
 
-/// Splits off the body of a framed file, checking magic, version, length and checksum.
-fn unframe(bytes: &[u8]) -> Result<&[u8], ModelError> {
+/// Splits off the body of a framed file, checking magic, version, length and checksum; returns
+/// the version and the body.
+fn unframe(bytes: &[u8]) -> Result<(u16, &[u8]), ModelError> {
     let magic_len = bytes.len().min(MAGIC.len());
     if bytes.get(..magic_len) != MAGIC.get(..magic_len) {
         return Err(ModelError::BadMagic);
@@ -370,7 +416,7 @@ fn unframe(bytes: &[u8]) -> Result<&[u8], ModelError> {
         return Err(ModelError::Truncated);
     };
     let version = u16::from_le_bytes(*version);
-    if version != FORMAT_VERSION {
+    if version != FORMAT_VERSION && version != FORMAT_VERSION_PAPER {
         return Err(ModelError::UnsupportedVersion { found: version });
     }
     let Some((body_len, rest)) = rest.split_first_chunk::<4>() else {
@@ -396,7 +442,12 @@ fn unframe(bytes: &[u8]) -> Result<&[u8], ModelError> {
     if stored != computed {
         return Err(ModelError::ChecksumMismatch { stored, computed });
     }
-    Ok(body)
+    Ok((version, body))
+}
+
+/// Takes one postcard value off the front of `bytes`.
+fn take<'a, T: serde::Deserialize<'a>>(bytes: &'a [u8]) -> Result<(T, &'a [u8]), ModelError> {
+    postcard::take_from_bytes::<T>(bytes).map_err(|_| ModelError::BodyMalformed)
 }
 
 impl<'a> Model<'a> {
@@ -408,60 +459,96 @@ impl<'a> Model<'a> {
     /// assert_eq!(Model::from_bytes(b"ELF\x7f").unwrap_err(), ModelError::BadMagic);
     /// ```
     pub fn from_bytes(bytes: &'a [u8]) -> Result<Self, ModelError> {
-        let body = unframe(bytes)?;
-        let (wire, rest) = postcard::take_from_bytes::<WireBody<'a>>(body)
-            .map_err(|_| ModelError::BodyMalformed)?;
+        let base = bytes.as_ptr();
+        let (version, body) = unframe(bytes)?;
+        let ((provenance, control_period, actions), rest) = take::<WireMeta<'a>>(body)?;
+        let (layout, rest) = if version == FORMAT_VERSION_PAPER {
+            (WireStateLayout::Paper, rest)
+        } else {
+            take::<WireStateLayout>(rest)?
+        };
+        // The normalisation's length is the layout's; the first layer's checks follow the tail's.
+        let (normalisation, rest) = match layout {
+            WireStateLayout::Paper => {
+                let (n, rest) = take::<Normalisation<STATE_LEN>>(rest)?;
+                (Ok(n), rest)
+            }
+            WireStateLayout::History => {
+                let (n, rest) = take::<Normalisation<HISTORY_STATE_LEN>>(rest)?;
+                (Err(n), rest)
+            }
+        };
+        let ((input_scale, head_kind, hidden1, hidden2, head), rest) = take::<WireTail<'a>>(rest)?;
         if !rest.is_empty() {
             return Err(ModelError::BodyMalformed);
         }
-        Self::from_wire(&wire, bytes.as_ptr())
-    }
-
-    fn from_wire(wire: &WireBody<'a>, base: *const u8) -> Result<Self, ModelError> {
-        if !(wire.control_period.is_finite() && wire.control_period > 0.0) {
+        if !(control_period.is_finite() && control_period > 0.0) {
             return Err(ModelError::InvalidControlPeriod);
         }
-        let actions = &wire.actions;
         if !(actions.linear.is_finite() && actions.angular.iter().all(|w| w.is_finite())) {
             return Err(ModelError::InvalidActionTable);
         }
-        if !wire.normalisation.is_finite() {
+        let finite = match &normalisation {
+            Ok(n) => n.is_finite(),
+            Err(n) => n.is_finite(),
+        };
+        if !finite {
             return Err(ModelError::InvalidNormalisation);
         }
-        let s = wire.input_scale;
+        let s = input_scale;
         // 1 / s must be finite too: s normal and not tiny.
         if !(s.is_normal() && s > 0.0 && (1.0 / s).is_finite()) {
             return Err(ModelError::InvalidInputScale);
         }
-        let hidden1 = layer(&wire.hidden1, LayerId::Hidden1, base, Post::Multiplier)?;
-        let hidden2 = layer(&wire.hidden2, LayerId::Hidden2, base, Post::Multiplier)?;
-        let head = layer(&wire.head, LayerId::Head, base, Post::HeadScale)?;
+        let input = match normalisation {
+            Ok(n) => Input::Paper(
+                n,
+                layer(&hidden1, LayerId::Hidden1, base, Post::Multiplier)?,
+            ),
+            Err(n) => Input::History(
+                n,
+                layer(&hidden1, LayerId::Hidden1, base, Post::Multiplier)?,
+            ),
+        };
+        let hidden2 = layer(&hidden2, LayerId::Hidden2, base, Post::Multiplier)?;
+        let head = layer(&head, LayerId::Head, base, Post::HeadScale)?;
         let head_scales = core::array::from_fn(|o| f32::from_le_bytes(head.post(o)));
         Ok(Self {
-            provenance: wire.provenance,
-            control_period: wire.control_period,
-            actions: wire.actions,
-            normalisation: wire.normalisation,
+            provenance,
+            control_period,
+            actions,
+            input,
             input_scale: s,
-            head_kind: match wire.head_kind {
+            head_kind: match head_kind {
                 WireHeadKind::Dueling => HeadKind::Dueling,
                 WireHeadKind::Plain => HeadKind::Plain,
             },
-            hidden1,
             hidden2,
             head,
             head_scales,
         })
     }
 
-    /// Greedy action and Q values for a raw 28-value state (as from
-    /// [`crate::state::assemble_state`]); the model's normalisation is applied first. Never fails:
-    /// non-finite inputs are quantised as 0 (NaN) or saturate (infinities).
-    pub fn infer(&self, state: &[f32; STATE_LEN]) -> Inference {
-        let x = self.normalisation.apply(state);
-        let inv_s = 1.0 / self.input_scale;
-        let input = Codes(core::array::from_fn(|i| quantise_input(x[i], inv_s)));
-        let acc = network((&self.hidden1, &self.hidden2, &self.head), &input);
+    /// Greedy action and Q values for a raw state of the model's [`Self::layout`] (as from
+    /// [`crate::state::assemble_state`], and [`crate::state::StateHistory::push`] for the state
+    /// with motion); the model's normalisation is applied first. Fails only on a state of another
+    /// length ([`ModelError::StateLayoutMismatch`]): non-finite inputs are quantised as 0 (NaN) or
+    /// saturate (infinities).
+    pub fn infer(&self, state: &[f32]) -> Result<Inference, ModelError> {
+        let mismatch = || ModelError::StateLayoutMismatch {
+            expected: self.layout(),
+            found: state.len(),
+        };
+        let acc = match &self.input {
+            Input::Paper(norm, hidden1) => {
+                let state = state.try_into().map_err(|_| mismatch())?;
+                self.accumulate(norm, hidden1, state)
+            }
+            Input::History(norm, hidden1) => {
+                let state = state.try_into().map_err(|_| mismatch())?;
+                self.accumulate(norm, hidden1, state)
+            }
+        };
         let out: [f32; HEAD_ROWS] = core::array::from_fn(|o| acc[o] as f32 * self.head_scales[o]);
         let q = match self.head_kind {
             HeadKind::Dueling => {
@@ -470,13 +557,38 @@ impl<'a> Model<'a> {
             }
             HeadKind::Plain => core::array::from_fn(|k| out[k]),
         };
-        Inference::from_q(q)
+        Ok(Inference::from_q(q))
+    }
+
+    /// The head's accumulators for a state of `N` values.
+    fn accumulate<const N: usize>(
+        &self,
+        norm: &Normalisation<N>,
+        hidden1: &PackedLayer<'a, N, HIDDEN1>,
+        state: &[f32; N],
+    ) -> [i32; HEAD_ROWS] {
+        let x = norm.apply(state);
+        let inv_s = 1.0 / self.input_scale;
+        let input = Codes(core::array::from_fn(|i| quantise_input(x[i], inv_s)));
+        network((hidden1, &self.hidden2, &self.head), &input)
+    }
+
+    /// The state layout the model was trained on (a version 2 file: the paper's).
+    pub fn layout(&self) -> StateLayout {
+        match self.input {
+            Input::Paper(..) => StateLayout::Paper,
+            Input::History(..) => StateLayout::History,
+        }
     }
 
     /// Whether every layer runs on the `SMLAD` kernel (see [`PackedLayer::uses_dsp_kernel`]):
     /// the firmware checks it, so a model placed at a misaligned address is caught, not slow.
     pub fn uses_dsp_kernel(&self) -> bool {
-        self.hidden1.uses_dsp_kernel()
+        let hidden1 = match &self.input {
+            Input::Paper(_, l) => l.uses_dsp_kernel(),
+            Input::History(_, l) => l.uses_dsp_kernel(),
+        };
+        hidden1
             && self.hidden2.uses_dsp_kernel()
             && self.head.uses_dsp_kernel()
     }
@@ -496,9 +608,20 @@ impl<'a> Model<'a> {
         }
     }
 
-    /// The first hidden layer, as stored.
-    pub fn hidden1(&self) -> &PackedLayer<'a, STATE_LEN, HIDDEN1> {
-        &self.hidden1
+    /// The first hidden layer's packed bytes, as stored (its shape is the layout's).
+    pub fn hidden1_blob(&self) -> &'a [u8] {
+        match &self.input {
+            Input::Paper(_, l) => l.blob(),
+            Input::History(_, l) => l.blob(),
+        }
+    }
+
+    /// The first hidden layer of a paper-layout model (`None` for another layout).
+    pub fn hidden1(&self) -> Option<&PackedLayer<'a, STATE_LEN, HIDDEN1>> {
+        match &self.input {
+            Input::Paper(_, l) => Some(l),
+            Input::History(..) => None,
+        }
     }
 
     /// The second hidden layer, as stored.
@@ -531,9 +654,13 @@ impl<'a> Model<'a> {
         &self.actions
     }
 
-    /// Input normalisation, applied by [`Self::infer`].
-    pub fn normalisation(&self) -> &Normalisation {
-        &self.normalisation
+    /// Input normalisation, applied by [`Self::infer`]: the scales and the offsets, one per
+    /// value of the layout's state.
+    pub fn normalisation(&self) -> (&[f32], &[f32]) {
+        match &self.input {
+            Input::Paper(n, _) => (&n.scale, &n.offset),
+            Input::History(n, _) => (&n.scale, &n.offset),
+        }
     }
 
     /// The input scale `s_in` (see [`crate::quant`]).
@@ -548,7 +675,7 @@ mod tests {
 
     #[test]
     fn model_is_small_enough_for_a_firmware_stack() {
-        assert!(core::mem::size_of::<Model<'static>>() <= 400);
+        assert!(core::mem::size_of::<Model<'static>>() <= 480);
     }
 
     #[test]
@@ -561,7 +688,7 @@ mod tests {
     fn display_names_what_failed() {
         let e = ModelError::ShapeMismatch {
             layer: LayerId::Hidden2,
-            expected: LayerId::Hidden2.shape(),
+            expected: LayerId::Hidden2.shape(StateLayout::Paper),
             found: Shape {
                 outputs: 128,
                 inputs: 63,
@@ -573,7 +700,7 @@ mod tests {
         );
         assert_eq!(
             ModelError::UnsupportedVersion { found: 7 }.to_string(),
-            "model format version 7 is not supported (this runtime reads version 2)"
+            "model format version 7 is not supported (this runtime reads versions 2 and 3)"
         );
     }
 }

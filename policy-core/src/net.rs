@@ -12,7 +12,8 @@
 
 use crate::action::N_ACTIONS;
 use crate::state::{
-    IDX_GOAL_BEARING, IDX_GOAL_DISTANCE, IDX_MIN_INDEX, IDX_MIN_RANGE, N_RAYS, STATE_LEN,
+    HISTORY_CHANGE_MAX, IDX_GOAL_BEARING, IDX_GOAL_DISTANCE, IDX_MIN_INDEX, IDX_MIN_RANGE, N_RAYS,
+    STATE_LEN,
 };
 
 /// Width of the first hidden layer (SPEC section 6).
@@ -20,20 +21,65 @@ pub const HIDDEN1: usize = 64;
 /// Width of the second hidden layer (SPEC section 6).
 pub const HIDDEN2: usize = 128;
 
-/// Per-input affine normalisation applied before the first layer: `x[i] * scale[i] + offset[i]`.
+/// Per-input affine normalisation applied before the first layer: `x[i] * scale[i] + offset[i]`,
+/// for states of `N` values (28: the paper's; 36: with motion, [`crate::state::StateLayout`]).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Normalisation {
-    /// Multiplier of each of the 28 state values.
-    pub scale: [f32; STATE_LEN],
+pub struct Normalisation<const N: usize = STATE_LEN> {
+    /// Multiplier of each state value.
+    #[serde(with = "f32_array")]
+    pub scale: [f32; N],
     /// Added to each value after scaling.
-    pub offset: [f32; STATE_LEN],
+    #[serde(with = "f32_array")]
+    pub offset: [f32; N],
 }
 
-impl Normalisation {
+/// `[f32; N]` as a serde tuple (postcard: N little-endian f32 back to back, as serde's own
+/// arrays, which stop at 32 elements).
+mod f32_array {
+    use core::fmt;
+    use core::marker::PhantomData;
+    use serde::de::{Error, SeqAccess, Visitor};
+    use serde::ser::SerializeTuple;
+
+    pub fn serialize<S: serde::Serializer, const N: usize>(
+        v: &[f32; N],
+        s: S,
+    ) -> Result<S::Ok, S::Error> {
+        let mut t = s.serialize_tuple(N)?;
+        for x in v {
+            t.serialize_element(x)?;
+        }
+        t.end()
+    }
+
+    pub fn deserialize<'de, D: serde::Deserializer<'de>, const N: usize>(
+        d: D,
+    ) -> Result<[f32; N], D::Error> {
+        struct Floats<const N: usize>(PhantomData<[f32; N]>);
+        impl<'de, const N: usize> Visitor<'de> for Floats<N> {
+            type Value = [f32; N];
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                write!(f, "{N} f32 values")
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<[f32; N], A::Error> {
+                let mut out = [0.0f32; N];
+                for (i, v) in out.iter_mut().enumerate() {
+                    *v = seq
+                        .next_element()?
+                        .ok_or_else(|| A::Error::invalid_length(i, &self))?;
+                }
+                Ok(out)
+            }
+        }
+        d.deserialize_tuple(N, Floats::<N>(PhantomData))
+    }
+}
+
+impl<const N: usize> Normalisation<N> {
     /// Leaves the state as it is.
     pub const IDENTITY: Self = Self {
-        scale: [1.0; STATE_LEN],
-        offset: [0.0; STATE_LEN],
+        scale: [1.0; N],
+        offset: [0.0; N],
     };
 
     /// Range divisor (m): the LDS-01's maximum range, 3.5 m (SPEC section 1). Used for `r_i`, `d_o`.
@@ -47,21 +93,27 @@ impl Normalisation {
     pub const INDEX_MAX: f32 = (N_RAYS - 1) as f32;
 
     /// The normalisation the trainer uses for LDS-01 states: every value into [0, 1] (the bearing
-    /// into (-1, 1]), no offsets: `r_i / 3.5`, `d_g / 7`, `theta_g / pi`, `d_o / 3.5`, `n / 23`.
+    /// into (-1, 1]), no offsets: `r_i / 3.5`, `d_g / 7`, `theta_g / pi`, `d_o / 3.5`, `n / 23`;
+    /// the range changes of the state with motion into [-1, 1]: `/ HISTORY_CHANGE_MAX`.
     pub const fn default_for_lds01() -> Self {
-        let mut scale = [1.0 / Self::RANGE_MAX; STATE_LEN];
+        let mut scale = [1.0 / Self::RANGE_MAX; N];
+        let mut i = STATE_LEN;
+        while i < N {
+            scale[i] = 1.0 / HISTORY_CHANGE_MAX;
+            i += 1;
+        }
         scale[IDX_GOAL_DISTANCE] = 1.0 / Self::GOAL_DISTANCE_MAX;
         scale[IDX_GOAL_BEARING] = 1.0 / Self::BEARING_MAX;
         scale[IDX_MIN_RANGE] = 1.0 / Self::RANGE_MAX;
         scale[IDX_MIN_INDEX] = 1.0 / Self::INDEX_MAX;
         Self {
             scale,
-            offset: [0.0; STATE_LEN],
+            offset: [0.0; N],
         }
     }
 
     /// The normalised state `x * scale + offset`.
-    pub fn apply(&self, state: &[f32; STATE_LEN]) -> [f32; STATE_LEN] {
+    pub fn apply(&self, state: &[f32; N]) -> [f32; N] {
         core::array::from_fn(|i| state[i] * self.scale[i] + self.offset[i])
     }
 
@@ -71,7 +123,7 @@ impl Normalisation {
     }
 }
 
-impl Default for Normalisation {
+impl<const N: usize> Default for Normalisation<N> {
     fn default() -> Self {
         Self::default_for_lds01()
     }
@@ -121,11 +173,12 @@ impl FloatHead {
     }
 }
 
-/// The f32 Q network: 28-64-128 ReLU trunk and a [`FloatHead`]. About 43 KB: meant for the host.
+/// The f32 Q network: N-64-128 ReLU trunk (N = 28, the paper's state, by default) and a
+/// [`FloatHead`]. About 43 KB: meant for the host.
 #[derive(Clone, Debug, PartialEq)]
-pub struct FloatNetwork {
-    /// First layer weights `(64, 28)`.
-    pub w1: [[f32; STATE_LEN]; HIDDEN1],
+pub struct FloatNetwork<const N: usize = STATE_LEN> {
+    /// First layer weights `(64, N)`.
+    pub w1: [[f32; N]; HIDDEN1],
     /// First layer biases.
     pub b1: [f32; HIDDEN1],
     /// Second layer weights `(128, 64)`.
@@ -192,16 +245,16 @@ fn relu<const N: usize>(mut x: [f32; N]) -> [f32; N] {
 /// The inputs of each layer of a [`FloatNetwork`] for one state (used to calibrate the int8 path).
 #[cfg(feature = "writer")]
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Activations {
+pub(crate) struct Activations<const N: usize> {
     /// Normalised state (input of layer 1).
-    pub input: [f32; STATE_LEN],
+    pub input: [f32; N],
     /// ReLU output of layer 1.
     pub hidden1: [f32; HIDDEN1],
     /// ReLU output of layer 2 (input of the head).
     pub hidden2: [f32; HIDDEN2],
 }
 
-impl FloatNetwork {
+impl<const N: usize> FloatNetwork<N> {
     /// A network whose weights and biases are all zero, with the given head; a trainer fills it.
     pub fn zeroed(kind: HeadKind) -> Self {
         let head = match kind {
@@ -217,7 +270,7 @@ impl FloatNetwork {
             },
         };
         Self {
-            w1: [[0.0; STATE_LEN]; HIDDEN1],
+            w1: [[0.0; N]; HIDDEN1],
             b1: [0.0; HIDDEN1],
             w2: [[0.0; HIDDEN1]; HIDDEN2],
             b2: [0.0; HIDDEN2],
@@ -228,9 +281,9 @@ impl FloatNetwork {
     #[cfg(feature = "writer")]
     pub(crate) fn activations(
         &self,
-        norm: &Normalisation,
-        state: &[f32; STATE_LEN],
-    ) -> Activations {
+        norm: &Normalisation<N>,
+        state: &[f32; N],
+    ) -> Activations<N> {
         let input = norm.apply(state);
         let hidden1 = relu(dense(&self.w1, &self.b1, &input));
         let hidden2 = relu(dense(&self.w2, &self.b2, &hidden1));
@@ -242,7 +295,7 @@ impl FloatNetwork {
     }
 
     /// Q values of the 5 actions for a raw (unnormalised) state; `norm` is applied first.
-    pub fn forward(&self, norm: &Normalisation, state: &[f32; STATE_LEN]) -> [f32; N_ACTIONS] {
+    pub fn forward(&self, norm: &Normalisation<N>, state: &[f32; N]) -> [f32; N_ACTIONS] {
         let h1 = relu(dense(&self.w1, &self.b1, &norm.apply(state)));
         let h = relu(dense(&self.w2, &self.b2, &h1));
         match &self.head {
@@ -255,7 +308,7 @@ impl FloatNetwork {
     }
 
     /// Greedy action and Q values for a raw state (see [`Self::forward`]).
-    pub fn infer(&self, norm: &Normalisation, state: &[f32; STATE_LEN]) -> Inference {
+    pub fn infer(&self, norm: &Normalisation<N>, state: &[f32; N]) -> Inference {
         Inference::from_q(self.forward(norm, state))
     }
 
@@ -313,12 +366,28 @@ mod tests {
         }
         s[IDX_GOAL_BEARING] = -1.0;
         assert!((n.apply(&s)[IDX_GOAL_BEARING] + 1.0 / core::f32::consts::PI).abs() < 1e-6);
+        // The state with motion: the 28 as above, the changes into [-1, 1].
+        let h = Normalisation::<{ crate::state::HISTORY_STATE_LEN }>::default_for_lds01();
+        assert_eq!(h.scale[..STATE_LEN], n.scale[..]);
+        assert!(h.scale[STATE_LEN..].iter().all(|&s| s * HISTORY_CHANGE_MAX == 1.0));
+    }
+
+    #[test]
+    fn normalisation_encodes_as_n_floats_back_to_back() {
+        let n = Normalisation::<36>::default_for_lds01();
+        let mut buf = [0u8; 400];
+        let bytes = postcard::to_slice(&n, &mut buf).unwrap().to_vec();
+        assert_eq!(bytes.len(), 2 * 36 * 4);
+        assert_eq!(postcard::from_bytes::<Normalisation<36>>(&bytes).unwrap(), n);
+        let paper = Normalisation::<28>::default_for_lds01();
+        assert_eq!(postcard::to_slice(&paper, &mut buf).unwrap().len(), 2 * 28 * 4);
+        assert!(postcard::from_bytes::<Normalisation<36>>(&bytes[..100]).is_err());
     }
 
     #[test]
     fn forward_matches_hand_computation() {
         // One active path: input 0 -> hidden1 unit 0 -> hidden2 unit 0 -> heads.
-        let mut net = FloatNetwork::zeroed(HeadKind::Dueling);
+        let mut net: FloatNetwork = FloatNetwork::zeroed(HeadKind::Dueling);
         net.w1[0][0] = 2.0;
         net.b1[0] = -1.0;
         net.b1[1] = -5.0; // stays at zero after ReLU
@@ -355,7 +424,7 @@ mod tests {
 
     #[test]
     fn plain_head_is_linear() {
-        let mut net = FloatNetwork::zeroed(HeadKind::Plain);
+        let mut net: FloatNetwork = FloatNetwork::zeroed(HeadKind::Plain);
         net.b2[3] = 2.0;
         if let FloatHead::Plain { wq, bq } = &mut net.head {
             wq[1][3] = -1.0;

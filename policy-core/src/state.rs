@@ -9,11 +9,150 @@
 //!   keep it as close as it can be, never as "free").
 //!
 //! The minimum range `d_o` and its index `n` are taken over the cleaned ranges (first index on ties).
+//!
+//! # The state with motion ([`StateLayout::History`], not the paper's)
+//! One scan cannot tell an approaching cylinder from a receding one. The history layout appends
+//! to the 28 values the range change of each of [`HISTORY_SECTORS`] sectors since the previous
+//! control period ([`StateHistory`]): sector `k` is the minimum of the cleaned rays `3k - 1`,
+//! `3k`, `3k + 1` (mod 24; sector 0 is centred ahead), its change is `now - before` in metres
+//! (negative: something comes closer), clamped to +-[`HISTORY_CHANGE_MAX`]. The change is 0 on
+//! the first scan and after a reset: the robot's start, a safety stop, or a pose that jumped
+//! farther than [`HISTORY_JUMP_M`] in one period (an episode reset in the simulator, a relocalised
+//! odometry). Eight sectors, not 24 rays, because the model must stay under 16 KiB of flash:
+//! every input costs 128 bytes of 12-bit first-layer weights (issue 12's note).
 
 /// Number of LIDAR rays in the state (LDS-01 downsampled to 24, ray 0 ahead, counter-clockwise).
 pub const N_RAYS: usize = 24;
 /// Length of the state vector: 24 ranges, goal distance, goal bearing, minimum range, its index.
 pub const STATE_LEN: usize = N_RAYS + 4;
+
+/// Sectors of the state with motion (3 rays each).
+pub const HISTORY_SECTORS: usize = 8;
+/// Length of the state with motion: the 28 values and one range change per sector.
+pub const HISTORY_STATE_LEN: usize = STATE_LEN + HISTORY_SECTORS;
+/// The longest state of any layout.
+pub const MAX_STATE_LEN: usize = HISTORY_STATE_LEN;
+/// Largest range change (m) a sector reports in one period: a cylinder at 0.3 m/s closing on the
+/// robot at 0.22 m/s moves 0.1 m in 0.2 s; larger changes are a ray passing an edge.
+pub const HISTORY_CHANGE_MAX: f32 = 0.5;
+/// A pose that moved farther than this (m) since the previous scan resets the history: the
+/// Burger covers at most 0.044 m in a 0.2 s period (0.22 m/s).
+pub const HISTORY_JUMP_M: f32 = 0.1;
+
+/// Which values a state holds, recorded in the model file (`SPEC.md` section 8).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum StateLayout {
+    /// The paper's 28 values (Eq. 10). The default.
+    #[default]
+    Paper,
+    /// The 28 values and the range change of 8 sectors ([`StateHistory`]).
+    History,
+}
+
+impl StateLayout {
+    /// Every layout.
+    pub const ALL: [Self; 2] = [Self::Paper, Self::History];
+
+    /// Number of values in a state of this layout.
+    pub const fn state_len(self) -> usize {
+        match self {
+            Self::Paper => STATE_LEN,
+            Self::History => HISTORY_STATE_LEN,
+        }
+    }
+
+    /// The name used in configs and on the command line.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Paper => "paper",
+            Self::History => "history",
+        }
+    }
+
+    /// The layout named `name` (see [`Self::name`]).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|l| l.name() == name)
+    }
+
+    /// The layout whose states have `len` values.
+    pub fn from_len(len: usize) -> Option<Self> {
+        Self::ALL.into_iter().find(|l| l.state_len() == len)
+    }
+}
+
+impl core::fmt::Display for StateLayout {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "{} ({} values)", self.name(), self.state_len())
+    }
+}
+
+/// The minimum cleaned range of each sector of a 28-value state (see the module docs).
+pub fn sector_minima(state: &[f32; STATE_LEN]) -> [f32; HISTORY_SECTORS] {
+    core::array::from_fn(|k| {
+        let centre = 3 * k;
+        let left = (centre + 1) % N_RAYS;
+        let right = (centre + N_RAYS - 1) % N_RAYS;
+        state[right].min(state[centre]).min(state[left])
+    })
+}
+
+/// Builds states of a [`StateLayout`] from successive 28-value states, in fixed memory: the
+/// sector minima and pose of the previous scan. One per robot (per environment in a vector of
+/// them), fed every scan in order.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StateHistory {
+    layout: StateLayout,
+    previous: Option<([f32; HISTORY_SECTORS], Pose)>,
+    state: [f32; MAX_STATE_LEN],
+}
+
+impl StateHistory {
+    /// An empty history for states of `layout`.
+    pub const fn new(layout: StateLayout) -> Self {
+        Self {
+            layout,
+            previous: None,
+            state: [0.0; MAX_STATE_LEN],
+        }
+    }
+
+    /// The layout of the states [`Self::push`] returns.
+    pub fn layout(&self) -> StateLayout {
+        self.layout
+    }
+
+    /// Forgets the previous scan: the next state's changes are 0.
+    pub fn reset(&mut self) {
+        self.previous = None;
+    }
+
+    /// The state of this history's layout for `state` (a 28-value state, as from
+    /// [`assemble_state`]) seen at `pose`, `layout().state_len()` values long. The paper layout is
+    /// `state` itself.
+    pub fn push(&mut self, state: &[f32; STATE_LEN], pose: Pose) -> &[f32] {
+        self.state[..STATE_LEN].copy_from_slice(state);
+        if self.layout == StateLayout::History {
+            let now = sector_minima(state);
+            let jumped = |before: &Pose| {
+                let (dx, dy) = (pose.x - before.x, pose.y - before.y);
+                // A non-finite pose counts as a jump.
+                let d2 = dx * dx + dy * dy;
+                d2.is_nan() || d2 > HISTORY_JUMP_M * HISTORY_JUMP_M
+            };
+            let changes = &mut self.state[STATE_LEN..HISTORY_STATE_LEN];
+            match &self.previous {
+                Some((before, at)) if !jumped(at) => {
+                    for (c, (n, b)) in changes.iter_mut().zip(now.iter().zip(before)) {
+                        *c = (n - b).clamp(-HISTORY_CHANGE_MAX, HISTORY_CHANGE_MAX);
+                    }
+                }
+                _ => changes.fill(0.0),
+            }
+            self.previous = Some((now, pose));
+        }
+        &self.state[..self.layout.state_len()]
+    }
+}
 
 /// Index of `d_g` (distance to the goal, m) in the state.
 pub const IDX_GOAL_DISTANCE: usize = N_RAYS;
@@ -175,6 +314,54 @@ mod tests {
         assert_eq!(wrap_angle(PI), PI);
         assert!((wrap_angle(3.0 * PI + 0.5) - (-PI + 0.5)).abs() < 1e-5);
         assert_eq!(wrap_angle(f32::NAN), 0.0);
+    }
+
+    #[test]
+    fn history_reports_each_sectors_range_change() {
+        let mut h = StateHistory::new(StateLayout::History);
+        let ranges = [2.0f32; N_RAYS];
+        let s0 = assemble_state(&ranges, Pose::default(), (1.0, 0.0), &L);
+        let first = h.push(&s0, Pose::default()).to_vec();
+        assert_eq!(first.len(), HISTORY_STATE_LEN);
+        assert_eq!(&first[..STATE_LEN], &s0[..]);
+        assert!(first[STATE_LEN..].iter().all(|&c| c == 0.0));
+        // Something approaches on ray 23 (sector 0, centred ahead) and ray 4 (sector 1);
+        // ray 12 (sector 4) jumps past the clamp.
+        let mut closer = ranges;
+        closer[23] = 1.9;
+        closer[4] = 1.75;
+        closer[12] = 0.3;
+        let moved = Pose {
+            x: 0.04,
+            ..Pose::default()
+        };
+        let s1 = assemble_state(&closer, moved, (1.0, 0.0), &L);
+        let c = h.push(&s1, moved)[STATE_LEN..].to_vec();
+        assert!((c[0] + 0.1).abs() < 1e-6, "{c:?}");
+        assert!((c[1] + 0.25).abs() < 1e-6, "{c:?}");
+        assert_eq!(c[4], -HISTORY_CHANGE_MAX);
+        assert!(c.iter().enumerate().all(|(k, &v)| [0, 1, 4].contains(&k) || v == 0.0));
+        // A jump of the pose (an episode reset) and a reset both start over.
+        let far = Pose {
+            x: 1.0,
+            ..Pose::default()
+        };
+        assert!(h.push(&s0, far)[STATE_LEN..].iter().all(|&c| c == 0.0));
+        h.reset();
+        assert!(h.push(&s1, far)[STATE_LEN..].iter().all(|&c| c == 0.0));
+        // The paper layout is the 28 values themselves.
+        let mut paper = StateHistory::new(StateLayout::Paper);
+        assert_eq!(paper.push(&s1, far), &s1[..]);
+    }
+
+    #[test]
+    fn layouts_are_named_and_sized() {
+        for l in StateLayout::ALL {
+            assert_eq!(StateLayout::from_name(l.name()), Some(l));
+            assert_eq!(StateLayout::from_len(l.state_len()), Some(l));
+        }
+        assert_eq!(StateLayout::History.state_len(), 36);
+        assert_eq!(StateLayout::from_name("scan"), None);
     }
 
     #[test]

@@ -47,7 +47,7 @@
 //! let meta = ModelMeta { actions: ActionTable::PAPER, control_period: 0.2, provenance: "doctest" };
 //! let bytes = write_model(&net, &norm, &[state], &meta).unwrap();
 //! let model = Model::from_bytes(&bytes).unwrap();
-//! assert_eq!(model.infer(&state).action, 4);
+//! assert_eq!(model.infer(&state).unwrap().action, 4);
 //! assert_eq!(model.provenance(), "doctest");
 //! ```
 
@@ -56,14 +56,15 @@ use std::vec::Vec;
 
 use crate::action::ActionTable;
 use crate::model::{
-    FORMAT_VERSION, HEAD_ROWS, HEADER_LEN, MAGIC, Model, ModelError, WireHeadKind, crc32,
+    HEAD_ROWS, HEADER_LEN, MAGIC, Model, ModelError, WireHeadKind, WireStateLayout, crc32,
+    format_version,
 };
 use crate::net::{FloatHead, FloatNetwork, HeadKind, Normalisation};
 use crate::quant::{
     BIAS_LIMIT, HIDDEN_CODE_MAX, INPUT_CODE_MAX, WeightWidth, pack_layer, quantise_input,
     requantise,
 };
-use crate::state::STATE_LEN;
+use crate::state::{STATE_LEN, StateLayout};
 
 /// What the file says about the model besides its weights.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -115,11 +116,12 @@ impl QuantisedLayer {
     }
 }
 
-/// A quantised network with its input normalisation, ready to be written.
+/// A quantised network with its input normalisation, ready to be written; `N` is the length of
+/// the state it takes (28 by default: the paper's).
 #[derive(Clone, Debug, PartialEq)]
-pub struct QuantisedNetwork {
+pub struct QuantisedNetwork<const N: usize = STATE_LEN> {
     /// Input normalisation.
-    pub normalisation: Normalisation,
+    pub normalisation: Normalisation<N>,
     /// `s_in`, the step of the input codes.
     pub input_scale: f32,
     /// Which head the network has.
@@ -169,6 +171,11 @@ pub enum WriteError {
     Encode,
     /// The file written does not load (the model is outside what the format accepts).
     Refused(ModelError),
+    /// No state layout has this many values.
+    NoStateLayout {
+        /// The network's number of inputs.
+        inputs: usize,
+    },
 }
 
 impl fmt::Display for WriteError {
@@ -184,6 +191,9 @@ impl fmt::Display for WriteError {
             BodyTooLong => f.write_str("model body longer than 4 GiB"),
             Encode => f.write_str("postcard could not encode the model body"),
             Refused(e) => write!(f, "the written model does not load: {e}"),
+            NoStateLayout { inputs } => {
+                write!(f, "no state layout has {inputs} values (28 or 36)")
+            }
         }
     }
 }
@@ -259,7 +269,7 @@ struct Layers {
 }
 
 impl Layers {
-    fn new(net: &FloatNetwork) -> Self {
+    fn new<const N: usize>(net: &FloatNetwork<N>) -> Self {
         let (head, dueling) = match &net.head {
             FloatHead::Dueling { wv, bv, wa, ba } => (
                 Dense::stack(&[Dense::new(&[*wv], &[*bv]), Dense::new(wa, ba)]),
@@ -281,12 +291,12 @@ impl Layers {
 /// `m` the largest input magnitude, which sets `s_in` as before), doubling its resolution; the
 /// first layer absorbs the change (`w' = w / 2`, `b' = b + sum w m / 2`). Inputs that go negative
 /// keep their normalisation. Returns the normalisation the file stores.
-fn recentre_inputs(
+fn recentre_inputs<const N: usize>(
     layers: &mut Layers,
-    norm: &Normalisation,
-    calibration: &[[f32; STATE_LEN]],
-) -> Normalisation {
-    let mut min = [f32::INFINITY; STATE_LEN];
+    norm: &Normalisation<N>,
+    calibration: &[[f32; N]],
+) -> Normalisation<N> {
+    let mut min = [f32::INFINITY; N];
     let mut m = 0.0f32;
     for state in calibration {
         for (i, x) in norm.apply(state).iter().enumerate() {
@@ -593,22 +603,22 @@ fn run_relu(layer: &QuantisedLayer, x: &[i16]) -> Vec<i16> {
 }
 
 /// Quantises `net` with the default [`QuantConfig`]; see [`quantise_with`].
-pub fn quantise(
-    net: &FloatNetwork,
-    norm: &Normalisation,
-    calibration: &[[f32; STATE_LEN]],
-) -> Result<QuantisedNetwork, WriteError> {
+pub fn quantise<const N: usize>(
+    net: &FloatNetwork<N>,
+    norm: &Normalisation<N>,
+    calibration: &[[f32; N]],
+) -> Result<QuantisedNetwork<N>, WriteError> {
     quantise_with(net, norm, calibration, &QuantConfig::default())
 }
 
 /// Quantises `net` with activation scales calibrated on `calibration` (raw states; `norm` is
 /// applied to them as the runtime will). See the module documentation for the method.
-pub fn quantise_with(
-    net: &FloatNetwork,
-    norm: &Normalisation,
-    calibration: &[[f32; STATE_LEN]],
+pub fn quantise_with<const N: usize>(
+    net: &FloatNetwork<N>,
+    norm: &Normalisation<N>,
+    calibration: &[[f32; N]],
     config: &QuantConfig,
-) -> Result<QuantisedNetwork, WriteError> {
+) -> Result<QuantisedNetwork<N>, WriteError> {
     if calibration.is_empty() {
         return Err(WriteError::CalibrationEmpty);
     }
@@ -652,7 +662,7 @@ pub fn quantise_with(
         codes.iter().map(|&q| f64::from(s) * f64::from(q)).collect()
     };
     let fit1 = quantise_dense(&layers.hidden1, &x0, &values(&c0, s[0]), s[0], w1);
-    let hidden1 = hidden_layer(fit1, STATE_LEN, w1, s[0], s[1]);
+    let hidden1 = hidden_layer(fit1, N, w1, s[0], s[1]);
     let c1 = run_relu(&hidden1, &c0);
     let fit2 = quantise_dense(&layers.hidden2, &h1, &values(&c1, s[1]), s[1], w2);
     let hidden2 = hidden_layer(fit2, hidden1.outputs, w2, s[1], s[2]);
@@ -708,22 +718,23 @@ pub(crate) fn frame(version: u16, body: &[u8]) -> Result<Vec<u8>, WriteError> {
 /// here ([`write_model`] checks the result by reading it back). The body is postcard's encoding of
 /// the fields in order (a struct is its fields back to back), written piecewise so that each
 /// layer's padding can be sized to put its packed bytes at a file offset that is a multiple of 4.
-pub fn encode(net: &QuantisedNetwork, meta: &ModelMeta<'_>) -> Result<Vec<u8>, WriteError> {
+pub fn encode<const N: usize>(
+    net: &QuantisedNetwork<N>,
+    meta: &ModelMeta<'_>,
+) -> Result<Vec<u8>, WriteError> {
     fn enc<T: serde::Serialize>(v: &T) -> Result<Vec<u8>, WriteError> {
         postcard::to_allocvec(v).map_err(|_| WriteError::Encode)
     }
+    let layout = StateLayout::from_len(N).ok_or(WriteError::NoStateLayout { inputs: N })?;
     let head_kind = match net.head_kind {
         HeadKind::Dueling => WireHeadKind::Dueling,
         HeadKind::Plain => WireHeadKind::Plain,
     };
-    let mut body = enc(&(
-        meta.provenance,
-        meta.control_period,
-        meta.actions,
-        net.normalisation,
-        net.input_scale,
-        head_kind,
-    ))?;
+    let mut body = enc(&(meta.provenance, meta.control_period, meta.actions))?;
+    if layout != StateLayout::Paper {
+        body.extend(enc(&WireStateLayout::of(layout))?);
+    }
+    body.extend(enc(&(net.normalisation, net.input_scale, head_kind))?);
     for layer in [&net.hidden1, &net.hidden2, &net.head] {
         let packed = layer.pack();
         body.extend(enc(&(
@@ -740,15 +751,15 @@ pub fn encode(net: &QuantisedNetwork, meta: &ModelMeta<'_>) -> Result<Vec<u8>, W
         body.extend(packed_len);
         body.extend(packed);
     }
-    frame(FORMAT_VERSION, &body)
+    frame(format_version(layout), &body)
 }
 
 /// Quantises `net` (calibrated on `calibration`), writes the model file and checks that
 /// [`Model::from_bytes`] accepts it.
-pub fn write_model(
-    net: &FloatNetwork,
-    norm: &Normalisation,
-    calibration: &[[f32; STATE_LEN]],
+pub fn write_model<const N: usize>(
+    net: &FloatNetwork<N>,
+    norm: &Normalisation<N>,
+    calibration: &[[f32; N]],
     meta: &ModelMeta<'_>,
 ) -> Result<Vec<u8>, WriteError> {
     let bytes = encode(&quantise(net, norm, calibration)?, meta)?;

@@ -52,7 +52,7 @@ fn agreement(net: &FloatNetwork, model: &Model<'_>, states: &[[f32; STATE_LEN]])
     };
     for s in states {
         let reference = net.infer(&norm(), s);
-        let same = model.infer(s).action == reference.action;
+        let same = model.infer(s).unwrap().action == reference.action;
         let mut sorted = reference.q;
         sorted.sort_by(|a, b| b.total_cmp(a));
         let gap = (sorted[0] - sorted[1]) / sorted[0].abs().max(1.0);
@@ -152,7 +152,7 @@ fn int8_q_values_track_f32_q_values() {
     let mut spread = 0.0f32;
     for s in rollout(9, 2000) {
         let q = net.forward(&norm(), &s);
-        let qi = model.infer(&s).q;
+        let qi = model.infer(&s).unwrap().q;
         spread = spread.max(
             q.iter().fold(f32::MIN, |m, &v| m.max(v)) - q.iter().fold(f32::MAX, |m, &v| m.min(v)),
         );

@@ -5,11 +5,12 @@ mod common;
 
 use common::{Rng, norm, random_states, torch_default};
 use policy_core::model::{
-    CRC_LEN, FORMAT_VERSION, HEAD_ROWS, HEADER_LEN, LayerId, MAGIC, Shape, crc32,
+    CRC_LEN, FORMAT_VERSION, FORMAT_VERSION_PAPER, HEAD_ROWS, HEADER_LEN, LayerId, MAGIC, Shape,
+    crc32,
 };
 use policy_core::net::{FloatHead, FloatNetwork, HeadKind, Normalisation};
 use policy_core::writer::{ModelMeta, QuantisedNetwork, WriteError, encode, quantise, write_model};
-use policy_core::{ActionTable, Model, ModelError, STATE_LEN};
+use policy_core::{ActionTable, Model, ModelError, STATE_LEN, StateLayout};
 
 const META: ModelMeta<'static> = ModelMeta {
     actions: ActionTable::PAPER,
@@ -160,7 +161,7 @@ fn golden_header_and_metadata_bytes() {
     let data = at + 9 + pad + 2;
     assert_eq!(&GOLDEN[data - 2..data], &[0x80, 0x20]);
     assert_eq!(data % 4, 0);
-    assert_eq!(&GOLDEN[data..data + 4096], model.hidden1().blob());
+    assert_eq!(&GOLDEN[data..data + 4096], model.hidden1_blob());
     // The trailing CRC covers everything before it.
     let (framed, crc) = GOLDEN.split_at(GOLDEN.len() - CRC_LEN);
     assert_eq!(crc, crc32(framed).to_le_bytes());
@@ -172,12 +173,14 @@ fn golden_file_loads_and_matches_its_f32_network() {
     assert_eq!(model.provenance(), "golden");
     assert_eq!(model.control_period(), 0.2);
     assert_eq!(*model.action_table(), ActionTable::PAPER);
-    assert_eq!(*model.normalisation(), golden_norm());
+    let golden = golden_norm();
+    assert_eq!(model.normalisation(), (&golden.scale[..], &golden.offset[..]));
+    assert_eq!(model.layout(), StateLayout::Paper);
     assert_eq!(model.head_kind(), HeadKind::Dueling);
     let net = formula_net(HeadKind::Dueling);
     for s in golden_calibration() {
         let q = net.forward(&norm(), &s);
-        let qi = model.infer(&s).q;
+        let qi = model.infer(&s).unwrap().q;
         for (a, b) in q.iter().zip(qi) {
             assert!((a - b).abs() < 0.05, "{q:?} vs {qi:?}");
         }
@@ -205,7 +208,7 @@ fn round_trip_keeps_metadata_and_quantised_network() {
         assert_eq!(model.control_period(), 0.25);
         assert_eq!(*model.action_table(), meta.actions);
         assert_eq!(model.input_scale(), q.input_scale);
-        assert_eq!(model.hidden1().blob(), &q.hidden1.pack()[..]);
+        assert_eq!(model.hidden1_blob(), &q.hidden1.pack()[..]);
         assert_eq!(model.hidden2().blob(), &q.hidden2.pack()[..]);
         assert_eq!(model.head().blob(), &q.head.pack()[..]);
         assert_eq!(model.head_kind(), kind);
@@ -244,9 +247,16 @@ fn every_single_byte_flip_is_refused_with_the_right_error() {
             let err = Model::from_bytes(&bad).unwrap_err();
             let ok = match at {
                 0..4 => err == ModelError::BadMagic,
-                4..6 => {
-                    matches!(err, ModelError::UnsupportedVersion { found } if found != FORMAT_VERSION)
-                }
+                // A flip to the other version this runtime reads fails the checksum.
+                4..6 => match err {
+                    ModelError::UnsupportedVersion { found } => {
+                        found != FORMAT_VERSION && found != FORMAT_VERSION_PAPER
+                    }
+                    ModelError::ChecksumMismatch { .. } => {
+                        u16::from_le_bytes([bad[4], bad[5]]) == FORMAT_VERSION
+                    }
+                    _ => false,
+                },
                 // A longer declared body runs past the end, a shorter one leaves bytes over.
                 6..10 => {
                     let declared = u32::from_le_bytes(bad[6..10].try_into().unwrap()) as usize;
@@ -287,7 +297,7 @@ fn every_truncation_is_refused_as_truncated() {
 #[test]
 fn other_versions_and_magic_are_refused() {
     let (_, bytes) = valid();
-    for version in [0u16, 1, 3, 0x0100, u16::MAX] {
+    for version in [0u16, 1, 4, 0x0100, u16::MAX] {
         let mut bad = bytes.clone();
         bad[4..6].copy_from_slice(&version.to_le_bytes());
         refit_crc(&mut bad);
@@ -317,7 +327,7 @@ fn a_well_framed_body_that_does_not_decode_is_malformed() {
         &bytes_of_valid_body_plus_one()[..],
     ] {
         let mut file = MAGIC.to_vec();
-        file.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        file.extend_from_slice(&FORMAT_VERSION_PAPER.to_le_bytes());
         file.extend_from_slice(&(body.len() as u32).to_le_bytes());
         file.extend_from_slice(body);
         file.extend_from_slice(&crc32(&file).to_le_bytes());

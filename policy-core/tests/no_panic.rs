@@ -27,7 +27,7 @@ fn valid_file(kind: HeadKind) -> Vec<u8> {
 
 /// Inference on a loaded model always yields an action in range and finite Q values.
 fn check_inference(model: &Model<'_>, state: &[f32; STATE_LEN]) {
-    let out = model.infer(state);
+    let out = model.infer(state).unwrap();
     assert!(out.action < N_ACTIONS);
     assert!(out.q.iter().all(|q| q.is_finite()), "{:?}", out.q);
 }

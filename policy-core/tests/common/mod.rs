@@ -32,7 +32,7 @@ fn torch_init<const IN: usize, const OUT: usize>(
 }
 
 /// A freshly initialised network, as `nn.Linear`'s default initialisation leaves it.
-pub fn torch_default(rng: &mut Rng, kind: HeadKind) -> FloatNetwork {
+pub fn torch_default<const N: usize>(rng: &mut Rng, kind: HeadKind) -> FloatNetwork<N> {
     let mut net = FloatNetwork::zeroed(kind);
     torch_init(rng, &mut net.w1, &mut net.b1);
     torch_init(rng, &mut net.w2, &mut net.b2);
