@@ -5,6 +5,10 @@
 //!   number, with a goal known, becomes a state ([`policy_core::assemble_state`]), an action
 //!   ([`Policy::act`]) and a wheel command saturated by [`RobotLimits`]. A complete scan without
 //!   its pose or without a goal gets a stop (action [`ACTION_NONE`]).
+//! - A policy trained on the state with motion ([`StateLayout::History`]) gets it from a
+//!   [`StateHistory`] fed every such state in fixed memory: the range changes start over after a
+//!   stop for a missing pose or goal, after the safety stop, and when the pose jumps (an episode
+//!   reset in the simulator). No frame changes: the bus carries the same scans.
 //! - No complete scan for [`ControllerConfig::timeout_periods`] control periods: a zero-velocity
 //!   command flagged `timeout_stop`, repeated every period until scans come back.
 //! - Any malformed frame (wrong length, unknown id, extended or remote frame, reserved bits, value
@@ -16,15 +20,19 @@ use policy_core::can::{
     ACTION_NONE, ControllerFaults, ControllerStatus, Frame, Goal, Mode, Odometry, WheelCommandFrame,
 };
 use policy_core::{
-    ActionTable, LidarLimits, Model, RobotLimits, STATE_LEN, WheelCommand, assemble_state,
+    ActionTable, LidarLimits, Model, RobotLimits, StateHistory, StateLayout, WheelCommand,
+    assemble_state,
 };
 
 use crate::assembler::{AssemblyFaults, Scan, ScanAssembler};
 
 /// What the controller runs to pick an action.
 pub trait Policy {
-    /// The greedy action for `state`, `0..N_ACTIONS` (anything else is commanded as a stop).
-    fn act(&self, state: &[f32; STATE_LEN]) -> usize;
+    /// The greedy action for `state` (of [`Self::layout`]'s length), `0..N_ACTIONS` (anything
+    /// else is commanded as a stop).
+    fn act(&self, state: &[f32]) -> usize;
+    /// The state the policy takes.
+    fn layout(&self) -> StateLayout;
     /// The action table the policy was trained with.
     fn actions(&self) -> ActionTable;
     /// Seconds between two actions.
@@ -32,8 +40,12 @@ pub trait Policy {
 }
 
 impl Policy for Model<'_> {
-    fn act(&self, state: &[f32; STATE_LEN]) -> usize {
-        self.infer(state).action
+    fn act(&self, state: &[f32]) -> usize {
+        // A state of the other layout (never built here: see `Controller::on_scan`) is a stop.
+        self.infer(state).map_or(usize::MAX, |i| i.action)
+    }
+    fn layout(&self) -> StateLayout {
+        Model::layout(self)
     }
     fn actions(&self) -> ActionTable {
         *self.action_table()
@@ -103,6 +115,7 @@ pub struct Controller<P> {
     actions: ActionTable,
     period_us: u64,
     assembler: ScanAssembler,
+    history: StateHistory,
     pose: Option<Odometry>,
     goal: Option<Goal>,
     last_complete_us: u64,
@@ -129,6 +142,7 @@ impl<P: Policy> Controller<P> {
         };
         Self {
             actions: policy.actions(),
+            history: StateHistory::new(policy.layout()),
             policy,
             config,
             period_us,
@@ -212,6 +226,8 @@ impl<P: Policy> Controller<P> {
         }
         if !self.timed_out {
             self.timed_out = true;
+            // The scan before the gap is stale: no range change against it.
+            self.history.reset();
             self.timeout_stops = self.timeout_stops.wrapping_add(1);
         }
         self.next_stop_us = now_us.saturating_add(self.period_us);
@@ -238,12 +254,14 @@ impl<P: Policy> Controller<P> {
         self.last_seq = scan.seq;
         let pose = self.pose.filter(|p| p.seq == scan.seq);
         let (Some(pose), Some(goal)) = (pose, self.goal) else {
+            self.history.reset();
             self.mode = Mode::Waiting;
             let command = self.command(WheelCommand::STOP, ACTION_NONE, false, false);
             return self.reply(command);
         };
-        let state = assemble_state(&scan.ranges_m(), pose.pose(), goal.xy(), &self.config.lidar);
-        let action = self.policy.act(&state);
+        let pose = pose.pose();
+        let state = assemble_state(&scan.ranges_m(), pose, goal.xy(), &self.config.lidar);
+        let action = self.policy.act(self.history.push(&state, pose));
         let (wheels, action_code, saturated) = match self.actions.twist(action) {
             Some((v, w)) => {
                 let robot = &self.config.robot;

@@ -23,7 +23,7 @@ const AVOID_GAIN: f32 = 8.0;
 /// The demo network (f32, before quantisation).
 pub fn demo_network() -> FloatNetwork {
     let mut net = FloatNetwork::zeroed(HeadKind::Dueling);
-    let range_scale = 1.0 / Normalisation::RANGE_MAX;
+    let range_scale = 1.0 / Normalisation::<STATE_LEN>::RANGE_MAX;
     // Hidden 0..10: ReLU pairs around each action's heading change (normalised by pi).
     for i in 0..N_ACTIONS {
         let phi = (i as f32 - 2.0) / 8.0;
@@ -94,7 +94,7 @@ mod tests {
 
     fn act(model: &Model<'_>, ranges: [f32; N_RAYS], goal: (f32, f32)) -> usize {
         let s = assemble_state(&ranges, Pose::default(), goal, &LidarLimits::LDS01);
-        model.infer(&s).action
+        model.infer(&s).unwrap().action
     }
 
     #[test]

@@ -300,6 +300,7 @@ pub(crate) enum WireStateLayout {
 }
 
 impl WireStateLayout {
+    #[cfg(feature = "writer")]
     pub(crate) fn of(layout: StateLayout) -> Self {
         match layout {
             StateLayout::Paper => Self::Paper,

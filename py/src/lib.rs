@@ -567,33 +567,31 @@ impl Policy {
         self.model.borrow_dependent()
     }
 
-    /// The rows of `states` (`(n, 28)` or one `(28,)` state) as fixed arrays.
-    fn rows(states: &Bound<'_, PyAny>) -> PyResult<Vec<[f32; STATE_LEN]>> {
+    /// The rows of `states` (`(n, N)` or one `(N,)` state, N the model's state length): a state
+    /// of the other layout is refused, naming the one the model takes.
+    fn rows(&self, states: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<f32>>> {
+        let layout = self.model().layout();
+        let n = layout.state_len();
         let wrong = || {
             PyValueError::new_err(format!(
-                "states must have shape (n, {STATE_LEN}) or ({STATE_LEN},)"
+                "this model takes the {layout} state: states must have shape (n, {n}) or ({n},)"
             ))
         };
         if let Ok(a) = states.extract::<PyReadonlyArray2<'_, f32>>() {
-            if a.shape()[1] != STATE_LEN {
+            if a.shape()[1] != n {
                 return Err(wrong());
             }
             let a = a.as_array();
-            return Ok(a
-                .rows()
-                .into_iter()
-                .map(|r| core::array::from_fn(|i| r[i]))
-                .collect());
+            return Ok(a.rows().into_iter().map(|r| r.to_vec()).collect());
         }
         if let Ok(a) = states.extract::<PyReadonlyArray1<'_, f32>>() {
-            let a = a.as_array();
-            if a.len() != STATE_LEN {
+            if a.len() != n {
                 return Err(wrong());
             }
-            return Ok(vec![core::array::from_fn(|i| a[i])]);
+            return Ok(vec![a.as_array().to_vec()]);
         }
         Err(PyValueError::new_err(format!(
-            "states must be a float32 NumPy array of shape (n, {STATE_LEN}) or ({STATE_LEN},)"
+            "states must be a float32 NumPy array of shape (n, {n}) or ({n},)"
         )))
     }
 }
@@ -620,10 +618,14 @@ impl Policy {
         py: Python<'py>,
         states: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        let rows = Self::rows(states)?;
+        let rows = self.rows(states)?;
         let model = *self.model();
-        let actions: Vec<i64> =
-            py.detach(|| rows.iter().map(|s| model.infer(s).action as i64).collect());
+        // `rows` checked every length: inference cannot fail.
+        let actions: Vec<i64> = py.detach(|| {
+            rows.iter()
+                .map(|s| model.infer(s).map_or(-1, |i| i.action as i64))
+                .collect()
+        });
         Ok(PyArray1::from_vec(py, actions))
     }
 
@@ -633,9 +635,13 @@ impl Policy {
         py: Python<'py>,
         states: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let rows = Self::rows(states)?;
+        let rows = self.rows(states)?;
         let model = *self.model();
-        let q: Vec<f32> = py.detach(|| rows.iter().flat_map(|s| model.infer(s).q).collect());
+        let q: Vec<f32> = py.detach(|| {
+            rows.iter()
+                .flat_map(|s| model.infer(s).map_or([f32::NAN; N_ACTIONS], |i| i.q))
+                .collect()
+        });
         let a = Array2::from_shape_vec((rows.len(), N_ACTIONS), q).map_err(value_error)?;
         Ok(a.into_pyarray(py))
     }
@@ -653,6 +659,12 @@ impl Policy {
             policy_core::HeadKind::Dueling => "dueling",
             policy_core::HeadKind::Plain => "plain",
         }
+    }
+
+    /// The state the model takes: `"paper"` (28 values) or `"history"` (36: with motion).
+    #[getter]
+    fn state_layout(&self) -> &'static str {
+        self.model().layout().name()
     }
 
     /// The integer kernel this CPU runs (`Portable`, `Avx2`, ...).
@@ -685,7 +697,7 @@ fn builtin_scenarios() -> Vec<&'static str> {
 /// `Normalisation::default_for_lds01`: every value into [0, 1], the bearing into (-1, 1]).
 #[pyfunction]
 fn trainer_normalisation(py: Python<'_>) -> (Bound<'_, PyArray1<f32>>, Bound<'_, PyArray1<f32>>) {
-    let n = policy_core::Normalisation::default_for_lds01();
+    let n = policy_core::Normalisation::<STATE_LEN>::default_for_lds01();
     (
         PyArray1::from_slice(py, &n.scale),
         PyArray1::from_slice(py, &n.offset),

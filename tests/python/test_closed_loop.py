@@ -5,7 +5,9 @@ in-process on the frames `sim-host robot` sends (ranges in whole mm, odometry an
 bus units) and drives the world with its wheel command in 0.25 mrad/s. The bus itself then adds
 nothing: every episode reaches the same goals in the same steps, and the two trajectory files are
 identical byte for byte. The model is $TURTLENAV_MODEL, else runs/default/policy.postcard when
-trained, else the committed trained model models/per-d2mqn-static.postcard.
+trained, else the committed trained model models/per-d2mqn-static.postcard. A second closed loop
+runs the committed model on the state with motion (`--state history`: firmware-demo builds the 8
+range changes from the scans it receives, no frame changes) in its own world, dynamic-robotis.
 """
 import csv
 import io
@@ -21,6 +23,9 @@ from conftest import IFACE, PROFILE, ROOT, SIM_HOST, TARGET, Firmware
 
 EPISODES = int(os.environ.get("TURTLENAV_BUS_EPISODES", "10"))
 SEED = 1
+HISTORY_MODEL = ROOT / "models" / "per-d2mqn-dynamic-robotis-history.postcard"
+HISTORY_SCENARIO = "dynamic-robotis"
+HISTORY_EPISODES = int(os.environ.get("TURTLENAV_BUS_HISTORY_EPISODES", "4"))
 TRAINER = pathlib.Path(os.environ.get("TURTLENAV_TRAINER_HOST", TARGET / PROFILE / "trainer-host"))
 FIGURES = re.compile(r"success_rate (?P<success>[\d.]+)% goals/episode (?P<goals>[\d.]+) "
                      r"steps/goal (?P<steps>[\d.]+|NaN)")
@@ -53,37 +58,51 @@ def goals_per_episode(trajectory_csv):
     return [goals[e] for e in sorted(goals)]
 
 
-def non_bus_eval(model_path, tmp_path):
+def non_bus_eval(model_path, tmp_path, scenario, episodes, env_prefix):
     """`trainer-host eval` summary line and per-episode goals: from the files run-bus-tests.sh
-    wrote on the host (libtorch is slow to load in the emulated guest), else by running it here."""
-    report = os.environ.get("TURTLENAV_EVAL_REPORT")
-    trajectory = os.environ.get("TURTLENAV_EVAL_TRAJECTORY")
+    wrote on the host ($<env_prefix>_REPORT and _TRAJECTORY: libtorch is slow to load in the
+    emulated guest), else by running it here."""
+    report = os.environ.get(f"{env_prefix}_REPORT")
+    trajectory = os.environ.get(f"{env_prefix}_TRAJECTORY")
     if not (report and trajectory and pathlib.Path(report).exists()):
         if not TRAINER.exists():
-            pytest.fail(f"{TRAINER} not built and no TURTLENAV_EVAL_REPORT")
+            pytest.fail(f"{TRAINER} not built and no {env_prefix}_REPORT")
         report, trajectory = tmp_path / "eval.txt", tmp_path / "eval.csv"
         with open(report, "w") as out:
             subprocess.run(
-                [str(TRAINER), "eval", "--model", str(model_path), "--scenario", "static",
-                 "--seed", str(SEED), "--episodes", str(EPISODES), "--bus-codec",
+                [str(TRAINER), "eval", "--model", str(model_path), "--scenario", scenario,
+                 "--seed", str(SEED), "--episodes", str(episodes), "--bus-codec",
                  "--trajectory", str(trajectory)],
                 check=True, stdout=out)
     text = pathlib.Path(report).read_text()
     line = next(l for l in text.splitlines() if l.startswith("eval/int8-bus-codec"))
-    assert f"episodes {EPISODES} " in line, line
+    assert f"episodes {episodes} " in line, line
     return line, FIGURES.search(line).groupdict(), pathlib.Path(trajectory).read_text()
 
 
 def test_closed_loop_matches_non_bus_eval(model, tmp_path):
     model_path, kind = model
-    eval_line, expected, eval_trajectory = non_bus_eval(model_path, tmp_path)
+    closed_loop(model_path, kind, tmp_path, "static", EPISODES, "TURTLENAV_EVAL")
+
+
+def test_closed_loop_on_the_state_with_motion(tmp_path):
+    """The same identity for a model on the 36-value state with motion, in a world that moves."""
+    closed_loop(HISTORY_MODEL, "trained (committed, --state history)", tmp_path,
+                HISTORY_SCENARIO, HISTORY_EPISODES, "TURTLENAV_HISTORY_EVAL")
+
+
+def closed_loop(model_path, kind, tmp_path, scenario, episodes, env_prefix):
+    """`sim-host robot` against firmware-demo over vcan0 equals `trainer-host eval --bus-codec`:
+    figures, goals of every episode, and the trajectory file byte for byte."""
+    eval_line, expected, eval_trajectory = non_bus_eval(model_path, tmp_path, scenario, episodes,
+                                                        env_prefix)
     eval_goals = goals_per_episode(eval_trajectory)
     fw = Firmware(model_path, tmp_path)
     trajectory = tmp_path / "bus-trajectory.csv"
     try:
         robot = subprocess.run(
-            [str(SIM_HOST), "robot", "--iface", IFACE, "--scenario", "static", "--seed", str(SEED),
-             "--episodes", str(EPISODES), "--clock", "lock-step", "--trajectory", str(trajectory)],
+            [str(SIM_HOST), "robot", "--iface", IFACE, "--scenario", scenario, "--seed", str(SEED),
+             "--episodes", str(episodes), "--clock", "lock-step", "--trajectory", str(trajectory)],
             capture_output=True, text=True, timeout=600)
     finally:
         rc = fw.stop()
@@ -99,9 +118,9 @@ def test_closed_loop_matches_non_bus_eval(model, tmp_path):
     assert "missed_commands 0" in bus_line
     assert got["success"] == expected["success"], "the bus changed the success rate"
     bus_goals = [int(m) for m in re.findall(r"^robot/episode: \d+ steps \d+ goals (\d+)", robot.stdout, re.M)]
-    assert len(bus_goals) == len(eval_goals) == EPISODES
-    assert sum(bus_goals) / EPISODES == pytest.approx(float(got["goals"]), abs=0.01)
-    assert sum(eval_goals) / EPISODES == pytest.approx(float(expected["goals"]), abs=0.01)
+    assert len(bus_goals) == len(eval_goals) == episodes
+    assert sum(bus_goals) / episodes == pytest.approx(float(got["goals"]), abs=0.01)
+    assert sum(eval_goals) / episodes == pytest.approx(float(expected["goals"]), abs=0.01)
     print(f"goals per episode, non-bus {eval_goals}, bus {bus_goals}")
     assert sum(bus_goals) > 0, "no goal reached"
     assert bus_goals == eval_goals, "the bus changed an episode"
@@ -111,7 +130,7 @@ def test_closed_loop_matches_non_bus_eval(model, tmp_path):
     # The firmware used every scan: no fault on a clean bus.
     log = fw.log()
     assert "dropped 0 " in log and "malformed frames 0" in log, log
-    assert len(trajectory.read_text().splitlines()) > EPISODES
+    assert len(trajectory.read_text().splitlines()) > episodes
 
 
 def run_robot(tmp_path, model_path, *args, timeout=120):

@@ -28,6 +28,15 @@ export TURTLENAV_BUS_EPISODES=$episodes TURTLENAV_EVAL_REPORT=$PWD/$out/eval.txt
 target/debug/trainer-host eval --model "$TURTLENAV_MODEL" --scenario static --seed 1 --bus-codec \
   --episodes "$episodes" --trajectory "$TURTLENAV_EVAL_TRAJECTORY" >"$TURTLENAV_EVAL_REPORT"
 log "model: $TURTLENAV_MODEL ($TURTLENAV_MODEL_KIND); non-bus: $(grep '^eval/' "$TURTLENAV_EVAL_REPORT")"
+# The second closed loop: the committed model on the state with motion, in its own world.
+history_episodes=${TURTLENAV_BUS_HISTORY_EPISODES:-4}
+export TURTLENAV_BUS_HISTORY_EPISODES=$history_episodes \
+  TURTLENAV_HISTORY_EVAL_REPORT=$PWD/$out/eval-history.txt \
+  TURTLENAV_HISTORY_EVAL_TRAJECTORY=$PWD/$out/eval-history.csv
+target/debug/trainer-host eval --model models/per-d2mqn-dynamic-robotis-history.postcard \
+  --scenario dynamic-robotis --seed 1 --bus-codec --episodes "$history_episodes" \
+  --trajectory "$TURTLENAV_HISTORY_EVAL_TRAJECTORY" >"$TURTLENAV_HISTORY_EVAL_REPORT"
+log "history model: $(grep '^eval/' "$TURTLENAV_HISTORY_EVAL_REPORT")"
 
 export PYTHONDONTWRITEBYTECODE=1
 pytest=("$py" -m pytest -p no:cacheprovider --color=no -q -rA tests/python "$@")

@@ -56,7 +56,7 @@ fn agreement(
 ) -> f64 {
     let same = states
         .iter()
-        .filter(|s| model.infer(s).action == net.infer(norm, s).action)
+        .filter(|s| model.infer(*s).unwrap().action == net.infer(norm, s).action)
         .count();
     same as f64 / states.len().max(1) as f64
 }

@@ -246,9 +246,12 @@ fn dispatch(cli: Cli, sub: Option<clap::ArgMatches>) -> anyhow::Result<()> {
             let s =
                 trainer_host::export::export(&args.run, &args.output, args.calibration_episodes)?;
             println!(
-                "export: {} ({} bytes, policy-core format v2, {} calibration states) and {}",
+                "export: {} ({} bytes, policy-core format v{}, {} state, {} calibration states) \
+                 and {}",
                 s.model.display(),
                 s.model_bytes,
+                policy_core::model::format_version(s.layout),
+                s.layout,
                 s.calibration_states,
                 s.safetensors.display()
             );

@@ -137,6 +137,12 @@ pub struct TrainConfig {
     /// paper's one-step target (Algorithm 1, line 13).
     #[arg(long, default_value_t = 1)]
     pub n_step: u32,
+    /// The state the network sees (`policy_core::StateLayout`): `paper` (the 28 values of Eq. 10)
+    /// or `history` (those and the range change of 8 LIDAR sectors since the previous period,
+    /// 36 values: motion in the state, issue 12). Default `paper`. Recorded in the model file.
+    #[arg(long = "state", default_value = "paper", value_parser = layout_name::parse)]
+    #[serde(with = "layout_name")]
+    pub state: policy_core::StateLayout,
     /// TD loss. Default `mse`: the paper's Algorithm 1, line 18.
     #[arg(long, value_enum, default_value_t = LossKind::Mse)]
     pub loss: LossKind,
@@ -151,6 +157,28 @@ pub struct TrainConfig {
     /// many tiny kernels of an update (see docs/PERFORMANCE.md).
     #[arg(long, default_value_t = 1)]
     pub threads: u32,
+}
+
+/// A state layout by its `policy_core::StateLayout::name`, on the command line and in TOML.
+mod layout_name {
+    use policy_core::StateLayout;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn parse(name: &str) -> Result<StateLayout, String> {
+        StateLayout::from_name(name).ok_or_else(|| {
+            let names: Vec<_> = StateLayout::ALL.iter().map(|l| l.name()).collect();
+            format!("unknown state layout `{name}` (one of: {})", names.join(", "))
+        })
+    }
+
+    pub fn serialize<S: Serializer>(layout: &StateLayout, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(layout.name())
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<StateLayout, D::Error> {
+        let name = String::deserialize(d)?;
+        parse(&name).map_err(serde::de::Error::custom)
+    }
 }
 
 impl Default for TrainConfig {
@@ -384,6 +412,7 @@ mod tests {
         assert_eq!((c.per_alpha, c.per_beta_start, c.per_eps), (0.6, 0.4, 1e-6));
         assert_eq!(c.threads, 1);
         assert_eq!((c.reward_scale, c.n_step), (1.0, 1));
+        assert_eq!(c.state, policy_core::StateLayout::Paper);
         c.validate().unwrap();
     }
 
@@ -412,6 +441,16 @@ mod tests {
             e.to_string(),
             "config: reward_scale = 0 is out of range (allowed: 0 < reward_scale <= 1000)"
         );
+        let e = TrainConfig::from_toml_str("state = \"scans\"\n", "t.toml").unwrap_err();
+        assert!(!e.to_string().contains('\n'), "{e}");
+        assert!(
+            e.to_string()
+                .contains("unknown state layout `scans` (one of: paper, history)"),
+            "{e}"
+        );
+        let c = TrainConfig::from_toml_str("state = \"history\"\n", "t.toml").unwrap();
+        assert_eq!(c.state, policy_core::StateLayout::History);
+        assert!(c.to_toml().contains("state = \"history\""));
         let e = TrainConfig::from_toml_str("gama = 0.9\n", "t.toml").unwrap_err();
         assert!(e.to_string().contains("gama"), "{e}");
     }

@@ -9,13 +9,14 @@ use std::cell::Cell;
 use std::path::{Path, PathBuf};
 
 use firmware_demo::controller::{Controller, ControllerConfig, RxId};
-use policy_core::{FloatNetwork, Model, Normalisation, STATE_LEN};
+use policy_core::{FloatNetwork, HISTORY_STATE_LEN, Model, Normalisation, StateLayout};
 use sim_host::Observation;
 use sim_host::robot_frames::period_frames;
 use sim_host::rollout::{Command, Event, RolloutStats, eval_episode_seed, run_episode};
 use sim_host::trajectory::{TrajectoryError, TrajectoryWriter};
 
 use crate::export::{read_float_safetensors, safetensors_path};
+use crate::input::NetInput;
 use crate::train::TrainError;
 
 /// What to evaluate.
@@ -98,17 +99,26 @@ impl std::fmt::Display for EvalReport {
 pub enum Policy<'a> {
     /// The int8 runtime.
     Int8(Model<'a>),
-    /// The f32 reference.
+    /// The f32 reference on the paper's state.
     Float(Box<FloatNetwork>, Normalisation),
+    /// The f32 reference on the state with motion.
+    FloatHistory(
+        Box<FloatNetwork<HISTORY_STATE_LEN>>,
+        Normalisation<HISTORY_STATE_LEN>,
+    ),
 }
 
 impl Policy<'_> {
-    /// The greedy action for a raw state.
-    pub fn act(&self, state: &[f32; STATE_LEN]) -> usize {
-        match self {
-            Policy::Int8(model) => model.infer(state).action,
-            Policy::Float(net, norm) => net.infer(norm, state).action,
-        }
+    /// The greedy action for a raw state of the policy's layout (anything else is an error).
+    pub fn act(&self, state: &[f32]) -> Result<usize, String> {
+        let mismatch = |_| format!("a state of {} values for this network", state.len());
+        Ok(match self {
+            Policy::Int8(model) => model.infer(state).map_err(|e| e.to_string())?.action,
+            Policy::Float(net, norm) => net.infer(norm, state.try_into().map_err(mismatch)?).action,
+            Policy::FloatHistory(net, norm) => {
+                net.infer(norm, state.try_into().map_err(mismatch)?).action
+            }
+        })
     }
 }
 
@@ -180,13 +190,23 @@ pub fn eval(options: &EvalOptions) -> Result<EvalReport, TrainError> {
         });
     }
     let mut bus = options.bus_codec.then(|| BusCodec::new(model));
+    let mut input = NetInput::new(model.layout());
     let policy = if options.float {
         let st = safetensors_path(&options.model);
-        let (net, norm) = read_float_safetensors(&st).map_err(|reason| TrainError::Run {
+        let shown = |reason| TrainError::Run {
             path: st.display().to_string(),
             reason,
-        })?;
-        Policy::Float(Box::new(net), norm)
+        };
+        match model.layout() {
+            StateLayout::Paper => {
+                let (net, norm) = read_float_safetensors(&st).map_err(shown)?;
+                Policy::Float(Box::new(net), norm)
+            }
+            StateLayout::History => {
+                let (net, norm) = read_float_safetensors(&st).map_err(shown)?;
+                Policy::FloatHistory(Box::new(net), norm)
+            }
+        }
     } else {
         Policy::Int8(model)
     };
@@ -209,15 +229,18 @@ pub fn eval(options: &EvalOptions) -> Result<EvalReport, TrainError> {
     let mut stats = RolloutStats::default();
     // The goal frame's id, as `sim-host robot` counts it: bumped on every goal reached.
     let goal_id = Cell::new(0u8);
+    let run_err = |reason| TrainError::Run {
+        path: options.model.display().to_string(),
+        reason,
+    };
     for episode in 0..options.episodes {
+        input.reset();
         let controller = |obs: &Observation| match &mut bus {
-            Some(bus) => bus
-                .command(obs, goal_id.get())
-                .map_err(|reason| TrainError::Run {
-                    path: options.model.display().to_string(),
-                    reason,
-                }),
-            None => Ok(Command::Action(policy.act(&obs.state))),
+            // The firmware's controller builds the model's state itself, from the frames.
+            Some(bus) => bus.command(obs, goal_id.get()).map_err(run_err),
+            None => Ok(Command::Action(
+                policy.act(input.raw(obs)).map_err(run_err)?,
+            )),
         };
         let observer = |event: Event<'_>| {
             if let Event::Step(step) = event

@@ -10,13 +10,14 @@ use std::convert::Infallible;
 use std::path::{Path, PathBuf};
 
 use policy_core::net::{FloatHead, FloatNetwork, HIDDEN1, HIDDEN2};
-use policy_core::{N_ACTIONS, Normalisation, STATE_LEN};
+use policy_core::{HISTORY_STATE_LEN, N_ACTIONS, Normalisation, STATE_LEN, StateLayout};
 use rand::SeedableRng;
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use sim_host::Observation;
 use sim_host::rollout::{Command, Event, episode_seed, run_episode};
 
 use crate::checkpoint::write_atomically;
+use crate::input::NetInput;
 use crate::nets::{NetKind, QNet};
 use crate::train::{TrainError, load_online, make_env};
 
@@ -34,6 +35,8 @@ pub struct ExportSummary {
     pub calibration_states: usize,
     /// Size of the model file, bytes.
     pub model_bytes: usize,
+    /// The state the model takes.
+    pub layout: StateLayout,
 }
 
 /// The float weights path that goes with a model path: same stem, `.safetensors`.
@@ -41,18 +44,22 @@ pub fn safetensors_path(model: &Path) -> PathBuf {
     model.with_extension("safetensors")
 }
 
-/// The `policy-core` float network holding `net`'s parameters.
-pub fn float_network(net: &QNet) -> FloatNetwork {
+/// The `policy-core` float network holding `net`'s parameters (`N`: its input width).
+///
+/// # Panics
+/// If `net` does not take states of `N` values.
+pub fn float_network<const N: usize>(net: &QNet) -> FloatNetwork<N> {
+    assert_eq!(net.inputs(), N, "the network's input width");
     let v = net.to_vec();
-    from_named(net.kind(), &split(net.kind(), &v))
+    from_named(net.kind(), &split(net.kind(), N, &v))
 }
 
-fn split(kind: NetKind, v: &[f32]) -> HashMap<&'static str, &[f32]> {
+fn split(kind: NetKind, inputs: usize, v: &[f32]) -> HashMap<&'static str, &[f32]> {
     let mut out = HashMap::new();
     let mut at = 0;
-    for (name, shape) in kind.layout() {
+    for (name, shape) in kind.layout(inputs) {
         let n: usize = shape.iter().product();
-        out.insert(*name, &v[at..at + n]);
+        out.insert(name, &v[at..at + n]);
         at += n;
     }
     out
@@ -66,7 +73,7 @@ fn arr<const N: usize>(v: &[f32]) -> [f32; N] {
     core::array::from_fn(|i| v[i])
 }
 
-fn from_named(kind: NetKind, p: &HashMap<&str, &[f32]>) -> FloatNetwork {
+fn from_named<const N: usize>(kind: NetKind, p: &HashMap<&str, &[f32]>) -> FloatNetwork<N> {
     let head = match kind {
         NetKind::Plain => FloatHead::Plain {
             wq: rows::<HIDDEN2, N_ACTIONS>(p["wq"]),
@@ -80,7 +87,7 @@ fn from_named(kind: NetKind, p: &HashMap<&str, &[f32]>) -> FloatNetwork {
         },
     };
     FloatNetwork {
-        w1: rows::<STATE_LEN, HIDDEN1>(p["w1"]),
+        w1: rows::<N, HIDDEN1>(p["w1"]),
         b1: arr(p["b1"]),
         w2: rows::<HIDDEN1, HIDDEN2>(p["w2"]),
         b2: arr(p["b2"]),
@@ -88,31 +95,31 @@ fn from_named(kind: NetKind, p: &HashMap<&str, &[f32]>) -> FloatNetwork {
     }
 }
 
-/// Raw states from rolling out `net` in `env` for `episodes` seeded episodes.
-pub fn calibration_states(
+/// Raw states (of `N` values, the network's layout) from rolling out `net` in `env` for
+/// `episodes` seeded episodes: every state the policy acts on.
+pub fn calibration_states<const N: usize>(
     net: &QNet,
     env: &mut sim_host::Env,
-    norm: &Normalisation,
     episodes: u32,
-) -> Vec<[f32; STATE_LEN]> {
+) -> Vec<[f32; N]> {
+    let layout = StateLayout::from_len(N).expect("a state layout's length");
+    let mut input = NetInput::new(layout);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(CALIBRATION_SEED);
     let mut states = Vec::new();
     for episode in 0..episodes {
+        input.reset();
         let epsilon_greedy = |obs: &Observation| {
+            let raw: [f32; N] = input.raw(obs).try_into().expect("the layout's length");
+            states.push(raw);
             let action = if rand::RngExt::random::<f64>(&mut rng) < 0.1 {
                 rand::RngExt::random_range(&mut rng, 0..N_ACTIONS)
             } else {
-                net.greedy(&norm.apply(&obs.state))
+                net.greedy(&input.normalise(&raw))
             };
             Ok::<_, Infallible>(Command::Action(action))
         };
-        // Every state the policy acts on.
-        let record = |event: Event<'_>| {
-            states.extend(event.next_observation().map(|o| o.state));
-            Ok(())
-        };
         let seed = episode_seed(CALIBRATION_SEED, episode);
-        let Ok(_) = run_episode(env, episode, seed, epsilon_greedy, record);
+        let Ok(_) = run_episode(env, episode, seed, epsilon_greedy, |_: Event<'_>| Ok(()));
     }
     states
 }
@@ -122,10 +129,24 @@ pub fn calibration_states(
 pub fn export(run: &Path, model: &Path, episodes: u32) -> Result<ExportSummary, TrainError> {
     let (config, net) = load_online(run)?;
     tch::set_num_threads(config.threads as i32);
-    let mut env = make_env(&config)?;
-    let norm = Normalisation::default_for_lds01();
-    let calibration = calibration_states(&net, &mut env, &norm, episodes);
-    let float = float_network(&net);
+    match config.state {
+        StateLayout::Paper => export_n::<STATE_LEN>(run, model, episodes, &config, &net),
+        StateLayout::History => export_n::<HISTORY_STATE_LEN>(run, model, episodes, &config, &net),
+    }
+}
+
+/// [`export`] for a network on states of `N` values.
+fn export_n<const N: usize>(
+    run: &Path,
+    model: &Path,
+    episodes: u32,
+    config: &crate::config::TrainConfig,
+    net: &QNet,
+) -> Result<ExportSummary, TrainError> {
+    let mut env = make_env(config)?;
+    let norm = Normalisation::<N>::default_for_lds01();
+    let calibration = calibration_states::<N>(net, &mut env, episodes);
+    let float = float_network::<N>(net);
     let provenance = format!(
         "trainer-host {} {} scenario={} seed={} episodes={}",
         env!("CARGO_PKG_VERSION"),
@@ -157,7 +178,7 @@ pub fn export(run: &Path, model: &Path, episodes: u32) -> Result<ExportSummary, 
         source,
     })?;
     let st_path = safetensors_path(model);
-    let st = float_safetensors(&net, &norm, &provenance);
+    let st = float_safetensors(net, &norm, &provenance);
     write_atomically(&st_path, &st).map_err(|source| TrainError::Io {
         path: st_path.display().to_string(),
         source,
@@ -167,27 +188,32 @@ pub fn export(run: &Path, model: &Path, episodes: u32) -> Result<ExportSummary, 
         safetensors: st_path,
         calibration_states: calibration.len(),
         model_bytes: bytes.len(),
+        layout: config.state,
     })
 }
 
 /// The network as safetensors: tensors `w1 b1 w2 b2` and `wq bq` or `wv bv wa ba` in
 /// `nn.Linear` shapes, `norm_scale` and `norm_offset` (the input normalisation
 /// `x * scale + offset`); metadata `head` and `provenance`.
-pub fn float_safetensors(net: &QNet, norm: &Normalisation, provenance: &str) -> Vec<u8> {
+pub fn float_safetensors<const N: usize>(
+    net: &QNet,
+    norm: &Normalisation<N>,
+    provenance: &str,
+) -> Vec<u8> {
     let v = net.to_vec();
-    let named = split(net.kind(), &v);
+    let named = split(net.kind(), net.inputs(), &v);
     let mut owned: Vec<(String, Vec<usize>, Vec<u8>)> = net
         .kind()
-        .layout()
-        .iter()
+        .layout(net.inputs())
+        .into_iter()
         .map(|(name, shape)| {
             let bytes = named[name].iter().flat_map(|x| x.to_le_bytes()).collect();
-            (name.to_string(), shape.to_vec(), bytes)
+            (name.to_string(), shape, bytes)
         })
         .collect();
     for (name, values) in [("norm_scale", &norm.scale), ("norm_offset", &norm.offset)] {
         let bytes = values.iter().flat_map(|x| x.to_le_bytes()).collect();
-        owned.push((name.to_string(), vec![STATE_LEN], bytes));
+        owned.push((name.to_string(), vec![N], bytes));
     }
     let views: Vec<(String, TensorView<'_>)> = owned
         .iter()
@@ -204,8 +230,11 @@ pub fn float_safetensors(net: &QNet, norm: &Normalisation, provenance: &str) -> 
     safetensors::serialize(views, Some(meta)).expect("safetensors serialises")
 }
 
-/// Reads float weights written by [`float_safetensors`].
-pub fn read_float_safetensors(path: &Path) -> Result<(FloatNetwork, Normalisation), String> {
+/// Reads float weights written by [`float_safetensors`] for states of `N` values (an error names
+/// the tensor whose shape is another layout's).
+pub fn read_float_safetensors<const N: usize>(
+    path: &Path,
+) -> Result<(FloatNetwork<N>, Normalisation<N>), String> {
     let shown = path.display();
     let bytes = std::fs::read(path).map_err(|e| format!("{shown}: {e}"))?;
     let file = SafeTensors::deserialize(&bytes).map_err(|e| format!("{shown}: {e}"))?;
@@ -217,13 +246,9 @@ pub fn read_float_safetensors(path: &Path) -> Result<(FloatNetwork, Normalisatio
         .and_then(|h| NetKind::from_name(h))
         .ok_or_else(|| format!("{shown}: no head in the metadata"))?;
     let mut values: HashMap<&str, Vec<f32>> = HashMap::new();
-    let mut want: Vec<(&str, Vec<usize>)> = head
-        .layout()
-        .iter()
-        .map(|(n, s)| (*n, s.to_vec()))
-        .collect();
-    want.push(("norm_scale", vec![STATE_LEN]));
-    want.push(("norm_offset", vec![STATE_LEN]));
+    let mut want: Vec<(&str, Vec<usize>)> = head.layout(N);
+    want.push(("norm_scale", vec![N]));
+    want.push(("norm_offset", vec![N]));
     for (name, shape) in want {
         let t = file
             .tensor(name)
@@ -262,7 +287,7 @@ mod tests {
     fn exported_network_matches_the_trained_one() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
         for kind in [NetKind::Plain, NetKind::Dueling] {
-            let net = QNet::new(kind, &mut rng);
+            let net = QNet::new(kind, STATE_LEN, &mut rng);
             let norm = Normalisation::default_for_lds01();
             let bytes = float_safetensors(&net, &norm, "test");
             let path = std::env::temp_dir().join(format!(
@@ -271,10 +296,12 @@ mod tests {
                 kind.name()
             ));
             std::fs::write(&path, &bytes).unwrap();
-            let (read, read_norm) = read_float_safetensors(&path).unwrap();
+            let (read, read_norm) = read_float_safetensors::<STATE_LEN>(&path).unwrap();
+            let other = read_float_safetensors::<HISTORY_STATE_LEN>(&path).unwrap_err();
+            assert!(other.contains("tensor w1 is F32 [64, 28]"), "{other}");
             std::fs::remove_file(&path).unwrap();
             assert_eq!(read_norm, norm);
-            assert_eq!(read, float_network(&net));
+            assert_eq!(read, float_network::<STATE_LEN>(&net));
             for _ in 0..20 {
                 let raw: [f32; STATE_LEN] =
                     core::array::from_fn(|_| rand::RngExt::random_range(&mut rng, 0.0..3.5));

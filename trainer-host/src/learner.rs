@@ -9,8 +9,8 @@ use crate::adam::{Adam, AdamParams};
 use crate::algos::per_d2mqn::Munchausen;
 use crate::algos::{AlgoSpec, TargetKind, dqn, per_d2mqn};
 use crate::config::{LossKind, TrainConfig};
-use crate::nets::{FlatGrad, N_ACTIONS, QNet, STATE_LEN};
-use crate::replay::{Batch, COL_ACTION, COL_DISCOUNT, COL_REWARD, PerParams, ROW, Replay};
+use crate::nets::{FlatGrad, N_ACTIONS, QNet};
+use crate::replay::{Batch, PerParams, Replay};
 
 /// What one gradient step measured.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -50,8 +50,9 @@ impl Learner {
     /// A fresh learner for `config`, its networks initialised from `rng`.
     pub fn new(config: &TrainConfig, rng: &mut impl rand::Rng) -> Self {
         let spec = config.algo.spec();
-        let online = QNet::new(spec.net, rng);
-        let mut target = QNet::from_flat(spec.net, &online.to_vec());
+        let inputs = config.state.state_len();
+        let online = QNet::new(spec.net, inputs, rng);
+        let mut target = QNet::from_flat(spec.net, inputs, &online.to_vec());
         target.copy_from(&online);
         let per = spec.prioritized.then_some(PerParams {
             alpha: config.per_alpha,
@@ -59,10 +60,10 @@ impl Learner {
         });
         Self {
             spec,
-            adam: Adam::new(adam_params(config), spec.net.n_params()),
+            adam: Adam::new(adam_params(config), spec.net.n_params(inputs)),
             online,
             target,
-            replay: Replay::new(config.buffer_size, per),
+            replay: Replay::new(config.buffer_size, inputs, per),
             batch_size: config.batch_size,
             munchausen: Munchausen {
                 alpha: config.m_alpha,
@@ -71,7 +72,7 @@ impl Learner {
             },
             loss: config.loss,
             huber_delta: config.huber_delta,
-            grad: FlatGrad::new(spec.net),
+            grad: FlatGrad::new(spec.net, inputs),
             batch: Batch::default(),
             q_target: vec![0.0; 2 * config.batch_size * N_ACTIONS],
             q_online: vec![0.0; config.batch_size * N_ACTIONS],
@@ -82,7 +83,7 @@ impl Learner {
     }
 
     /// Epsilon-greedy action for a normalised state (Algorithm 1, line 5).
-    pub fn act(&self, state: &[f32; STATE_LEN], epsilon: f64, rng: &mut impl rand::Rng) -> usize {
+    pub fn act(&self, state: &[f32], epsilon: f64, rng: &mut impl rand::Rng) -> usize {
         if rng.random::<f64>() < epsilon {
             rng.random_range(0..N_ACTIONS)
         } else {
@@ -93,19 +94,13 @@ impl Learner {
     /// Stores a transition (normalised states; `discount = gamma * (1 - terminal)`).
     pub fn remember(
         &mut self,
-        state: &[f32; STATE_LEN],
+        state: &[f32],
         action: usize,
         reward: f32,
         discount: f32,
-        next: &[f32; STATE_LEN],
+        next: &[f32],
     ) {
-        let mut row = [0.0f32; ROW];
-        row[..STATE_LEN].copy_from_slice(state);
-        row[STATE_LEN..2 * STATE_LEN].copy_from_slice(next);
-        row[COL_ACTION] = action as f32;
-        row[COL_REWARD] = reward;
-        row[COL_DISCOUNT] = discount;
-        self.replay.push(&row);
+        self.replay.push(state, next, action, reward, discount);
     }
 
     /// Copies the online network into the target network (Algorithm 1, line 20).
@@ -128,7 +123,7 @@ impl Learner {
         }
         let bsz = self.batch_size;
         let b = bsz as i64;
-        let n = STATE_LEN as i64;
+        let n = self.online.inputs() as i64;
         // (s, a, r, s', d) ~ D, with P(i) and w_i under PER (lines 9-10).
         self.replay.sample_into(bsz, beta, rng, &mut self.batch);
         let batch = &self.batch;
@@ -259,6 +254,7 @@ mod tests {
 
     use super::*;
     use crate::config::Algo;
+    use crate::nets::STATE_LEN;
 
     fn batch(actions: Vec<usize>, weights: Vec<f32>) -> Batch {
         Batch {
@@ -337,7 +333,7 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         let mut learner = Learner::new(&config, &mut rng);
         // A target network that differs from the online one, as after some training.
-        learner.target = QNet::new(config.algo.spec().net, &mut rng);
+        learner.target = QNet::new(config.algo.spec().net, STATE_LEN, &mut rng);
         for i in 0..32 {
             let s: [f32; STATE_LEN] = core::array::from_fn(|_| rng.random_range(-1.0..1.0));
             let next: [f32; STATE_LEN] = core::array::from_fn(|_| rng.random_range(-1.0..1.0));
@@ -370,7 +366,7 @@ mod tests {
             })
             .collect();
         let hand_loss = |params: &[f32]| -> (f64, Vec<f64>) {
-            let net = QNet::from_flat(config.algo.spec().net, params);
+            let net = QNet::from_flat(config.algo.spec().net, STATE_LEN, params);
             let q = q_values(&net, &b.states[..bsz * STATE_LEN], bsz);
             let deltas: Vec<f64> = (0..bsz)
                 .map(|i| f64::from(q[i * N_ACTIONS + b.actions[i]]) - y[i])

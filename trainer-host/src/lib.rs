@@ -9,6 +9,7 @@ pub mod compare;
 pub mod config;
 pub mod csvio;
 pub mod eval;
+pub mod input;
 pub mod export;
 pub mod learner;
 pub mod machine;

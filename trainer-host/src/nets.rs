@@ -1,8 +1,11 @@
 //! The Q-networks of SPEC section 6, on libtorch, with every parameter in one flat tensor.
 //!
-//! - [`NetKind::Plain`]: the DQN MLP 28-64-128-5, ReLU.
-//! - [`NetKind::Dueling`]: the 28-64-128 trunk with a value head V (1) and an advantage head A (5),
+//! - [`NetKind::Plain`]: the DQN MLP N-64-128-5, ReLU.
+//! - [`NetKind::Dueling`]: the N-64-128 trunk with a value head V (1) and an advantage head A (5),
 //!   `Q = V + A - mean(A)` (Wang et al. 2016, Eq. 9; the paper's Eq. 3).
+//!
+//! N is the length of the state: 28 (the paper's, [`STATE_LEN`]) or 36 (with motion), from
+//! `TrainConfig::state`.
 //!
 //! The parameters are named and shaped like PyTorch's `nn.Linear` (weight `(out, in)` row-major,
 //! then bias) and like `policy_core::net::FloatNetwork`'s fields: `w1 b1 w2 b2` then `wq bq`
@@ -20,8 +23,8 @@
 use rand::RngExt;
 use tch::{Kind, Tensor};
 
-/// Length of the state vector (SPEC section 2).
-pub const STATE_LEN: usize = 28;
+/// Length of the paper's state vector (SPEC section 2).
+pub const STATE_LEN: usize = policy_core::STATE_LEN;
 /// Number of actions (paper Table 1).
 pub const N_ACTIONS: usize = 5;
 /// Width of the first hidden layer (SPEC section 6).
@@ -39,37 +42,35 @@ pub enum NetKind {
 }
 
 impl NetKind {
-    /// Names and shapes of the parameters, in their order in the flat tensor.
-    pub fn layout(self) -> &'static [(&'static str, &'static [usize])] {
-        const TRUNK_PLAIN: &[(&str, &[usize])] = &[
-            ("w1", &[HIDDEN1, STATE_LEN]),
-            ("b1", &[HIDDEN1]),
-            ("w2", &[HIDDEN2, HIDDEN1]),
-            ("b2", &[HIDDEN2]),
-            ("wq", &[N_ACTIONS, HIDDEN2]),
-            ("bq", &[N_ACTIONS]),
-        ];
-        const TRUNK_DUELING: &[(&str, &[usize])] = &[
-            ("w1", &[HIDDEN1, STATE_LEN]),
-            ("b1", &[HIDDEN1]),
-            ("w2", &[HIDDEN2, HIDDEN1]),
-            ("b2", &[HIDDEN2]),
-            // V and A weights next to each other, then their biases: together they are one
-            // (6, 128) layer whose outputs [V, A] fold into Q (see `QNet::q_head`).
-            ("wv", &[1, HIDDEN2]),
-            ("wa", &[N_ACTIONS, HIDDEN2]),
-            ("bv", &[1]),
-            ("ba", &[N_ACTIONS]),
+    /// Names and shapes of the parameters of a network on states of `inputs` values, in their
+    /// order in the flat tensor.
+    pub fn layout(self, inputs: usize) -> Vec<(&'static str, Vec<usize>)> {
+        let mut out = vec![
+            ("w1", vec![HIDDEN1, inputs]),
+            ("b1", vec![HIDDEN1]),
+            ("w2", vec![HIDDEN2, HIDDEN1]),
+            ("b2", vec![HIDDEN2]),
         ];
         match self {
-            NetKind::Plain => TRUNK_PLAIN,
-            NetKind::Dueling => TRUNK_DUELING,
+            NetKind::Plain => {
+                out.push(("wq", vec![N_ACTIONS, HIDDEN2]));
+                out.push(("bq", vec![N_ACTIONS]));
+            }
+            NetKind::Dueling => {
+                // V and A weights next to each other, then their biases: together they are one
+                // (6, 128) layer whose outputs [V, A] fold into Q (see `QNet::q_head`).
+                out.push(("wv", vec![1, HIDDEN2]));
+                out.push(("wa", vec![N_ACTIONS, HIDDEN2]));
+                out.push(("bv", vec![1]));
+                out.push(("ba", vec![N_ACTIONS]));
+            }
         }
+        out
     }
 
-    /// Total number of parameters.
-    pub fn n_params(self) -> usize {
-        self.layout()
+    /// Total number of parameters on states of `inputs` values.
+    pub fn n_params(self, inputs: usize) -> usize {
+        self.layout(inputs)
             .iter()
             .map(|(_, shape)| shape.iter().product::<usize>())
             .sum()
@@ -96,6 +97,7 @@ impl NetKind {
 /// A Q-network: the flat parameter tensor and the named leaves that view it.
 pub struct QNet {
     kind: NetKind,
+    inputs: usize,
     flat: Tensor,
     params: Vec<Tensor>,
     /// The dueling fold matrix `M` (5 x 6): `Q = M [V, A]`, i.e. `Q_j = V + A_j - mean(A)`.
@@ -109,29 +111,29 @@ impl QNet {
     /// A network with PyTorch's `nn.Linear` default initialisation: weights and biases uniform in
     /// `(-1/sqrt(fan_in), 1/sqrt(fan_in))`, drawn from `rng` (so a seed gives the same network
     /// whatever libtorch's own generator does).
-    pub fn new(kind: NetKind, rng: &mut impl rand::Rng) -> Self {
-        let mut values = Vec::with_capacity(kind.n_params());
+    pub fn new(kind: NetKind, inputs: usize, rng: &mut impl rand::Rng) -> Self {
+        let mut values = Vec::with_capacity(kind.n_params(inputs));
         // A bias takes the fan-in of the weight before it.
-        let mut fan_in = STATE_LEN;
-        for (_, shape) in kind.layout() {
-            if let [_, inputs] = shape {
-                fan_in = *inputs;
+        let mut fan_in = inputs;
+        for (_, shape) in kind.layout(inputs) {
+            if let [_, width] = shape[..] {
+                fan_in = width;
             }
             let bound = 1.0 / (fan_in as f32).sqrt();
             let n: usize = shape.iter().product();
             values.extend((0..n).map(|_| rng.random_range(-bound..bound)));
         }
-        Self::from_flat(kind, &values)
+        Self::from_flat(kind, inputs, &values)
     }
 
     /// A network holding the given parameters (in [`NetKind::layout`] order).
     ///
     /// # Panics
-    /// If `values.len() != kind.n_params()`; callers check lengths read from files first.
-    pub fn from_flat(kind: NetKind, values: &[f32]) -> Self {
-        assert_eq!(values.len(), kind.n_params(), "parameter count");
+    /// If `values.len() != kind.n_params(inputs)`; callers check lengths read from files first.
+    pub fn from_flat(kind: NetKind, inputs: usize, values: &[f32]) -> Self {
+        assert_eq!(values.len(), kind.n_params(inputs), "parameter count");
         let flat = Tensor::from_slice(values);
-        let params = views(kind, &flat);
+        let params = views(kind, inputs, &flat);
         let fold: Vec<f32> = (0..N_ACTIONS)
             .flat_map(|j| {
                 (0..=N_ACTIONS).map(move |c| match c {
@@ -144,6 +146,7 @@ impl QNet {
         let fold = Tensor::from_slice(&fold).view([N_ACTIONS as i64, N_ACTIONS as i64 + 1]);
         Self {
             kind,
+            inputs,
             flat,
             params,
             fold,
@@ -154,6 +157,11 @@ impl QNet {
     /// The head this network has.
     pub fn kind(&self) -> NetKind {
         self.kind
+    }
+
+    /// The length of the states it takes.
+    pub fn inputs(&self) -> usize {
+        self.inputs
     }
 
     /// All parameters, one flat `f32` tensor (no gradient).
@@ -185,7 +193,7 @@ impl QNet {
         match self.kind {
             NetKind::Plain => (p[4].shallow_clone(), p[5].shallow_clone()),
             NetKind::Dueling => {
-                let (w_va, b_va) = head_views(&self.flat);
+                let (w_va, b_va) = head_views(&self.flat, self.inputs);
                 (self.fold.mm(&w_va), self.fold.mv(&b_va))
             }
         }
@@ -198,7 +206,7 @@ impl QNet {
 
     /// The parameters copied to the host, in [`NetKind::layout`] order.
     pub fn to_vec(&self) -> Vec<f32> {
-        let mut out = vec![0.0f32; self.kind.n_params()];
+        let mut out = vec![0.0f32; self.kind.n_params(self.inputs)];
         let n = out.len();
         self.flat.copy_data(&mut out, n);
         out
@@ -206,12 +214,16 @@ impl QNet {
 
     /// Overwrites this network's parameters with `other`'s (the hard target update).
     pub fn copy_from(&mut self, other: &QNet) {
-        assert_eq!(self.kind, other.kind, "network kinds differ");
+        assert_eq!(
+            (self.kind, self.inputs),
+            (other.kind, other.inputs),
+            "network kinds differ"
+        );
         tch::no_grad(|| self.flat.copy_(&other.flat));
         self.freeze();
     }
 
-    /// Q-values for a batch of (normalised) states `x: [B, 28]`, giving `[B, 5]`.
+    /// Q-values for a batch of (normalised) states `x: [B, N]`, giving `[B, 5]`.
     pub fn forward(&self, x: &Tensor) -> Tensor {
         self.forward_cached(x).0
     }
@@ -241,7 +253,7 @@ impl QNet {
             }
             NetKind::Dueling => {
                 // wq = M W_va, bq = M b_va: dL/dW_va = M^T dL/dwq, dL/db_va = M^T dL/dbq.
-                let (gw_va, gb_va) = head_views(&grad.flat);
+                let (gw_va, gb_va) = head_views(&grad.flat, self.inputs);
                 let fold_t = self.fold.tr();
                 let _ = fold_t.mm_out(&gw_va, &dq.tr().mm(h2));
                 let _ = fold_t.mv_out(&gb_va, &dq.sum_dim_intlist(0, false, Kind::Float));
@@ -259,9 +271,9 @@ impl QNet {
     }
 
     /// Greedy action for one normalised state.
-    pub fn greedy(&self, state: &[f32; STATE_LEN]) -> usize {
+    pub fn greedy(&self, state: &[f32]) -> usize {
         tch::no_grad(|| {
-            let q = self.forward(&Tensor::from_slice(state).view([1, STATE_LEN as i64]));
+            let q = self.forward(&Tensor::from_slice(state).view([1, state.len() as i64]));
             q.argmax(-1, false).int64_value(&[0]) as usize
         })
     }
@@ -281,10 +293,13 @@ pub struct FlatGrad {
 }
 
 impl FlatGrad {
-    /// A zero gradient for a network of `kind`.
-    pub fn new(kind: NetKind) -> Self {
-        let flat = Tensor::zeros([kind.n_params() as i64], (Kind::Float, tch::Device::Cpu));
-        let views = views(kind, &flat);
+    /// A zero gradient for a network of `kind` on states of `inputs` values.
+    pub fn new(kind: NetKind, inputs: usize) -> Self {
+        let flat = Tensor::zeros(
+            [kind.n_params(inputs) as i64],
+            (Kind::Float, tch::Device::Cpu),
+        );
+        let views = views(kind, inputs, &flat);
         Self { flat, views }
     }
 
@@ -296,8 +311,8 @@ impl FlatGrad {
 
 /// The dueling head's `W_va = [wv; wa]` (6 x 128) and `b_va = [bv; ba]` (6) as views of a flat
 /// parameter (or gradient) tensor.
-fn head_views(flat: &Tensor) -> (Tensor, Tensor) {
-    let trunk = (HIDDEN1 * STATE_LEN + HIDDEN1 + HIDDEN2 * HIDDEN1 + HIDDEN2) as i64;
+fn head_views(flat: &Tensor, inputs: usize) -> (Tensor, Tensor) {
+    let trunk = (HIDDEN1 * inputs + HIDDEN1 + HIDDEN2 * HIDDEN1 + HIDDEN2) as i64;
     let rows = N_ACTIONS as i64 + 1;
     let w = flat
         .narrow(0, trunk, rows * HIDDEN2 as i64)
@@ -307,10 +322,10 @@ fn head_views(flat: &Tensor) -> (Tensor, Tensor) {
 }
 
 /// A view of `flat` per parameter of `kind`, shaped as the parameter (sharing storage).
-fn views(kind: NetKind, flat: &Tensor) -> Vec<Tensor> {
+fn views(kind: NetKind, inputs: usize, flat: &Tensor) -> Vec<Tensor> {
     let mut out = Vec::new();
     let mut offset = 0i64;
-    for (_, shape) in kind.layout() {
+    for (_, shape) in kind.layout(inputs) {
         let n: usize = shape.iter().product();
         let dims: Vec<i64> = shape.iter().map(|&d| d as i64).collect();
         out.push(flat.narrow(0, offset, n as i64).view(dims.as_slice()));
@@ -356,9 +371,9 @@ mod tests {
 
     #[test]
     fn plain_head_shapes() {
-        let net = QNet::new(NetKind::Plain, &mut rng());
+        let net = QNet::new(NetKind::Plain, STATE_LEN, &mut rng());
         assert_eq!(
-            NetKind::Plain.n_params(),
+            NetKind::Plain.n_params(STATE_LEN),
             28 * 64 + 64 + 64 * 128 + 128 + 128 * 5 + 5
         );
         let shapes: Vec<Vec<i64>> = net.params().iter().map(|p| p.size()).collect();
@@ -379,7 +394,7 @@ mod tests {
 
     #[test]
     fn dueling_q_is_v_plus_a_minus_mean_a() {
-        let net = QNet::new(NetKind::Dueling, &mut rng());
+        let net = QNet::new(NetKind::Dueling, STATE_LEN, &mut rng());
         let x = Tensor::randn([9, 28], (Kind::Float, tch::Device::Cpu));
         let q = net.forward(&x);
         assert_eq!(q.size(), vec![9, 5]);
@@ -425,7 +440,7 @@ mod tests {
 
     #[test]
     fn leaves_share_the_flat_storage() {
-        let mut net = QNet::new(NetKind::Dueling, &mut rng());
+        let mut net = QNet::new(NetKind::Dueling, STATE_LEN, &mut rng());
         let before = net.params()[7].copy();
         tch::no_grad(|| {
             let _ = net.flat_mut().g_add_scalar_(1.0);
@@ -443,11 +458,11 @@ mod tests {
     #[test]
     fn backward_matches_autograd() {
         for kind in [NetKind::Plain, NetKind::Dueling] {
-            let net = QNet::new(kind, &mut rng());
+            let net = QNet::new(kind, STATE_LEN, &mut rng());
             let x = Tensor::randn([13, 28], (Kind::Float, tch::Device::Cpu));
             let dq = Tensor::randn([13, 5], (Kind::Float, tch::Device::Cpu));
             let (q, cache) = net.forward_cached(&x);
-            let grad = FlatGrad::new(kind);
+            let grad = FlatGrad::new(kind, STATE_LEN);
             net.backward(&x, &cache, &dq, &grad);
 
             let leaves: Vec<Tensor> = net
@@ -456,7 +471,7 @@ mod tests {
                 .map(|p| p.detach().copy().set_requires_grad(true))
                 .collect();
             let q_ref = forward_with(kind, &leaves, &x);
-            let mut frozen = QNet::from_flat(kind, &net.to_vec());
+            let mut frozen = QNet::from_flat(kind, STATE_LEN, &net.to_vec());
             frozen.freeze();
             let diff = (frozen.forward(&x) - q_ref.detach())
                 .abs()
@@ -479,9 +494,9 @@ mod tests {
 
     #[test]
     fn init_bounds_follow_fan_in() {
-        let net = QNet::new(NetKind::Dueling, &mut rng());
-        for (p, (name, shape)) in net.params().iter().zip(NetKind::Dueling.layout()) {
-            let fan_in = match *name {
+        let net = QNet::new(NetKind::Dueling, STATE_LEN, &mut rng());
+        for (p, (name, shape)) in net.params().iter().zip(NetKind::Dueling.layout(STATE_LEN)) {
+            let fan_in = match name {
                 "w1" | "b1" => 28,
                 "w2" | "b2" => 64,
                 _ => 128,

@@ -11,13 +11,11 @@
 
 use std::collections::VecDeque;
 
-use crate::nets::STATE_LEN;
-
 /// One transition as the replay stores it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Transition {
     /// `s_t` (normalised).
-    pub state: [f32; STATE_LEN],
+    pub state: Vec<f32>,
     /// `a_t`.
     pub action: usize,
     /// The discounted sum of the (up to) n rewards.
@@ -25,7 +23,7 @@ pub struct Transition {
     /// `g^m` for the m rewards summed, 0 after a terminal step.
     pub discount: f32,
     /// `s_{t+m}` (normalised).
-    pub next: [f32; STATE_LEN],
+    pub next: Vec<f32>,
 }
 
 /// How a step left the episode.
@@ -44,7 +42,7 @@ pub enum StepEnd {
 pub struct NStep {
     n: usize,
     gamma: f32,
-    pending: VecDeque<([f32; STATE_LEN], usize, f32)>,
+    pending: VecDeque<(Vec<f32>, usize, f32)>,
 }
 
 impl NStep {
@@ -63,15 +61,15 @@ impl NStep {
     /// episode ends.
     pub fn push(
         &mut self,
-        state: &[f32; STATE_LEN],
+        state: &[f32],
         action: usize,
         reward: f32,
-        next: &[f32; STATE_LEN],
+        next: &[f32],
         end: StepEnd,
         mut emit: impl FnMut(Transition),
     ) {
         let terminated = end == StepEnd::Terminal;
-        self.pending.push_back((*state, action, reward));
+        self.pending.push_back((state.to_vec(), action, reward));
         if self.pending.len() == self.n {
             emit(self.oldest(next, terminated));
         }
@@ -83,7 +81,7 @@ impl NStep {
     }
 
     /// Pops the oldest pending step as a transition to `next` over every pending reward.
-    fn oldest(&mut self, next: &[f32; STATE_LEN], terminated: bool) -> Transition {
+    fn oldest(&mut self, next: &[f32], terminated: bool) -> Transition {
         let mut rewards = self.pending.iter().map(|p| p.2);
         // Starting from the first reward (not 0 + it) keeps n = 1 bit-identical to one step.
         let mut sum = rewards.next().expect("a pending step");
@@ -98,7 +96,7 @@ impl NStep {
             action,
             reward: sum,
             discount: if terminated { 0.0 } else { factor },
-            next: *next,
+            next: next.to_vec(),
         }
     }
 }
@@ -108,8 +106,8 @@ mod tests {
     use super::StepEnd::{Running, Terminal, Truncated};
     use super::*;
 
-    fn s(x: f32) -> [f32; STATE_LEN] {
-        [x; STATE_LEN]
+    fn s(x: f32) -> [f32; crate::nets::STATE_LEN] {
+        [x; crate::nets::STATE_LEN]
     }
 
     /// The transitions of `steps` (step t: state t, action t, next state t + 1) as

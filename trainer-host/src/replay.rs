@@ -1,8 +1,8 @@
 //! Experience replay: uniform (DQN, Duel DQN) and proportional prioritized (PMR-DQN, PER-D2MQN;
 //! Schaul et al. 2016, Sec. 3.3, as in OpenAI baselines' `PrioritizedReplayBuffer`).
 //!
-//! Transitions live in one preallocated `capacity x ROW` array (a ring), one row per transition:
-//! `s (28) | s' (28) | a | r | discount`, where `discount = gamma * (1 - terminal)` (a collision is
+//! Transitions live in one preallocated `capacity x row` array (a ring), one row per transition:
+//! `s (N) | s' (N) | a | r | discount` ([`RowLayout`]; N = 28 or 36, the state layout's), where `discount = gamma * (1 - terminal)` (a collision is
 //! terminal; the 500-step time limit is not, so it bootstraps). Priorities live in a [`SumTree`]
 //! (sum and min over `p^alpha`), so drawing, weighting and updating a batch costs O(B log N).
 //!
@@ -15,16 +15,32 @@
 
 use rand::RngExt;
 
-use crate::nets::STATE_LEN;
+/// Where each field of a stored transition lies in its row, for states of `state_len` values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RowLayout {
+    /// Values per state.
+    pub state_len: usize,
+}
 
-/// Floats per stored transition.
-pub const ROW: usize = 2 * STATE_LEN + 3;
-/// Column of the action (stored as an exact small float).
-pub const COL_ACTION: usize = 2 * STATE_LEN;
-/// Column of the reward.
-pub const COL_REWARD: usize = 2 * STATE_LEN + 1;
-/// Column of `gamma * (1 - terminal)`.
-pub const COL_DISCOUNT: usize = 2 * STATE_LEN + 2;
+impl RowLayout {
+    /// Floats per stored transition.
+    #[allow(clippy::len_without_is_empty)] // a row is never empty
+    pub const fn len(self) -> usize {
+        2 * self.state_len + 3
+    }
+    /// Column of the action (stored as an exact small float).
+    pub const fn action(self) -> usize {
+        2 * self.state_len
+    }
+    /// Column of the reward.
+    pub const fn reward(self) -> usize {
+        2 * self.state_len + 1
+    }
+    /// Column of `gamma * (1 - terminal)`.
+    pub const fn discount(self) -> usize {
+        2 * self.state_len + 2
+    }
+}
 
 /// A binary tree over `capacity` leaves keeping, at every inner node, the sum and the minimum of
 /// its leaves. Sampling by prefix sum and updating a leaf are O(log N).
@@ -118,6 +134,7 @@ pub struct Batch {
 
 /// The replay buffer; prioritized when built with [`PerParams`].
 pub struct Replay {
+    row: RowLayout,
     data: Vec<f32>,
     capacity: usize,
     len: usize,
@@ -128,7 +145,7 @@ pub struct Replay {
 
 /// What a checkpoint keeps of a buffer.
 pub struct ReplayState {
-    /// The filled rows, `len * ROW` floats, in slot order.
+    /// The filled rows, `len * RowLayout::len` floats, in slot order.
     pub rows: Vec<f32>,
     /// Next slot to write.
     pub next: usize,
@@ -139,10 +156,13 @@ pub struct ReplayState {
 }
 
 impl Replay {
-    /// An empty buffer of `capacity` transitions (zeroed pages are only touched when used).
-    pub fn new(capacity: usize, per: Option<PerParams>) -> Self {
+    /// An empty buffer of `capacity` transitions of states of `state_len` values (zeroed pages
+    /// are only touched when used).
+    pub fn new(capacity: usize, state_len: usize, per: Option<PerParams>) -> Self {
+        let row = RowLayout { state_len };
         Self {
-            data: vec![0.0; capacity * ROW],
+            row,
+            data: vec![0.0; capacity * row.len()],
             capacity,
             len: 0,
             next: 0,
@@ -161,6 +181,11 @@ impl Replay {
         self.len == 0
     }
 
+    /// Where each field lies in a row.
+    pub fn row_layout(&self) -> RowLayout {
+        self.row
+    }
+
     /// Whether sampling is prioritized.
     pub fn is_prioritized(&self) -> bool {
         self.per.is_some()
@@ -168,9 +193,19 @@ impl Replay {
 
     /// Stores a transition, overwriting the oldest once full; under PER it gets the current
     /// maximum priority (Schaul et al., Algorithm 1 line 6).
-    pub fn push(&mut self, row: &[f32; ROW]) {
+    ///
+    /// # Panics
+    /// If a state's length is not the buffer's.
+    pub fn push(&mut self, state: &[f32], next: &[f32], action: usize, reward: f32, discount: f32) {
         let slot = self.next;
-        self.data[slot * ROW..(slot + 1) * ROW].copy_from_slice(row);
+        let layout = self.row;
+        let (n, len) = (layout.state_len, layout.len());
+        let row = &mut self.data[slot * len..(slot + 1) * len];
+        row[..n].copy_from_slice(state);
+        row[n..2 * n].copy_from_slice(next);
+        row[layout.action()] = action as f32;
+        row[layout.reward()] = reward;
+        row[layout.discount()] = discount;
         if let Some((params, tree)) = &mut self.per {
             tree.set(slot, self.max_priority.powf(params.alpha));
         }
@@ -203,19 +238,20 @@ impl Replay {
                 out.weights = importance_weights(tree, self.len, &out.slots, beta);
             }
         }
-        out.states.resize(2 * batch * STATE_LEN, 0.0);
+        let layout = self.row;
+        let (n, len) = (layout.state_len, layout.len());
+        out.states.resize(2 * batch * n, 0.0);
         out.actions.clear();
         out.rewards.clear();
         out.discounts.clear();
-        let (s, s_next) = out.states.split_at_mut(batch * STATE_LEN);
+        let (s, s_next) = out.states.split_at_mut(batch * n);
         for (j, &slot) in out.slots.iter().enumerate() {
-            let row = &self.data[slot * ROW..(slot + 1) * ROW];
-            s[j * STATE_LEN..(j + 1) * STATE_LEN].copy_from_slice(&row[..STATE_LEN]);
-            s_next[j * STATE_LEN..(j + 1) * STATE_LEN]
-                .copy_from_slice(&row[STATE_LEN..2 * STATE_LEN]);
-            out.actions.push(row[COL_ACTION] as usize);
-            out.rewards.push(row[COL_REWARD]);
-            out.discounts.push(row[COL_DISCOUNT]);
+            let row = &self.data[slot * len..(slot + 1) * len];
+            s[j * n..(j + 1) * n].copy_from_slice(&row[..n]);
+            s_next[j * n..(j + 1) * n].copy_from_slice(&row[n..2 * n]);
+            out.actions.push(row[layout.action()] as usize);
+            out.rewards.push(row[layout.reward()]);
+            out.discounts.push(row[layout.discount()]);
         }
     }
 
@@ -238,7 +274,7 @@ impl Replay {
             None => Vec::new(),
         };
         ReplayState {
-            rows: self.data[..self.len * ROW].to_vec(),
+            rows: self.data[..self.len * self.row.len()].to_vec(),
             next: self.next,
             priorities,
             max_priority: self.max_priority,
@@ -247,13 +283,14 @@ impl Replay {
 
     /// Refills the buffer from a checkpoint. Errors name what does not fit.
     pub fn restore(&mut self, state: &ReplayState) -> Result<(), String> {
-        if !state.rows.len().is_multiple_of(ROW) {
+        let row = self.row.len();
+        if !state.rows.len().is_multiple_of(row) {
             return Err(format!(
-                "replay rows: {} floats is not a whole number of rows",
+                "replay rows: {} floats is not a whole number of {row}-float rows",
                 state.rows.len()
             ));
         }
-        let len = state.rows.len() / ROW;
+        let len = state.rows.len() / row;
         if len > self.capacity || state.next >= self.capacity.max(1) {
             return Err(format!(
                 "replay holds {len} rows (next {}), more than the capacity {}",
@@ -269,13 +306,13 @@ impl Replay {
         if state
             .rows
             .iter()
-            .skip(COL_ACTION)
-            .step_by(ROW)
+            .skip(self.row.action())
+            .step_by(row)
             .any(|&a| !(0.0..crate::nets::N_ACTIONS as f32).contains(&a) || a.fract() != 0.0)
         {
             return Err("replay: an action outside 0..5".into());
         }
-        self.data[..len * ROW].copy_from_slice(&state.rows);
+        self.data[..len * row].copy_from_slice(&state.rows);
         if let Some((_, tree)) = &mut self.per {
             for (i, &p) in state.priorities.iter().enumerate() {
                 tree.set(i, p);
@@ -304,6 +341,8 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
     use rand::SeedableRng;
+
+    const S: usize = crate::nets::STATE_LEN;
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(64))]
@@ -365,11 +404,11 @@ mod tests {
         ) {
             let n = priorities.len();
             let params = PerParams { alpha: 0.6, eps: 1e-6 };
-            let mut replay = Replay::new(16, Some(params));
+            let mut replay = Replay::new(16, S, Some(params));
             for k in 0..n {
-                let mut row = [0.0f32; ROW];
-                row[0] = k as f32;
-                replay.push(&row);
+                let mut state = [0.0f32; S];
+                state[0] = k as f32;
+                replay.push(&state, &[0.0; S], 0, 0.0, 0.0);
             }
             // Priorities p = |delta| + eps.
             let slots: Vec<usize> = (0..n).collect();
@@ -388,7 +427,7 @@ mod tests {
                 for (j, &slot) in sample.slots.iter().enumerate() {
                     counts[slot] += 1;
                     // The row really is the one in that slot.
-                    prop_assert_eq!(sample.states[j * STATE_LEN] as usize, slot);
+                    prop_assert_eq!(sample.states[j * S] as usize, slot);
                     let p_min = pa.iter().cloned().fold(f64::INFINITY, f64::min) / total;
                     let expected = (n as f64 * pa[slot] / total).powf(-beta)
                         / (n as f64 * p_min).powf(-beta);
@@ -414,12 +453,12 @@ mod tests {
             alpha: 0.6,
             eps: 1e-6,
         };
-        let mut replay = Replay::new(3, Some(params));
-        let row = [0.0f32; ROW];
-        replay.push(&row);
-        replay.push(&row);
+        let mut replay = Replay::new(3, S, Some(params));
+        let zero = [0.0f32; S];
+        replay.push(&zero, &zero, 0, 0.0, 0.0);
+        replay.push(&zero, &zero, 0, 0.0, 0.0);
         replay.update_priorities(&[0], &[4.0]);
-        replay.push(&row);
+        replay.push(&zero, &zero, 0, 0.0, 0.0);
         let (_, tree) = replay.per.as_ref().unwrap();
         let p4 = (4.0f64 + 1e-6).powf(0.6);
         assert!((tree.get(0) - p4).abs() < 1e-12);
@@ -428,7 +467,7 @@ mod tests {
             (tree.get(2) - p4).abs() < 1e-12,
             "inserted at the max priority"
         );
-        replay.push(&row);
+        replay.push(&zero, &zero, 0, 0.0, 0.0);
         assert_eq!(replay.len(), 3);
         assert_eq!(replay.next, 1, "wrapped to slot 0 then moved on");
     }
@@ -439,22 +478,26 @@ mod tests {
             alpha: 0.6,
             eps: 1e-6,
         };
-        let mut replay = Replay::new(10, Some(params));
+        let mut replay = Replay::new(10, S, Some(params));
         for k in 0..4 {
-            let mut row = [0.0f32; ROW];
-            row[3] = k as f32;
-            row[COL_REWARD] = -(k as f32);
-            replay.push(&row);
+            let mut state = [0.0f32; S];
+            state[3] = k as f32;
+            replay.push(&state, &state, 1, -(k as f32), 0.5);
         }
+        let row = &replay.state().rows[..replay.row_layout().len()];
+        assert_eq!(row[replay.row_layout().action()], 1.0);
+        assert_eq!(row[replay.row_layout().discount()], 0.5);
         replay.update_priorities(&[2], &[9.0]);
         let state = replay.state();
-        let mut other = Replay::new(10, Some(params));
+        let mut other = Replay::new(10, S, Some(params));
         other.restore(&state).unwrap();
         let again = other.state();
         assert_eq!(again.rows, state.rows);
         assert_eq!(again.priorities, state.priorities);
         assert_eq!(again.next, 4);
         assert_eq!(again.max_priority, state.max_priority);
-        assert!(Replay::new(2, Some(params)).restore(&state).is_err());
+        assert!(Replay::new(2, S, Some(params)).restore(&state).is_err());
+        // Rows of the other state layout do not fit.
+        assert!(Replay::new(10, S + 8, Some(params)).restore(&state).is_err());
     }
 }

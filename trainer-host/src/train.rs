@@ -208,11 +208,17 @@ pub fn read_checkpoint(run: &Path) -> Result<(CheckpointState, CheckpointTensors
 pub fn load_online(run: &Path) -> Result<(TrainConfig, QNet), TrainError> {
     let config = read_run_config(run)?;
     let (state, tensors) = read_checkpoint(run)?;
-    let net = check_net(run, &state, &tensors.online)?;
-    Ok((config, QNet::from_flat(net, &tensors.online)))
+    let inputs = config.state.state_len();
+    let net = check_net(run, &state, inputs, &tensors.online)?;
+    Ok((config, QNet::from_flat(net, inputs, &tensors.online)))
 }
 
-fn check_net(run: &Path, state: &CheckpointState, values: &[f32]) -> Result<NetKind, TrainError> {
+fn check_net(
+    run: &Path,
+    state: &CheckpointState,
+    inputs: usize,
+    values: &[f32],
+) -> Result<NetKind, TrainError> {
     let corrupt = |reason: String| {
         TrainError::Checkpoint(checkpoint::CheckpointError::Corrupt {
             path: run.join(CHECKPOINT_FILE).display().to_string(),
@@ -221,12 +227,12 @@ fn check_net(run: &Path, state: &CheckpointState, values: &[f32]) -> Result<NetK
     };
     let net = NetKind::from_name(&state.net)
         .ok_or_else(|| corrupt(format!("unknown network {:?}", state.net)))?;
-    if values.len() != net.n_params() {
+    if values.len() != net.n_params(inputs) {
         return Err(corrupt(format!(
-            "{} parameters for a {} network of {}",
+            "{} parameters for a {} network of {} on {inputs}-value states",
             values.len(),
             state.net,
-            net.n_params()
+            net.n_params(inputs)
         )));
     }
     Ok(net)
@@ -345,7 +351,7 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
     let ckpt_path = out.join(CHECKPOINT_FILE);
     let metrics_path = out.join(METRICS_FILE);
     let mut env = make_env(config)?;
-    let norm = policy_core::Normalisation::default_for_lds01();
+    let mut input = crate::input::NetInput::new(config.state);
 
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
     let mut learner = Learner::new(config, &mut rng);
@@ -361,7 +367,7 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
             });
         }
         let (state, tensors) = checkpoint::load(&ckpt_path)?;
-        let net = check_net(out, &state, &tensors.online)?;
+        let net = check_net(out, &state, config.state.state_len(), &tensors.online)?;
         if net != learner.spec.net || state.algo != config.algo.name() {
             return Err(TrainError::Run {
                 path: shown,
@@ -393,7 +399,7 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
         if let Some(from) = &options.init_from {
             // Knowledge transfer (paper Fig. 12): the other run's weights, fresh Adam and replay.
             let (state, tensors) = read_checkpoint(from)?;
-            let net = check_net(from, &state, &tensors.online)?;
+            let net = check_net(from, &state, config.state.state_len(), &tensors.online)?;
             if net != learner.spec.net {
                 return Err(TrainError::Run {
                     path: from.display().to_string(),
@@ -405,7 +411,7 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
                     ),
                 });
             }
-            learner.online = QNet::from_flat(net, &tensors.online);
+            learner.online = QNet::from_flat(net, config.state.state_len(), &tensors.online);
             learner.sync_target();
         }
         fs::create_dir_all(out).map_err(io_err(out))?;
@@ -455,7 +461,8 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
             f64::from(config.episodes),
         );
         let obs = env.reset(sim_host::rollout::episode_seed(config.seed, episode));
-        let mut state = norm.apply(&obs.state);
+        input.reset();
+        let mut state = input.next(&obs);
         let mut m = EpisodeMetrics {
             episode,
             epsilon,
@@ -466,7 +473,7 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
         loop {
             let action = learner.act(&state, epsilon, &mut rng);
             let step = env.step(action);
-            let next = norm.apply(&step.obs.state);
+            let next = input.next(&step.obs);
             // A collision is terminal (no bootstrap); the time limit is not.
             let end = if step.terminated {
                 StepEnd::Terminal
@@ -582,7 +589,8 @@ fn restore(
     tensors: &CheckpointTensors,
 ) -> Result<(), String> {
     let net = learner.spec.net;
-    let n = net.n_params();
+    let inputs = config.state.state_len();
+    let n = net.n_params(inputs);
     for (name, v) in [
         ("target", &tensors.target),
         ("adam_m", &tensors.adam_m),
@@ -592,8 +600,8 @@ fn restore(
             return Err(format!("{name} has {} values, expected {n}", v.len()));
         }
     }
-    learner.online = QNet::from_flat(net, &tensors.online);
-    learner.target = QNet::from_flat(net, &tensors.target);
+    learner.online = QNet::from_flat(net, inputs, &tensors.online);
+    learner.target = QNet::from_flat(net, inputs, &tensors.target);
     learner.target.freeze();
     learner.adam = Adam::from_state(
         adam_params(config),

@@ -348,7 +348,7 @@ fn int8_and_f32_actions_agree_on_eval_states() {
         let mut obs = env.reset(500 + episode);
         loop {
             let f = float.infer(&norm, &obs.state);
-            let i = model.infer(&obs.state).action;
+            let i = model.infer(&obs.state).unwrap().action;
             let mut sorted = f.q;
             sorted.sort_by(|a, b| b.total_cmp(a));
             let scale = sorted[0].abs().max(1.0);
@@ -476,18 +476,24 @@ fn replay_rows(name: &str, flags: &[&str]) -> Vec<Vec<f32>> {
     let (_, tensors) = trainer_host::train::read_checkpoint(&out).unwrap();
     tensors
         .replay_rows
-        .chunks_exact(trainer_host::replay::ROW)
+        .chunks_exact(ROWS.len())
         .map(<[f32]>::to_vec)
         .collect()
 }
+
+/// Where a paper-layout transition's fields lie in its replay row.
+const ROWS: trainer_host::replay::RowLayout = trainer_host::replay::RowLayout {
+    state_len: policy_core::STATE_LEN,
+};
 
 /// Issue 12's learner flags reach the replay: `--reward-scale` multiplies every stored reward
 /// and changes nothing else; `--n-step 3` stores each step's three discounted rewards and
 /// bootstraps three steps on, flushing at the episode's end.
 #[test]
 fn reward_scale_and_n_step_shape_what_the_replay_stores() {
-    use trainer_host::replay::{COL_DISCOUNT, COL_REWARD};
     const S: usize = policy_core::STATE_LEN;
+    const COL_REWARD: usize = ROWS.reward();
+    const COL_DISCOUNT: usize = ROWS.discount();
     let one = replay_rows("replay-one-step", &[]);
     assert_eq!(one.len(), 30, "30 steps, no collision in this episode");
     let scaled = replay_rows("replay-scaled", &["--reward-scale", "0.25"]);

@@ -28,7 +28,7 @@ fn committed_model_acts_like_its_f32_network_on_held_out_states() {
         let mut obs = env.reset(5000 + episode);
         loop {
             let f = float.infer(&norm, &obs.state);
-            let i = model.infer(&obs.state).action;
+            let i = model.infer(&obs.state).unwrap().action;
             total += 1;
             agree += usize::from(i == f.action);
             let loss = f.q[f.action] - f.q[i];

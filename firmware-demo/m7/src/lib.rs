@@ -12,18 +12,23 @@ pub use firmware_demo::memcan;
 pub mod replay;
 pub mod vectors;
 
-use policy_core::{Inference, LidarLimits, Model, N_RAYS, Pose, assemble_state};
+use policy_core::{
+    Inference, LidarLimits, Model, ModelError, N_RAYS, Pose, StateHistory, assemble_state,
+};
 
 /// One full inference, as the controller runs it for every scan: state assembly from raw ranges,
-/// pose and goal (SPEC section 2), normalisation, the int8 network and argmax. Never inlined, so
-/// the firmware's instruction counter (tools/qemu/insn-count.c) can find its address range.
+/// pose and goal (SPEC section 2), the state with motion from `history` where the model takes it
+/// (`history` is of the model's layout), normalisation, the int8 network and argmax. Never
+/// inlined, so the firmware's instruction counter (tools/qemu/insn-count.c) can find its address
+/// range.
 #[inline(never)]
 pub fn full_inference(
     model: &Model<'_>,
+    history: &mut StateHistory,
     ranges: &[f32; N_RAYS],
     pose: Pose,
     goal: (f32, f32),
-) -> Inference {
+) -> Result<Inference, ModelError> {
     let state = assemble_state(ranges, pose, goal, &LidarLimits::LDS01);
-    model.infer(&state)
+    model.infer(history.push(&state, pose))
 }

@@ -15,7 +15,7 @@ use cortex_m_semihosting::hio;
 use firmware_demo_m7::full_inference;
 use firmware_demo_m7::replay::replay;
 use firmware_demo_m7::vectors::{FrameRecord, Frames, StateRecord, parse_states};
-use policy_core::Model;
+use policy_core::{Model, StateHistory};
 
 /// A value at a 4-byte-aligned address.
 #[repr(C, align(4))]
@@ -151,18 +151,29 @@ fn check_states(
     states: impl Iterator<Item = StateRecord>,
 ) -> (u32, u32) {
     let (mut n, mut mismatches) = (0u32, 0u32);
+    let mut history = StateHistory::new(model.layout());
     for s in states {
-        let out = full_inference(model, &s.ranges, s.pose, s.goal);
+        if s.fresh {
+            history.reset();
+        }
+        let out = full_inference(model, &mut history, &s.ranges, s.pose, s.goal);
         n += 1;
-        if out.action != usize::from(s.action) {
-            mismatches += 1;
-            say!(
-                console,
-                "m7: state {n}: action {} (host {}), q {:?}",
-                out.action,
-                s.action,
-                out.q
-            );
+        match out {
+            Ok(out) if out.action == usize::from(s.action) => {}
+            Ok(out) => {
+                mismatches += 1;
+                say!(
+                    console,
+                    "m7: state {n}: action {} (host {}), q {:?}",
+                    out.action,
+                    s.action,
+                    out.q
+                );
+            }
+            Err(e) => {
+                mismatches += 1;
+                say!(console, "m7: state {n}: {e}");
+            }
         }
     }
     (n, mismatches)
@@ -491,10 +502,11 @@ fn main() -> ! {
     };
     say!(
         console,
-        "m7: model {} bytes at {:#010x}, {}; Model struct {} bytes; network on the {} kernel",
+        "m7: model {} bytes at {:#010x}, {}, {} state; Model struct {} bytes; network on the {} kernel",
         MODEL.len(),
         MODEL.as_ptr() as usize,
         model.provenance(),
+        model.layout(),
         core::mem::size_of::<Model<'static>>(),
         if model.uses_dsp_kernel() {
             "SMLAD"

@@ -5,7 +5,7 @@
 //! ```text
 //! offset size  field
 //! 0      4     magic b"TB3F"
-//! 4      2     version (1)
+//! 4      2     version (2)
 //! 6      4     n_rx: frames the controller receives
 //! 10     4     n_tx: frames the host controller sent in answer
 //! 14     20*n  n_rx receive records, then n_tx transmit records (FrameRecord)
@@ -17,11 +17,13 @@
 //! `states.tb3s`: raw inputs of single inferences and the action the host chose.
 //! ```text
 //! 0      4     magic b"TB3S"
-//! 4      2     version (1)
+//! 4      2     version (2)
 //! 6      4     n
 //! 10     120*n StateRecord: 24 ranges (f32, m), pose x, y, yaw (f32), goal x, y (f32),
-//!              action (u8), 3 zero bytes
+//!              action (u8), fresh (u8: 1 where the controller starts its state history over,
+//!              else 0), 2 zero bytes
 //! ```
+//! Version 2 added `fresh` (the state with motion, issue 12) to a byte that was zero.
 
 use core::fmt;
 
@@ -34,7 +36,7 @@ pub const FRAMES_MAGIC: [u8; 4] = *b"TB3F";
 /// Magic of the states file.
 pub const STATES_MAGIC: [u8; 4] = *b"TB3S";
 /// Version of both formats.
-pub const VERSION: u16 = 1;
+pub const VERSION: u16 = 2;
 /// Bytes before the records of the frames file.
 pub const FRAMES_HEADER_LEN: usize = 14;
 /// Bytes before the records of the states file.
@@ -220,6 +222,9 @@ pub struct StateRecord {
     pub goal: (f32, f32),
     /// The action the host `policy-core` chose.
     pub action: u8,
+    /// Whether the controller's state history starts over at this scan (the first scan, and the
+    /// first after a stop for a missing pose or after the safety stop).
+    pub fresh: bool,
 }
 
 impl StateRecord {
@@ -237,6 +242,7 @@ impl StateRecord {
             chunk.copy_from_slice(&v.to_le_bytes());
         }
         out[116] = self.action;
+        out[117] = u8::from(self.fresh);
         out
     }
 
@@ -244,7 +250,7 @@ impl StateRecord {
     pub fn decode(bytes: &[u8; STATE_RECORD_LEN]) -> Result<Self, VectorError> {
         let (floats, tail) = bytes.as_chunks::<4>();
         let f = |i: usize| floats.get(i).map_or(f32::NAN, |b| f32::from_le_bytes(*b));
-        if tail.is_empty() && bytes[117..].iter().all(|&b| b == 0) {
+        if tail.is_empty() && bytes[117] <= 1 && bytes[118..].iter().all(|&b| b == 0) {
             Ok(Self {
                 ranges: core::array::from_fn(f),
                 pose: Pose {
@@ -254,6 +260,7 @@ impl StateRecord {
                 },
                 goal: (f(27), f(28)),
                 action: bytes[116],
+                fresh: bytes[117] == 1,
             })
         } else {
             Err(VectorError::RecordMalformed)

@@ -4,8 +4,11 @@
 //! - `frames.tb3v`: a bus session (goals, odometry, LIDAR segments, with incomplete and mixed scans,
 //!   a pose from another scan, a malformed frame and a gap long enough for the safety stop) and
 //!   every frame the host controller sent in answer, from the same replay code the firmware runs;
-//! - `states.tb3s`: the raw inputs of each scan the controller used and the action policy-core
-//!   chose for it.
+//! - `states.tb3s`: the raw inputs of each scan the controller used, where its state history
+//!   starts over, and the action policy-core chose for it.
+//!
+//! The robot drives a random walk of at most 3 cm per axis and period (with one jump of 1 m at
+//! scan 70, as at an episode reset), so a model on the state with motion sees range changes.
 //!
 //! Usage: `firmware-demo-m7-gen --out DIR [--model PATH]`.
 
@@ -22,7 +25,7 @@ use policy_core::splitmix::SplitMix64;
 use policy_core::writer::{ModelMeta, write_model};
 use policy_core::{
     ActionTable, FloatNetwork, HeadKind, LidarLimits, Model, N_ACTIONS, N_RAYS, Normalisation,
-    Pose, STATE_LEN, assemble_state,
+    Pose, STATE_LEN, StateHistory, assemble_state,
 };
 
 /// Scans in the session. Default 96: enough for every action and fault kind, small enough that
@@ -91,6 +94,10 @@ fn session(rng: &mut Rng) -> Result<(Vec<FrameRecord>, Vec<StateRecord>), Box<dy
     let mut used = Vec::new();
     let mut t = 1_000u32;
     let mut goal = Goal::from_xy(0.6, 0.0, 0)?;
+    let mut pose = Pose::default();
+    // The controller's history starts over at the first scan it uses, after the stop for
+    // scan 40's pose and after the safety stop that follows scan 60.
+    let mut fresh = true;
     for scan in 0..SCANS {
         let seq = scan as u8;
         if scan % 12 == 0 {
@@ -101,9 +108,14 @@ fn session(rng: &mut Rng) -> Result<(Vec<FrameRecord>, Vec<StateRecord>), Box<dy
             )?;
             rx.push(frame(t, &Frame::Goal(goal))?);
         }
-        let pose = Pose {
-            x: rng.uniform(-2.3, 2.3),
-            y: rng.uniform(-2.3, 2.3),
+        let jump = if scan == 70 { 1.0 } else { 0.0 };
+        let step = |v: f32, d: f32| {
+            let v = v + d;
+            if v.abs() > 2.3 { v - 2.0 * d } else { v }
+        };
+        pose = Pose {
+            x: step(pose.x, rng.uniform(-0.03, 0.03) + jump),
+            y: step(pose.y, rng.uniform(-0.03, 0.03)),
             yaw: rng.uniform(-3.2, 3.2),
         };
         // Scan 40 comes with the pose of another scan: a stop, not a policy action.
@@ -149,7 +161,12 @@ fn session(rng: &mut Rng) -> Result<(Vec<FrameRecord>, Vec<StateRecord>), Box<dy
                 pose: odometry.pose(),
                 goal: goal.xy(),
                 action: 0,
+                fresh,
             });
+            fresh = false;
+        }
+        if matches!(scan, 40 | 60) {
+            fresh = true;
         }
         // Scan 60 is followed by a silence of 4 periods: the safety stop fires.
         t += if scan == 60 { 5 * PERIOD_US } else { PERIOD_US };
@@ -196,9 +213,16 @@ fn run() -> Result<(), Box<dyn Error>> {
     let mut tx = Vec::new();
     let stats = replay(model, rx.iter().copied(), |f| tx.push(f));
     // Independent of the loop: policy-core's own choice for every scan the controller used.
+    let mut history = StateHistory::new(model.layout());
     for s in &mut used {
+        if s.fresh {
+            history.reset();
+        }
         let state = assemble_state(&s.ranges, s.pose, s.goal, &LidarLimits::LDS01);
-        s.action = model.infer(&state).action as u8;
+        s.action = model
+            .infer(history.push(&state, s.pose))
+            .map_err(|e| format!("model: {e}"))?
+            .action as u8;
     }
     let commands: Vec<WheelCommandFrame> = tx
         .iter()

@@ -79,10 +79,10 @@ fn files_check_magic_version_and_length() {
         Frames::parse(&file[..file.len() - 1]).unwrap_err(),
         VectorError::LengthMismatch
     );
-    let mut v2 = file.clone();
-    v2[4] = 2;
+    let mut v1 = file.clone();
+    v1[4] = 1;
     assert_eq!(
-        Frames::parse(&v2).unwrap_err(),
+        Frames::parse(&v1).unwrap_err(),
         VectorError::UnsupportedVersion
     );
     assert_eq!(Frames::parse(b"TB3S").unwrap_err(), VectorError::BadMagic);
@@ -96,15 +96,23 @@ fn files_check_magic_version_and_length() {
         },
         goal: (0.5, -0.75),
         action: 3,
+        fresh: true,
     };
     let bytes = s.encode();
     assert_eq!(&bytes[4..8], &0.125f32.to_le_bytes());
     assert_eq!(&bytes[96..100], &1.5f32.to_le_bytes());
-    assert_eq!(&bytes[112..120], &[0, 0, 0x40, 0xBF, 3, 0, 0, 0]);
+    assert_eq!(&bytes[112..120], &[0, 0, 0x40, 0xBF, 3, 1, 0, 0]);
     let mut file = states_header(1).to_vec();
     file.extend(bytes);
     let got: Vec<_> = parse_states(&file).unwrap().collect();
     assert_eq!(got, [Ok(s)]);
+    // `fresh` is a flag: any other value is a malformed record.
+    let mut bad = file.clone();
+    bad[file.len() - 3] = 2;
+    assert_eq!(
+        parse_states(&bad).unwrap().next(),
+        Some(Err(VectorError::RecordMalformed))
+    );
     assert!(parse_states(&file[..file.len() - 4]).is_err());
 }
 
