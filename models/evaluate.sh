@@ -20,6 +20,7 @@ for model in models/per-d2mqn-*.postcard; do
       <<<"$line")
     trained=$(basename "$model" .postcard)
     trained=${trained#per-d2mqn-}
+    trained=${trained%-history} # the state-with-motion variant of the same world
     mark=""
     [ "$trained" = "$scenario" ] && mark=" (trained)"
     echo "| $(basename "$model") | $scenario$mark | $success | $goals | $completed ($n) | $stalled |"

@@ -488,6 +488,80 @@ mod tests {
         assert_eq!(c.poll(1_000 + 8 * P - 1), None);
     }
 
+    /// A policy on the state with motion that records every state it is given.
+    struct Recorder(std::cell::RefCell<Vec<Vec<f32>>>);
+
+    impl Policy for &Recorder {
+        fn act(&self, state: &[f32]) -> usize {
+            self.0.borrow_mut().push(state.to_vec());
+            2
+        }
+        fn layout(&self) -> StateLayout {
+            StateLayout::History
+        }
+        fn actions(&self) -> ActionTable {
+            ActionTable::PAPER
+        }
+        fn control_period_s(&self) -> f32 {
+            0.2
+        }
+    }
+
+    #[test]
+    fn a_policy_on_the_state_with_motion_gets_range_changes_that_restart_after_a_stop() {
+        use policy_core::{HISTORY_STATE_LEN, STATE_LEN};
+        let recorder = Recorder(Default::default());
+        let mut c = Controller::new(&recorder, ControllerConfig::default(), 0);
+        let scan = |c: &mut Controller<&Recorder>, seq: u8, x: f32, ahead: f32, now: u64| {
+            let goal = Goal::from_xy(1.0, 0.0, 0).unwrap();
+            c.on_frame(
+                RxId::Standard(id::GOAL),
+                &Frame::Goal(goal).encode(),
+                false,
+                now,
+            );
+            let pose = Pose {
+                x,
+                ..Pose::default()
+            };
+            let odometry = Frame::Odometry(Odometry::from_pose(pose, seq).unwrap());
+            c.on_frame(
+                RxId::Standard(odometry.id()),
+                &odometry.encode(),
+                false,
+                now,
+            );
+            let mut ranges = [2.0; N_RAYS];
+            ranges[0] = ahead;
+            let mut out = None;
+            for s in LidarSegment::split_scan(seq, &ranges) {
+                let f = Frame::LidarSegment(s);
+                out = out.or(c.on_frame(RxId::Standard(f.id()), &f.encode(), false, now));
+            }
+            assert_eq!(out.unwrap().command.action, 2);
+        };
+        let change_ahead = |k: usize| {
+            let states = recorder.0.borrow();
+            assert_eq!(states[k].len(), HISTORY_STATE_LEN);
+            states[k][STATE_LEN]
+        };
+        scan(&mut c, 0, 0.0, 1.5, 0);
+        scan(&mut c, 1, 0.03, 1.4, P);
+        scan(&mut c, 2, 0.06, 1.25, 2 * P);
+        assert_eq!(change_ahead(0), 0.0, "no scan before the first");
+        assert!((change_ahead(1) + 0.1).abs() < 1e-3, "{}", change_ahead(1));
+        assert!((change_ahead(2) + 0.15).abs() < 1e-3, "{}", change_ahead(2));
+        // The safety stop: the next scan compares with nothing.
+        assert!(c.poll(5 * P).unwrap().command.timeout_stop);
+        scan(&mut c, 3, 0.06, 1.0, 6 * P);
+        assert_eq!(change_ahead(3), 0.0);
+        // A pose that jumps (an episode reset in the simulator) starts over too.
+        scan(&mut c, 4, 1.06, 0.9, 7 * P);
+        assert_eq!(change_ahead(4), 0.0);
+        scan(&mut c, 5, 1.08, 0.8, 8 * P);
+        assert!((change_ahead(5) + 0.1).abs() < 1e-3, "{}", change_ahead(5));
+    }
+
     #[test]
     fn no_scan_ever_is_a_timeout_from_start() {
         let bytes = demo_bytes();

@@ -22,6 +22,6 @@ pub use action::{ActionTable, N_ACTIONS, RobotLimits, WheelCommand};
 pub use model::{Model, ModelError};
 pub use net::{FloatHead, FloatNetwork, HeadKind, Inference, Normalisation};
 pub use state::{
-    HISTORY_STATE_LEN, LidarLimits, MAX_STATE_LEN, N_RAYS, Pose, STATE_LEN, StateHistory, StateLayout,
-    assemble_state,
+    HISTORY_STATE_LEN, LidarLimits, MAX_STATE_LEN, N_RAYS, Pose, STATE_LEN, StateHistory,
+    StateLayout, assemble_state,
 };

@@ -37,11 +37,11 @@ use core::fmt;
 
 use crate::action::{ActionTable, N_ACTIONS};
 use crate::net::{HIDDEN1, HIDDEN2, HeadKind, Inference, Normalisation, dueling_q};
-use crate::state::{HISTORY_STATE_LEN, StateLayout};
 use crate::quant::{
     BIAS_LIMIT, Codes, Kernel, PackedLayer, SCALE_MAX, WeightWidth, network, quantise_input,
 };
 use crate::state::STATE_LEN;
+use crate::state::{HISTORY_STATE_LEN, StateLayout};
 
 /// First four bytes of every model file.
 pub const MAGIC: [u8; 4] = *b"TB3Q";
@@ -312,12 +312,21 @@ impl WireStateLayout {
 /// The body's fields before the normalisation (version 3 adds the layout after them).
 type WireMeta<'a> = (&'a str, f32, ActionTable);
 /// The body's fields after the normalisation: input scale, head kind, the three layers.
-type WireTail<'a> = (f32, WireHeadKind, WireLayer<'a>, WireLayer<'a>, WireLayer<'a>);
+type WireTail<'a> = (
+    f32,
+    WireHeadKind,
+    WireLayer<'a>,
+    WireLayer<'a>,
+    WireLayer<'a>,
+);
 
 /// The first layer and the normalisation in front of it, for each state layout.
 #[derive(Clone, Copy, Debug)]
 enum Input<'a> {
-    Paper(Normalisation<STATE_LEN>, PackedLayer<'a, STATE_LEN, HIDDEN1>),
+    Paper(
+        Normalisation<STATE_LEN>,
+        PackedLayer<'a, STATE_LEN, HIDDEN1>,
+    ),
     History(
         Normalisation<HISTORY_STATE_LEN>,
         PackedLayer<'a, HISTORY_STATE_LEN, HIDDEN1>,
@@ -589,9 +598,7 @@ impl<'a> Model<'a> {
             Input::Paper(_, l) => l.uses_dsp_kernel(),
             Input::History(_, l) => l.uses_dsp_kernel(),
         };
-        hidden1
-            && self.hidden2.uses_dsp_kernel()
-            && self.head.uses_dsp_kernel()
+        hidden1 && self.hidden2.uses_dsp_kernel() && self.head.uses_dsp_kernel()
     }
 
     /// The kernel [`Self::infer`] runs the network on ([`crate::quant::network`]): `SMLAD` if

@@ -279,11 +279,7 @@ impl<const N: usize> FloatNetwork<N> {
     }
 
     #[cfg(feature = "writer")]
-    pub(crate) fn activations(
-        &self,
-        norm: &Normalisation<N>,
-        state: &[f32; N],
-    ) -> Activations<N> {
+    pub(crate) fn activations(&self, norm: &Normalisation<N>, state: &[f32; N]) -> Activations<N> {
         let input = norm.apply(state);
         let hidden1 = relu(dense(&self.w1, &self.b1, &input));
         let hidden2 = relu(dense(&self.w2, &self.b2, &hidden1));
@@ -369,7 +365,11 @@ mod tests {
         // The state with motion: the 28 as above, the changes into [-1, 1].
         let h = Normalisation::<{ crate::state::HISTORY_STATE_LEN }>::default_for_lds01();
         assert_eq!(h.scale[..STATE_LEN], n.scale[..]);
-        assert!(h.scale[STATE_LEN..].iter().all(|&s| s * HISTORY_CHANGE_MAX == 1.0));
+        assert!(
+            h.scale[STATE_LEN..]
+                .iter()
+                .all(|&s| s * HISTORY_CHANGE_MAX == 1.0)
+        );
     }
 
     #[test]
@@ -378,9 +378,15 @@ mod tests {
         let mut buf = [0u8; 400];
         let bytes = postcard::to_slice(&n, &mut buf).unwrap().to_vec();
         assert_eq!(bytes.len(), 2 * 36 * 4);
-        assert_eq!(postcard::from_bytes::<Normalisation<36>>(&bytes).unwrap(), n);
+        assert_eq!(
+            postcard::from_bytes::<Normalisation<36>>(&bytes).unwrap(),
+            n
+        );
         let paper = Normalisation::<28>::default_for_lds01();
-        assert_eq!(postcard::to_slice(&paper, &mut buf).unwrap().len(), 2 * 28 * 4);
+        assert_eq!(
+            postcard::to_slice(&paper, &mut buf).unwrap().len(),
+            2 * 28 * 4
+        );
         assert!(postcard::from_bytes::<Normalisation<36>>(&bytes[..100]).is_err());
     }
 

@@ -340,7 +340,11 @@ mod tests {
         assert!((c[0] + 0.1).abs() < 1e-6, "{c:?}");
         assert!((c[1] + 0.25).abs() < 1e-6, "{c:?}");
         assert_eq!(c[4], -HISTORY_CHANGE_MAX);
-        assert!(c.iter().enumerate().all(|(k, &v)| [0, 1, 4].contains(&k) || v == 0.0));
+        assert!(
+            c.iter()
+                .enumerate()
+                .all(|(k, &v)| [0, 1, 4].contains(&k) || v == 0.0)
+        );
         // A jump of the pose (an episode reset) and a reset both start over.
         let far = Pose {
             x: 1.0,

@@ -174,7 +174,10 @@ fn golden_file_loads_and_matches_its_f32_network() {
     assert_eq!(model.control_period(), 0.2);
     assert_eq!(*model.action_table(), ActionTable::PAPER);
     let golden = golden_norm();
-    assert_eq!(model.normalisation(), (&golden.scale[..], &golden.offset[..]));
+    assert_eq!(
+        model.normalisation(),
+        (&golden.scale[..], &golden.offset[..])
+    );
     assert_eq!(model.layout(), StateLayout::Paper);
     assert_eq!(model.head_kind(), HeadKind::Dueling);
     let net = formula_net(HeadKind::Dueling);

@@ -44,7 +44,11 @@ fn the_state_with_motion_is_written_as_version_3_and_runs() {
     assert_eq!(model.normalisation().0.len(), HISTORY_STATE_LEN);
     let norm = Normalisation::default_for_lds01();
     let states = history_states(7, 300);
-    assert!(states.iter().any(|s| s[STATE_LEN..].iter().any(|&c| c != 0.0)));
+    assert!(
+        states
+            .iter()
+            .any(|s| s[STATE_LEN..].iter().any(|&c| c != 0.0))
+    );
     let mut agree = 0;
     for s in &states {
         let f = net.infer(&norm, s);
@@ -76,8 +80,13 @@ fn a_state_of_the_other_layout_is_refused() {
          same --state)"
     );
     let net = torch_default::<STATE_LEN>(&mut Rng::new(9), HeadKind::Plain);
-    let paper_bytes =
-        write_model(&net, &Normalisation::default_for_lds01(), &rollout(10, 50), &META).unwrap();
+    let paper_bytes = write_model(
+        &net,
+        &Normalisation::default_for_lds01(),
+        &rollout(10, 50),
+        &META,
+    )
+    .unwrap();
     assert_eq!(
         u16::from_le_bytes([paper_bytes[4], paper_bytes[5]]),
         FORMAT_VERSION_PAPER

@@ -81,3 +81,20 @@ def test_bad_states_are_refused(model: Path) -> None:
         policy.act(np.zeros((2, 27), dtype=np.float32))
     with pytest.raises(ValueError, match="float32"):
         policy.act(np.zeros((2, 28), dtype=np.float64))
+
+
+def test_a_state_of_the_other_layout_is_refused(model: Path) -> None:
+    """A model records the state it was trained on; the other layout's states are refused, named."""
+    paper = turtlenav.Policy.load(model)
+    assert paper.state_layout == "paper"
+    history_model = Path(__file__).resolve().parents[2] / "models" / "per-d2mqn-dynamic-robotis-history.postcard"
+    history = turtlenav.Policy.load(history_model)
+    assert history.state_layout == "history"
+    with pytest.raises(ValueError, match=r"takes the history \(36 values\) state: .*\(n, 36\)"):
+        history.act(np.zeros((1, 28), dtype=np.float32))
+    with pytest.raises(ValueError, match=r"takes the paper \(28 values\) state"):
+        paper.act(np.zeros(36, dtype=np.float32))
+    states = np.zeros((3, 36), dtype=np.float32)
+    states[:, :24] = 3.5
+    assert history.act(states).shape == (3,)
+    assert history.q_values(states).shape == (3, 5)

@@ -167,7 +167,10 @@ mod layout_name {
     pub fn parse(name: &str) -> Result<StateLayout, String> {
         StateLayout::from_name(name).ok_or_else(|| {
             let names: Vec<_> = StateLayout::ALL.iter().map(|l| l.name()).collect();
-            format!("unknown state layout `{name}` (one of: {})", names.join(", "))
+            format!(
+                "unknown state layout `{name}` (one of: {})",
+                names.join(", ")
+            )
         })
     }
 

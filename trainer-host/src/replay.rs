@@ -498,6 +498,10 @@ mod tests {
         assert_eq!(again.max_priority, state.max_priority);
         assert!(Replay::new(2, S, Some(params)).restore(&state).is_err());
         // Rows of the other state layout do not fit.
-        assert!(Replay::new(10, S + 8, Some(params)).restore(&state).is_err());
+        assert!(
+            Replay::new(10, S + 8, Some(params))
+                .restore(&state)
+                .is_err()
+        );
     }
 }

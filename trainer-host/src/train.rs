@@ -398,6 +398,16 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
         }
         if let Some(from) = &options.init_from {
             // Knowledge transfer (paper Fig. 12): the other run's weights, fresh Adam and replay.
+            let from_state = read_run_config(from)?.state;
+            if from_state != config.state {
+                return Err(TrainError::Run {
+                    path: from.display().to_string(),
+                    reason: format!(
+                        "it was trained on the {from_state} state, this run is on the {} state",
+                        config.state
+                    ),
+                });
+            }
             let (state, tensors) = read_checkpoint(from)?;
             let net = check_net(from, &state, config.state.state_len(), &tensors.online)?;
             if net != learner.spec.net {

@@ -531,3 +531,115 @@ fn reward_scale_and_n_step_shape_what_the_replay_stores() {
         );
     }
 }
+
+/// `--state history` end to end: a killed-and-resumed run equals the uninterrupted one, its
+/// replay rows hold 36-value states whose range changes move, the export is a version 3 model of
+/// that layout, and `eval` runs it through the int8 runtime, the f32 network and the bus codec;
+/// a paper run cannot seed a history run.
+#[test]
+fn the_state_with_motion_trains_resumes_exports_and_evaluates() {
+    const H: usize = policy_core::HISTORY_STATE_LEN;
+    let dir = scratch("history");
+    let train = |out: &Path, episodes: &str, extra: &[&str]| {
+        let out_s = out.display().to_string();
+        let mut args = vec![
+            "train",
+            "-q",
+            "--scenario",
+            "crowd",
+            "--state",
+            "history",
+            "--episodes",
+            episodes,
+            "--max-steps",
+            "40",
+            "--seed",
+            "3",
+            "--out",
+            &out_s,
+        ];
+        args.extend_from_slice(extra);
+        ok(&args);
+    };
+    let whole = dir.join("whole");
+    train(&whole, "2", &[]);
+    let resumed = dir.join("resumed");
+    train(&resumed, "1", &[]);
+    train(&resumed, "2", &["--resume"]);
+    let a: Vec<_> = metrics_rows(&whole).iter().map(without_wall).collect();
+    let b: Vec<_> = metrics_rows(&resumed).iter().map(without_wall).collect();
+    assert_eq!(a, b, "the resumed run differs");
+    let (_, tensors) = trainer_host::train::read_checkpoint(&whole).unwrap();
+    let rows = trainer_host::replay::RowLayout { state_len: H };
+    assert_eq!(tensors.replay_rows.len() % rows.len(), 0);
+    let moved = tensors
+        .replay_rows
+        .chunks_exact(rows.len())
+        .filter(|r| r[policy_core::STATE_LEN..H].iter().any(|&c| c != 0.0))
+        .count();
+    assert!(moved > 0, "no range change in any stored state");
+
+    let model = whole.join("policy.postcard");
+    let stdout = ok(&[
+        "export",
+        &whole.display().to_string(),
+        "-o",
+        &model.display().to_string(),
+    ]);
+    assert!(
+        stdout.contains("format v3, history (36 values) state"),
+        "{stdout}"
+    );
+    let bytes = std::fs::read(&model).unwrap();
+    let loaded = Model::from_bytes(&bytes).unwrap();
+    assert_eq!(loaded.layout(), policy_core::StateLayout::History);
+    let model_s = model.display().to_string();
+    for extra in [&[][..], &["--float"], &["--bus-codec"]] {
+        let mut args = vec![
+            "eval",
+            "--model",
+            &model_s,
+            "--scenario",
+            "crowd",
+            "--episodes",
+            "2",
+            "--max-steps",
+            "40",
+            "--trajectory",
+            "-",
+        ];
+        args.extend_from_slice(extra);
+        let report = ok(&args);
+        assert!(figure(&report, "success_rate ") <= 100.0, "{report}");
+    }
+    let paper = dir.join("paper");
+    ok(&[
+        "train",
+        "-q",
+        "--scenario",
+        "crowd",
+        "--episodes",
+        "1",
+        "--max-steps",
+        "20",
+        "--out",
+        &paper.display().to_string(),
+    ]);
+    let err = fails(&[
+        "train",
+        "--scenario",
+        "crowd",
+        "--state",
+        "history",
+        "--episodes",
+        "1",
+        "--init-from",
+        &paper.display().to_string(),
+        "--out",
+        &dir.join("transfer").display().to_string(),
+    ]);
+    assert!(
+        err.contains("trained on the paper (28 values) state, this run is on the history"),
+        "{err}"
+    );
+}
