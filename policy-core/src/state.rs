@@ -15,7 +15,13 @@
 //! to the 28 values the range change of each of [`HISTORY_SECTORS`] sectors since the previous
 //! control period ([`StateHistory`]): sector `k` is the minimum of the cleaned rays `3k - 1`,
 //! `3k`, `3k + 1` (mod 24; sector 0 is centred ahead), its change is `now - before` in metres
-//! (negative: something comes closer), clamped to +-[`HISTORY_CHANGE_MAX`]. The change is 0 on
+//! (negative: something comes closer), clamped to +-[`HISTORY_CHANGE_MAX`]. `before` is the
+//! previous scan turned by the robot's yaw change since then, rounded to whole rays (the robot
+//! turns up to 0.3 rad, 1.2 rays, in a period): so that a sector compares the same world
+//! direction twice, and a turn in place does not read as motion. Under random actions in the
+//! static world, where nothing else moves, this halves the changes the robot's own motion makes
+//! (mean 0.075 m against 0.142 m compared in the robot's frame; `cargo run --release -p
+//! trainer-host --example history_signal`). The change is 0 on
 //! the first scan and after a reset: the robot's start, a safety stop, or a pose that jumped
 //! farther than [`HISTORY_JUMP_M`] in one period (an episode reset in the simulator, a relocalised
 //! odometry). Eight sectors, not 24 rays, because the model must stay under 16 KiB of flash:
@@ -88,21 +94,30 @@ impl core::fmt::Display for StateLayout {
 
 /// The minimum cleaned range of each sector of a 28-value state (see the module docs).
 pub fn sector_minima(state: &[f32; STATE_LEN]) -> [f32; HISTORY_SECTORS] {
+    sector_minima_turned(state, 0)
+}
+
+/// [`sector_minima`] of the scan `state[..24]` turned by `shift` rays: sector `k` takes the rays
+/// around `3k + shift`.
+fn sector_minima_turned(state: &[f32], shift: usize) -> [f32; HISTORY_SECTORS] {
     core::array::from_fn(|k| {
-        let centre = 3 * k;
+        let centre = (3 * k + shift) % N_RAYS;
         let left = (centre + 1) % N_RAYS;
         let right = (centre + N_RAYS - 1) % N_RAYS;
         state[right].min(state[centre]).min(state[left])
     })
 }
 
+/// Angle between two rays (rad).
+const RAY_STEP: f32 = core::f32::consts::TAU / N_RAYS as f32;
+
 /// Builds states of a [`StateLayout`] from successive 28-value states, in fixed memory: the
-/// sector minima and pose of the previous scan. One per robot (per environment in a vector of
+/// cleaned ranges and pose of the previous scan. One per robot (per environment in a vector of
 /// them), fed every scan in order.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StateHistory {
     layout: StateLayout,
-    previous: Option<([f32; HISTORY_SECTORS], Pose)>,
+    previous: Option<([f32; N_RAYS], Pose)>,
     state: [f32; MAX_STATE_LEN],
 }
 
@@ -141,14 +156,20 @@ impl StateHistory {
             };
             let changes = &mut self.state[STATE_LEN..HISTORY_STATE_LEN];
             match &self.previous {
-                Some((before, at)) if !jumped(at) => {
-                    for (c, (n, b)) in changes.iter_mut().zip(now.iter().zip(before)) {
+                Some((ranges, at)) if !jumped(at) => {
+                    // Ray i now points where ray i + shift pointed then.
+                    let turn = wrap_angle(pose.yaw - at.yaw);
+                    let shift = (libm::roundf(turn / RAY_STEP) as i32).rem_euclid(N_RAYS as i32);
+                    let before = sector_minima_turned(ranges, shift as usize);
+                    for (c, (n, b)) in changes.iter_mut().zip(now.iter().zip(&before)) {
                         *c = (n - b).clamp(-HISTORY_CHANGE_MAX, HISTORY_CHANGE_MAX);
                     }
                 }
                 _ => changes.fill(0.0),
             }
-            self.previous = Some((now, pose));
+            let mut ranges = [0.0; N_RAYS];
+            ranges.copy_from_slice(&state[..N_RAYS]);
+            self.previous = Some((ranges, pose));
         }
         &self.state[..self.layout.state_len()]
     }
@@ -353,6 +374,18 @@ mod tests {
         assert!(h.push(&s0, far)[STATE_LEN..].iter().all(|&c| c == 0.0));
         h.reset();
         assert!(h.push(&s1, far)[STATE_LEN..].iter().all(|&c| c == 0.0));
+        // A turn in place by one ray (15 degrees left) of a scan that turns with it: no change.
+        let mut h = StateHistory::new(StateLayout::History);
+        let mut ranges = [2.0f32; N_RAYS];
+        ranges[6] = 0.7; // something on the left
+        let turned: [f32; N_RAYS] = core::array::from_fn(|i| ranges[(i + 1) % N_RAYS]);
+        let left = Pose {
+            yaw: core::f32::consts::PI / 12.0,
+            ..Pose::default()
+        };
+        h.push(&assemble_state(&ranges, Pose::default(), (1.0, 0.0), &L), Pose::default());
+        let c = h.push(&assemble_state(&turned, left, (1.0, 0.0), &L), left)[STATE_LEN..].to_vec();
+        assert!(c.iter().all(|&v| v == 0.0), "{c:?}");
         // The paper layout is the 28 values themselves.
         let mut paper = StateHistory::new(StateLayout::Paper);
         assert_eq!(paper.push(&s1, far), &s1[..]);
