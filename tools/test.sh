@@ -56,6 +56,9 @@ tools/fuzz.sh "${FUZZ_SECONDS:-60}"
 step "Cortex-M7 firmware under QEMU"
 tools/qemu/run-m7.sh
 
+step "Cortex-M7 firmware under QEMU, a model on the state with motion (--state history)"
+M7_MODEL=models/per-d2mqn-dynamic-robotis-history.postcard tools/qemu/run-m7.sh
+
 step "CAN bus tests (vcan0, in a qemu guest where the kernel has no SocketCAN)"
 tools/vcan/run-bus-tests.sh
 

@@ -383,7 +383,10 @@ mod tests {
             yaw: core::f32::consts::PI / 12.0,
             ..Pose::default()
         };
-        h.push(&assemble_state(&ranges, Pose::default(), (1.0, 0.0), &L), Pose::default());
+        h.push(
+            &assemble_state(&ranges, Pose::default(), (1.0, 0.0), &L),
+            Pose::default(),
+        );
         let c = h.push(&assemble_state(&turned, left, (1.0, 0.0), &L), left)[STATE_LEN..].to_vec();
         assert!(c.iter().all(|&v| v == 0.0), "{c:?}");
         // The paper layout is the 28 values themselves.

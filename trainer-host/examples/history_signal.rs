@@ -40,7 +40,10 @@ fn main() {
                 }
                 let (before, now) = (sector_minima(&obs.state), sector_minima(&step.obs.state));
                 for k in 0..HISTORY_SECTORS {
-                    add(0, (now[k] - before[k]).clamp(-HISTORY_CHANGE_MAX, HISTORY_CHANGE_MAX));
+                    add(
+                        0,
+                        (now[k] - before[k]).clamp(-HISTORY_CHANGE_MAX, HISTORY_CHANGE_MAX),
+                    );
                 }
                 for &c in &history.push(&step.obs.state, step.obs.pose)[STATE_LEN..] {
                     add(1, c);
@@ -48,7 +51,10 @@ fn main() {
                 obs = step.obs;
             }
         }
-        for (d, name) in [(0, "robot frame"), (1, "turned by the yaw change (StateHistory)")] {
+        for (d, name) in [
+            (0, "robot frame"),
+            (1, "turned by the yaw change (StateHistory)"),
+        ] {
             let (sum, big, n) = sums[d];
             println!(
                 "| {scenario} | {name} | {:.4} | {:.1}% |",
