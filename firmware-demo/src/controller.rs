@@ -7,8 +7,9 @@
 //!   its pose or without a goal gets a stop (action [`ACTION_NONE`]).
 //! - A policy trained on the state with motion ([`StateLayout::History`]) gets it from a
 //!   [`StateHistory`] fed every such state in fixed memory: the range changes start over after a
-//!   stop for a missing pose or goal, after the safety stop, and when the pose jumps (an episode
-//!   reset in the simulator). No frame changes: the bus carries the same scans.
+//!   stop for a missing pose or goal, after the safety stop, after a scan lost in between (a gap
+//!   in the sequence numbers), and when the pose jumps (an episode reset in the simulator). No
+//!   frame changes: the bus carries the same scans.
 //! - No complete scan for [`ControllerConfig::timeout_periods`] control periods: a zero-velocity
 //!   command flagged `timeout_stop`, repeated every period until scans come back.
 //! - Any malformed frame (wrong length, unknown id, extended or remote frame, reserved bits, value
@@ -251,6 +252,11 @@ impl<P: Policy> Controller<P> {
     fn on_scan(&mut self, scan: &Scan, now_us: u64) -> Reply {
         self.last_complete_us = now_us;
         self.timed_out = false;
+        // A scan lost in between (incomplete, dropped): the change would span two periods, which
+        // the policy never saw in training.
+        if scan.seq != self.last_seq.wrapping_add(1) {
+            self.history.reset();
+        }
         self.last_seq = scan.seq;
         let pose = self.pose.filter(|p| p.seq == scan.seq);
         let (Some(pose), Some(goal)) = (pose, self.goal) else {
@@ -560,6 +566,9 @@ mod tests {
         assert_eq!(change_ahead(4), 0.0);
         scan(&mut c, 5, 1.08, 0.8, 8 * P);
         assert!((change_ahead(5) + 0.1).abs() < 1e-3, "{}", change_ahead(5));
+        // A scan lost in between (sequence 6 never completes): no change across the gap.
+        scan(&mut c, 7, 1.1, 0.6, 10 * P);
+        assert_eq!(change_ahead(6), 0.0);
     }
 
     #[test]

@@ -12,8 +12,8 @@
 //! ```
 //! The body, in postcard's encoding (varints for integers, f32 as 4 little-endian bytes, byte
 //! strings as a varint length and the bytes), in this order: provenance (str), control period (f32,
-//! s), [`ActionTable`], in version 3 only the state layout (varint: 0 the paper's 28 values, 1 the
-//! 36 with motion, [`StateLayout`]; a version 2 file is the paper's), [`Normalisation`] (N scales
+//! s), [`ActionTable`], in version 3 only the state layout (varint: 1 the 36 values with motion,
+//! [`StateLayout`]; 0, the paper's 28, is refused there, since a version 2 file is the paper's), [`Normalisation`] (N scales
 //! then N offsets, N the layout's length), input scale `s_in` (f32), head kind (varint: 0 dueling,
 //! 1 plain), then the layers `hidden1` (64xN), `hidden2` (128x64) and `head` (6x128: dueling row 0
 //! is V and rows 1-5 are A; plain rows 0-4 are Q and row 5 is padding). A layer is: outputs
@@ -64,6 +64,9 @@ pub const HEAD_ROWS: usize = 6;
 pub const HEADER_LEN: usize = 10;
 /// Bytes after the body: the CRC-32.
 pub const CRC_LEN: usize = 4;
+/// Flash the Cortex-M7 firmware sets aside for the model file (STM32F746 sizes, issue 6). Not a
+/// limit of the format: the exporter warns past it.
+pub const M7_MODEL_BUDGET: usize = 16 * 1024;
 
 /// The layers of a model, as named in errors.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -320,6 +323,12 @@ type WireTail<'a> = (
     WireLayer<'a>,
 );
 
+/// The normalisation as read, its length the layout's.
+enum WireNormalisation {
+    Paper(Normalisation<STATE_LEN>),
+    History(Normalisation<HISTORY_STATE_LEN>),
+}
+
 /// The first layer and the normalisation in front of it, for each state layout.
 #[derive(Clone, Copy, Debug)]
 enum Input<'a> {
@@ -475,17 +484,21 @@ impl<'a> Model<'a> {
         let (layout, rest) = if version == FORMAT_VERSION_PAPER {
             (WireStateLayout::Paper, rest)
         } else {
-            take::<WireStateLayout>(rest)?
+            match take::<WireStateLayout>(rest)? {
+                // The paper's layout is written as version 2: one encoding per model.
+                (WireStateLayout::Paper, _) => return Err(ModelError::BodyMalformed),
+                other => other,
+            }
         };
         // The normalisation's length is the layout's; the first layer's checks follow the tail's.
         let (normalisation, rest) = match layout {
             WireStateLayout::Paper => {
                 let (n, rest) = take::<Normalisation<STATE_LEN>>(rest)?;
-                (Ok(n), rest)
+                (WireNormalisation::Paper(n), rest)
             }
             WireStateLayout::History => {
                 let (n, rest) = take::<Normalisation<HISTORY_STATE_LEN>>(rest)?;
-                (Err(n), rest)
+                (WireNormalisation::History(n), rest)
             }
         };
         let ((input_scale, head_kind, hidden1, hidden2, head), rest) = take::<WireTail<'a>>(rest)?;
@@ -499,8 +512,8 @@ impl<'a> Model<'a> {
             return Err(ModelError::InvalidActionTable);
         }
         let finite = match &normalisation {
-            Ok(n) => n.is_finite(),
-            Err(n) => n.is_finite(),
+            WireNormalisation::Paper(n) => n.is_finite(),
+            WireNormalisation::History(n) => n.is_finite(),
         };
         if !finite {
             return Err(ModelError::InvalidNormalisation);
@@ -511,11 +524,11 @@ impl<'a> Model<'a> {
             return Err(ModelError::InvalidInputScale);
         }
         let input = match normalisation {
-            Ok(n) => Input::Paper(
+            WireNormalisation::Paper(n) => Input::Paper(
                 n,
                 layer(&hidden1, LayerId::Hidden1, base, Post::Multiplier)?,
             ),
-            Err(n) => Input::History(
+            WireNormalisation::History(n) => Input::History(
                 n,
                 layer(&hidden1, LayerId::Hidden1, base, Post::Multiplier)?,
             ),

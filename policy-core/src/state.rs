@@ -374,21 +374,35 @@ mod tests {
         assert!(h.push(&s0, far)[STATE_LEN..].iter().all(|&c| c == 0.0));
         h.reset();
         assert!(h.push(&s1, far)[STATE_LEN..].iter().all(|&c| c == 0.0));
-        // A turn in place by one ray (15 degrees left) of a scan that turns with it: no change.
-        let mut h = StateHistory::new(StateLayout::History);
-        let mut ranges = [2.0f32; N_RAYS];
-        ranges[6] = 0.7; // something on the left
-        let turned: [f32; N_RAYS] = core::array::from_fn(|i| ranges[(i + 1) % N_RAYS]);
-        let left = Pose {
-            yaw: core::f32::consts::PI / 12.0,
-            ..Pose::default()
-        };
-        h.push(
-            &assemble_state(&ranges, Pose::default(), (1.0, 0.0), &L),
-            Pose::default(),
-        );
-        let c = h.push(&assemble_state(&turned, left, (1.0, 0.0), &L), left)[STATE_LEN..].to_vec();
-        assert!(c.iter().all(|&v| v == 0.0), "{c:?}");
+        // A turn in place of a scan that turns with it is no change: one ray left, one ray right,
+        // and one ray left across the +-pi seam of the yaw.
+        use core::f32::consts::PI;
+        let ray = PI / 12.0;
+        for (yaw0, yaw1, rays) in [
+            (0.0, ray, 1),
+            (0.0, -ray, N_RAYS - 1),
+            (PI - 0.1, -PI - 0.1 + ray, 1),
+        ] {
+            let mut h = StateHistory::new(StateLayout::History);
+            let mut ranges = [2.0f32; N_RAYS];
+            ranges[6] = 0.7; // something on the left
+            ranges[7] = 0.9;
+            // What the robot sees after turning: ray i now is ray i + rays then.
+            let turned: [f32; N_RAYS] = core::array::from_fn(|i| ranges[(i + rays) % N_RAYS]);
+            let (p0, p1) = (
+                Pose {
+                    yaw: yaw0,
+                    ..Pose::default()
+                },
+                Pose {
+                    yaw: yaw1,
+                    ..Pose::default()
+                },
+            );
+            h.push(&assemble_state(&ranges, p0, (1.0, 0.0), &L), p0);
+            let c = h.push(&assemble_state(&turned, p1, (1.0, 0.0), &L), p1)[STATE_LEN..].to_vec();
+            assert!(c.iter().all(|&v| v == 0.0), "{yaw0} -> {yaw1}: {c:?}");
+        }
         // The paper layout is the 28 values themselves.
         let mut paper = StateHistory::new(StateLayout::Paper);
         assert_eq!(paper.push(&s1, far), &s1[..]);

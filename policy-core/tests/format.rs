@@ -239,13 +239,27 @@ fn refit_crc(bytes: &mut [u8]) {
     bytes[n..].copy_from_slice(&crc.to_le_bytes());
 }
 
+/// The two files the refusal tests run on: the golden file (format version 2, the paper's state)
+/// and a model on the state with motion (version 3).
+fn both_versions() -> [Vec<u8>; 2] {
+    [
+        valid().1,
+        common::history_model_file(HeadKind::Dueling, "golden"),
+    ]
+}
+
 #[test]
 fn every_single_byte_flip_is_refused_with_the_right_error() {
-    let (_, bytes) = valid();
+    for bytes in both_versions() {
+        every_flip_of(&bytes);
+    }
+}
+
+fn every_flip_of(bytes: &[u8]) {
     let n = bytes.len();
     for at in 0..n {
         for mask in [0x01u8, 0x80, 0xFF] {
-            let mut bad = bytes.clone();
+            let mut bad = bytes.to_vec();
             bad[at] ^= mask;
             let err = Model::from_bytes(&bad).unwrap_err();
             let ok = match at {
@@ -255,9 +269,10 @@ fn every_single_byte_flip_is_refused_with_the_right_error() {
                     ModelError::UnsupportedVersion { found } => {
                         found != FORMAT_VERSION && found != FORMAT_VERSION_PAPER
                     }
-                    ModelError::ChecksumMismatch { .. } => {
-                        u16::from_le_bytes([bad[4], bad[5]]) == FORMAT_VERSION
-                    }
+                    ModelError::ChecksumMismatch { .. } => matches!(
+                        u16::from_le_bytes([bad[4], bad[5]]),
+                        FORMAT_VERSION | FORMAT_VERSION_PAPER
+                    ),
                     _ => false,
                 },
                 // A longer declared body runs past the end, a shorter one leaves bytes over.
@@ -281,20 +296,21 @@ fn every_single_byte_flip_is_refused_with_the_right_error() {
 
 #[test]
 fn every_truncation_is_refused_as_truncated() {
-    let (_, bytes) = valid();
-    for len in 0..bytes.len() {
+    for bytes in both_versions() {
+        for len in 0..bytes.len() {
+            assert_eq!(
+                Model::from_bytes(&bytes[..len]).unwrap_err(),
+                ModelError::Truncated,
+                "length {len}"
+            );
+        }
+        let mut long = bytes.clone();
+        long.push(0);
         assert_eq!(
-            Model::from_bytes(&bytes[..len]).unwrap_err(),
-            ModelError::Truncated,
-            "length {len}"
+            Model::from_bytes(&long).unwrap_err(),
+            ModelError::TrailingBytes
         );
     }
-    let mut long = bytes.clone();
-    long.push(0);
-    assert_eq!(
-        Model::from_bytes(&long).unwrap_err(),
-        ModelError::TrailingBytes
-    );
 }
 
 #[test]

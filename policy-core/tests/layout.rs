@@ -4,13 +4,11 @@
 
 mod common;
 
-use common::{Rng, rollout, torch_default};
+use common::{Rng, history_model_file, history_states, rollout, torch_default};
 use policy_core::model::{CRC_LEN, FORMAT_VERSION, FORMAT_VERSION_PAPER, HEADER_LEN, crc32};
 use policy_core::net::{HeadKind, Normalisation};
 use policy_core::writer::{ModelMeta, write_model};
-use policy_core::{
-    ActionTable, HISTORY_STATE_LEN, Model, ModelError, Pose, STATE_LEN, StateHistory, StateLayout,
-};
+use policy_core::{ActionTable, HISTORY_STATE_LEN, Model, ModelError, STATE_LEN, StateLayout};
 
 const META: ModelMeta<'static> = ModelMeta {
     actions: ActionTable::PAPER,
@@ -18,20 +16,9 @@ const META: ModelMeta<'static> = ModelMeta {
     provenance: "layout",
 };
 
-/// States with motion along the scripted rollout (its poses are not recorded: each state is
-/// pushed at a fixed pose, so the changes are the scans' own).
-fn history_states(seed: u64, n: usize) -> Vec<[f32; HISTORY_STATE_LEN]> {
-    let mut history = StateHistory::new(StateLayout::History);
-    rollout(seed, n)
-        .iter()
-        .map(|s| history.push(s, Pose::default()).try_into().unwrap())
-        .collect()
-}
-
 fn history_model() -> (Vec<u8>, policy_core::FloatNetwork<HISTORY_STATE_LEN>) {
+    let bytes = history_model_file(HeadKind::Dueling, META.provenance);
     let net = torch_default::<HISTORY_STATE_LEN>(&mut Rng::new(5), HeadKind::Dueling);
-    let norm = Normalisation::default_for_lds01();
-    let bytes = write_model(&net, &norm, &history_states(6, 400), &META).unwrap();
     (bytes, net)
 }
 
@@ -104,7 +91,7 @@ fn a_state_of_the_other_layout_is_refused() {
 }
 
 #[test]
-fn an_unknown_layout_tag_is_a_malformed_body() {
+fn an_unknown_or_paper_layout_tag_is_a_malformed_body() {
     let (bytes, _) = history_model();
     // Provenance (length byte + 6), control period (4), action table (6 f32): then the layout.
     let at = HEADER_LEN + 1 + META.provenance.len() + 4 + 6 * 4;
@@ -121,6 +108,9 @@ fn an_unknown_layout_tag_is_a_malformed_body() {
         Model::from_bytes(&refit(2)).unwrap_err(),
         ModelError::BodyMalformed
     );
-    // Tagged as the paper's: the 36-value normalisation no longer lines up, and it is refused.
-    assert!(Model::from_bytes(&refit(0)).is_err());
+    // Tagged as the paper's: a version 3 file never says so (the paper's layout is version 2).
+    assert_eq!(
+        Model::from_bytes(&refit(0)).unwrap_err(),
+        ModelError::BodyMalformed
+    );
 }

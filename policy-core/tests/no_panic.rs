@@ -3,11 +3,11 @@
 
 mod common;
 
-use common::{Rng, norm, random_states, torch_default};
+use common::{Rng, history_model_file, norm, random_states, torch_default};
 use policy_core::model::{CRC_LEN, crc32};
 use policy_core::net::HeadKind;
 use policy_core::writer::{ModelMeta, write_model};
-use policy_core::{ActionTable, Model, N_ACTIONS, STATE_LEN};
+use policy_core::{ActionTable, MAX_STATE_LEN, Model, N_ACTIONS, STATE_LEN};
 use proptest::prelude::*;
 
 fn valid_file(kind: HeadKind) -> Vec<u8> {
@@ -25,9 +25,13 @@ fn valid_file(kind: HeadKind) -> Vec<u8> {
     .unwrap()
 }
 
-/// Inference on a loaded model always yields an action in range and finite Q values.
+/// Inference on a loaded model always yields an action in range and finite Q values, for `state`
+/// and, on the state with motion, `state`'s first 8 values as the range changes.
 fn check_inference(model: &Model<'_>, state: &[f32; STATE_LEN]) {
-    let out = model.infer(state).unwrap();
+    let mut full = [0.0f32; MAX_STATE_LEN];
+    full[..STATE_LEN].copy_from_slice(state);
+    full[STATE_LEN..].copy_from_slice(&state[..MAX_STATE_LEN - STATE_LEN]);
+    let out = model.infer(&full[..model.layout().state_len()]).unwrap();
     assert!(out.action < N_ACTIONS);
     assert!(out.q.iter().all(|q| q.is_finite()), "{:?}", out.q);
 }
@@ -43,10 +47,16 @@ proptest! {
     #[test]
     fn corrupted_bodies_with_a_valid_checksum_never_panic(
         dueling in any::<bool>(),
+        history in any::<bool>(),
         edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 1..16),
         state in prop::array::uniform28(any::<f32>()),
     ) {
-        let mut bytes = valid_file(if dueling { HeadKind::Dueling } else { HeadKind::Plain });
+        let kind = if dueling { HeadKind::Dueling } else { HeadKind::Plain };
+        let mut bytes = if history {
+            history_model_file(kind, "proptest")
+        } else {
+            valid_file(kind)
+        };
         let n = bytes.len() - CRC_LEN;
         // Edit the body only (the header checks are covered by the format tests), then refit the CRC
         // so the decoder and the validation behind it see the bytes.

@@ -612,7 +612,8 @@ impl Policy {
         Self::from_owned(bytes, "model bytes".to_string())
     }
 
-    /// Greedy actions (int64, `(n,)`) for raw states (float32, `(n, 28)`, as the env returns them).
+    /// Greedy actions (int64, `(n,)`) for raw states (float32, `(n, 28)` as the env returns them,
+    /// or `(n, 36)` for a model on the state with motion: see `state_layout`).
     fn act<'py>(
         &self,
         py: Python<'py>,

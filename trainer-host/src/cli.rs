@@ -208,6 +208,14 @@ fn dispatch(cli: Cli, sub: Option<clap::ArgMatches>) -> anyhow::Result<()> {
                 TrainConfig::default()
             };
             let config = TrainConfig::merge_cli(&base, &args.train, &matches)?;
+            if args.resume && config.state != base.state {
+                // The networks' input width is the layout's: the checkpoint cannot change it.
+                anyhow::bail!(
+                    "--state {} is not the run's state ({}); a run keeps its state layout",
+                    config.state.name(),
+                    base.state.name()
+                );
+            }
             if args.resume && config.episodes < base.episodes {
                 anyhow::bail!(
                     "--episodes {} is fewer than the run's {}",
@@ -255,6 +263,15 @@ fn dispatch(cli: Cli, sub: Option<clap::ArgMatches>) -> anyhow::Result<()> {
                 s.calibration_states,
                 s.safetensors.display()
             );
+            if s.model_bytes > policy_core::model::M7_MODEL_BUDGET {
+                eprintln!(
+                    "warning: {} is {} bytes, over the Cortex-M7's {}-byte model budget (its \
+                     provenance holds the scenario name: a shorter one saves bytes)",
+                    s.model.display(),
+                    s.model_bytes,
+                    policy_core::model::M7_MODEL_BUDGET
+                );
+            }
         }
         Command::Eval(args) => {
             let trajectory = match &args.trajectory {

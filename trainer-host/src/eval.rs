@@ -40,6 +40,10 @@ pub struct EvalOptions {
     /// frames `sim-host robot` sends (ranges in mm, odometry, goal) into firmware-demo's
     /// controller, and its wheel command (0.25 mrad/s) drives the world. A bus run of the same
     /// model and seed (lock-step, no missed command) is then the same episodes, step for step.
+    /// For a model on the state with motion the controller keeps its history across episodes and
+    /// starts it over when the pose jumps (an episode reset), as on the robot; the in-process path
+    /// starts it over at every episode (`crate::input`), so the two differ for an episode that
+    /// ends within 0.1 m of the next one's start.
     pub bus_codec: bool,
 }
 

@@ -569,6 +569,27 @@ fn the_state_with_motion_trains_resumes_exports_and_evaluates() {
     let a: Vec<_> = metrics_rows(&whole).iter().map(without_wall).collect();
     let b: Vec<_> = metrics_rows(&resumed).iter().map(without_wall).collect();
     assert_eq!(a, b, "the resumed run differs");
+    // A run keeps its layout: refused before anything is written.
+    let config_before = std::fs::read(resumed.join("config.toml")).unwrap();
+    let resumed_s = resumed.display().to_string();
+    let err = fails(&[
+        "train",
+        "--out",
+        &resumed_s,
+        "--resume",
+        "--state",
+        "paper",
+        "--episodes",
+        "3",
+    ]);
+    assert!(
+        err.contains("--state paper is not the run's state (history)"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read(resumed.join("config.toml")).unwrap(),
+        config_before
+    );
     let (_, tensors) = trainer_host::train::read_checkpoint(&whole).unwrap();
     let rows = trainer_host::replay::RowLayout { state_len: H };
     assert_eq!(tensors.replay_rows.len() % rows.len(), 0);
@@ -610,7 +631,12 @@ fn the_state_with_motion_trains_resumes_exports_and_evaluates() {
         ];
         args.extend_from_slice(extra);
         let report = ok(&args);
-        assert!(figure(&report, "success_rate ") <= 100.0, "{report}");
+        let path = match extra {
+            [] => "eval/int8:",
+            ["--float"] => "eval/f32:",
+            _ => "eval/int8-bus-codec:",
+        };
+        assert!(report.contains(&format!("{path} episodes 2 ")), "{report}");
     }
     let paper = dir.join("paper");
     ok(&[

@@ -462,6 +462,7 @@ mod kernel_check {
             failures: 0,
         };
         shape::<28, 64>(&mut ctx);
+        shape::<36, 64>(&mut ctx);
         shape::<64, 128>(&mut ctx);
         shape::<128, 6>(&mut ctx);
         shape::<4, 2>(&mut ctx);

@@ -223,7 +223,7 @@ pub struct StateRecord {
     /// The action the host `policy-core` chose.
     pub action: u8,
     /// Whether the controller's state history starts over at this scan (the first scan, and the
-    /// first after a stop for a missing pose or after the safety stop).
+    /// first after a lost scan, a stop for a missing pose or the safety stop).
     pub fresh: bool,
 }
 

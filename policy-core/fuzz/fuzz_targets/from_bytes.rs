@@ -7,19 +7,24 @@
 
 use libfuzzer_sys::fuzz_target;
 use policy_core::model::{CRC_LEN, crc32};
-use policy_core::{Model, N_ACTIONS, STATE_LEN};
+use policy_core::{MAX_STATE_LEN, Model, N_ACTIONS};
 
 /// Decodes `bytes`; a model it accepts must infer an in-range action with finite Q values for a
-/// state read from `bytes` (28 little-endian f32, zeros past the end: NaN and infinities included).
+/// state of its layout read from `bytes` (28 or 36 little-endian f32, zeros past the end: NaN and
+/// infinities included), and refuse a state of any other length.
 fn check(bytes: &[u8]) {
     if let Ok(model) = Model::from_bytes(bytes) {
-        let mut state = [0.0f32; STATE_LEN];
+        let mut state = [0.0f32; MAX_STATE_LEN];
         for (v, chunk) in state.iter_mut().zip(bytes.chunks_exact(4)) {
             *v = f32::from_le_bytes([chunk[0], chunk[1], chunk[2], chunk[3]]);
         }
-        let out = model.infer(&state);
+        let n = model.layout().state_len();
+        let out = model
+            .infer(&state[..n])
+            .expect("a state of the model's layout");
         assert!(out.action < N_ACTIONS);
         assert!(out.q.iter().all(|q| q.is_finite()));
+        assert!(model.infer(&state[..n - 1]).is_err());
     }
 }
 

@@ -282,3 +282,25 @@ pub fn rollout(seed: u64, steps: usize) -> Vec<[f32; STATE_LEN]> {
 pub fn norm() -> Normalisation {
     Normalisation::default_for_lds01()
 }
+
+/// States of the state with motion along the scripted rollout (each pushed at a fixed pose, so the
+/// changes are the scans' own).
+pub fn history_states(seed: u64, n: usize) -> Vec<[f32; policy_core::HISTORY_STATE_LEN]> {
+    let mut history = policy_core::StateHistory::new(policy_core::StateLayout::History);
+    rollout(seed, n)
+        .iter()
+        .map(|s| history.push(s, Pose::default()).try_into().unwrap())
+        .collect()
+}
+
+/// A model file on the state with motion (format version 3) of a freshly initialised network.
+pub fn history_model_file(kind: HeadKind, provenance: &str) -> Vec<u8> {
+    let net = torch_default::<{ policy_core::HISTORY_STATE_LEN }>(&mut Rng::new(5), kind);
+    let meta = policy_core::writer::ModelMeta {
+        actions: ActionTable::PAPER,
+        control_period: 0.2,
+        provenance,
+    };
+    let norm = Normalisation::default_for_lds01();
+    policy_core::writer::write_model(&net, &norm, &history_states(6, 400), &meta).unwrap()
+}

@@ -95,8 +95,9 @@ fn session(rng: &mut Rng) -> Result<(Vec<FrameRecord>, Vec<StateRecord>), Box<dy
     let mut t = 1_000u32;
     let mut goal = Goal::from_xy(0.6, 0.0, 0)?;
     let mut pose = Pose::default();
-    // The controller's history starts over at the first scan it uses, after the stop for
-    // scan 40's pose and after the safety stop that follows scan 60.
+    // The controller's history starts over at the first scan it uses, after the incomplete scans
+    // 20 and 30 (a gap in the sequence), after the stop for scan 40's pose and after the safety
+    // stop that follows scan 60.
     let mut fresh = true;
     for scan in 0..SCANS {
         let seq = scan as u8;
@@ -165,7 +166,7 @@ fn session(rng: &mut Rng) -> Result<(Vec<FrameRecord>, Vec<StateRecord>), Box<dy
             });
             fresh = false;
         }
-        if matches!(scan, 40 | 60) {
+        if matches!(scan, 20 | 30 | 40 | 60) {
             fresh = true;
         }
         // Scan 60 is followed by a silence of 4 periods: the safety stop fires.
