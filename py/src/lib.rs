@@ -685,6 +685,63 @@ impl Policy {
     }
 }
 
+/// Builds the state a model on the state with motion takes (policy-core's `StateHistory`, the
+/// code the robot's controller runs) from the env's 28-value observations and the pose in `info`
+/// (`x`, `y`, `yaw`). Call `reset()` at every episode's reset, as `trainer-host` does.
+#[pyclass(module = "turtlenav._turtlenav")]
+struct StateHistory {
+    inner: policy_core::StateHistory,
+}
+
+#[pymethods]
+impl StateHistory {
+    /// A history for states of `layout` (`"history"`, or `"paper"`: the 28 values as they are).
+    #[new]
+    #[pyo3(signature = (layout = "history"))]
+    fn new(layout: &str) -> PyResult<Self> {
+        let layout = policy_core::StateLayout::from_name(layout).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "unknown state layout {layout:?} (\"paper\" or \"history\")"
+            ))
+        })?;
+        Ok(Self {
+            inner: policy_core::StateHistory::new(layout),
+        })
+    }
+
+    /// Forgets the previous observation: the next state's range changes are 0.
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+
+    /// The state (float32, `(36,)` for `"history"`) for observation `obs` (float32, `(28,)`)
+    /// seen at pose `(x, y, yaw)`; feed every observation, in order.
+    fn push<'py>(
+        &mut self,
+        py: Python<'py>,
+        obs: PyReadonlyArray1<'py, f32>,
+        x: f32,
+        y: f32,
+        yaw: f32,
+    ) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let obs = obs.as_array();
+        let state: [f32; STATE_LEN] =
+            obs.as_slice()
+                .and_then(|s| s.try_into().ok())
+                .ok_or_else(|| {
+                    PyValueError::new_err(format!("obs must be a contiguous ({STATE_LEN},) array"))
+                })?;
+        let pose = policy_core::Pose { x, y, yaw };
+        Ok(PyArray1::from_slice(py, self.inner.push(&state, pose)))
+    }
+
+    /// `"paper"` or `"history"`.
+    #[getter]
+    fn layout(&self) -> &'static str {
+        self.inner.layout().name()
+    }
+}
+
 /// Names of the built-in scenarios.
 #[pyfunction]
 fn builtin_scenarios() -> Vec<&'static str> {
@@ -710,6 +767,7 @@ fn _turtlenav(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Simulator>()?;
     m.add_class::<VectorSimulator>()?;
     m.add_class::<Policy>()?;
+    m.add_class::<StateHistory>()?;
     m.add_function(wrap_pyfunction!(builtin_scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(trainer_normalisation, m)?)?;
     m.add("STATE_LEN", STATE_LEN)?;

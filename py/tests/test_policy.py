@@ -98,3 +98,42 @@ def test_a_state_of_the_other_layout_is_refused(model: Path) -> None:
     states[:, :24] = 3.5
     assert history.act(states).shape == (3,)
     assert history.q_values(states).shape == (3, 5)
+
+
+def test_state_history_reproduces_trainer_host_eval_of_a_history_model(tmp_path: Path, trainer_host: Path) -> None:
+    """`StateHistory` + `Policy` in Python drive the same episodes as `trainer-host eval` of a model on
+    the state with motion (the history started over at every reset, as the trainer does)."""
+    model = Path(__file__).resolve().parents[2] / "models" / "per-d2mqn-dynamic-robotis-history.postcard"
+    episodes, seed = 2, 1
+    trajectory = tmp_path / "eval.csv"
+    subprocess.run(
+        [trainer_host, "eval", "--model", model, "--scenario", "dynamic-robotis", "--seed", str(seed),
+         "--episodes", str(episodes), "--max-steps", "150", "--trajectory", trajectory],
+        check=True, capture_output=True,
+    )
+    with trajectory.open() as f:
+        rows = [r for r in csv.DictReader(f) if int(r["step"]) > 0]
+    policy = turtlenav.Policy.load(model)
+    history = turtlenav.StateHistory()
+    assert history.layout == policy.state_layout == "history"
+    env = turtlenav.make("dynamic-robotis", max_steps=150)
+    ours, moved = [], 0
+    obs, info = env.reset(seed=seed ^ EVAL_SEED)
+    for episode in range(episodes):
+        if episode:
+            obs, info = env.reset()
+        history.reset()
+        done = False
+        while not done:
+            state = history.push(obs, info["x"], info["y"], info["yaw"])
+            moved += bool(np.any(state[28:] != 0))
+            obs, reward, terminated, truncated, info = env.step(int(policy.act(state)[0]))
+            done = terminated or truncated
+            ours.append((episode, info["step"], np.float32(info["x"]), np.float32(info["y"])))
+    assert moved > 0
+    assert len(rows) == len(ours) > episodes
+    for r, (episode, step, x, y) in zip(rows, ours):
+        assert (int(r["episode"]), int(r["step"])) == (episode, step)
+        assert (np.float32(r["x"]), np.float32(r["y"])) == (x, y)
+    with pytest.raises(ValueError, match="unknown state layout"):
+        turtlenav.StateHistory("scans")

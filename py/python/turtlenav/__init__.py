@@ -7,6 +7,10 @@
 >>> policy = turtlenav.Policy.load("models/per-d2mqn-static.postcard")  # doctest: +SKIP
 >>> policy.act(obs[None])                                               # doctest: +SKIP
 
+A model trained with ``--state history`` (``policy.state_layout == "history"``) takes 36 values:
+``turtlenav.StateHistory()`` builds them from each observation and the pose in ``info``
+(``history.push(obs, info["x"], info["y"], info["yaw"])``, ``history.reset()`` at each reset).
+
 Registered ids: ``turtlenav/Static-v0``, ``Dynamic-v0``, ``Complex-v0``, ``DynamicRobotis-v0``, ``Crowd-v0``
 (the paper's scenarios (a), (b), (c), and issue 12's two); ``gymnasium.make_vec(id, num_envs=8,
 vectorization_mode="vector_entry_point")`` gives the threaded `TurtleNavVectorEnv`.
@@ -19,7 +23,7 @@ from typing import Any
 
 import gymnasium
 
-from ._turtlenav import N_ACTIONS, STATE_LEN, Policy, builtin_scenarios
+from ._turtlenav import N_ACTIONS, STATE_LEN, Policy, StateHistory, builtin_scenarios
 from .env import TurtleNavEnv
 from .vector import TurtleNavVectorEnv
 
@@ -32,6 +36,7 @@ __all__ = [
     "N_ACTIONS",
     "STATE_LEN",
     "Policy",
+    "StateHistory",
     "TurtleNavEnv",
     "TurtleNavVectorEnv",
     "builtin_scenarios",
