@@ -295,23 +295,6 @@ pub(crate) enum WireHeadKind {
     Plain,
 }
 
-/// The state layout as stored (version 3).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub(crate) enum WireStateLayout {
-    Paper,
-    History,
-}
-
-impl WireStateLayout {
-    #[cfg(feature = "writer")]
-    pub(crate) fn of(layout: StateLayout) -> Self {
-        match layout {
-            StateLayout::Paper => Self::Paper,
-            StateLayout::History => Self::History,
-        }
-    }
-}
-
 /// The body's fields before the normalisation (version 3 adds the layout after them).
 type WireMeta<'a> = (&'a str, f32, ActionTable);
 /// The body's fields after the normalisation: input scale, head kind, the three layers.
@@ -327,6 +310,17 @@ type WireTail<'a> = (
 enum WireNormalisation {
     Paper(Normalisation<STATE_LEN>),
     History(Normalisation<HISTORY_STATE_LEN>),
+}
+
+/// `$body` on the normalisation and first layer of an [`Input`] of either layout (the two
+/// arms differ only in the input width, a const generic).
+macro_rules! with_input {
+    ($input:expr, |$norm:pat_param, $layer:pat_param| $body:expr) => {
+        match $input {
+            Input::Paper($norm, $layer) => $body,
+            Input::History($norm, $layer) => $body,
+        }
+    };
 }
 
 /// The first layer and the normalisation in front of it, for each state layout.
@@ -482,21 +476,21 @@ impl<'a> Model<'a> {
         let (version, body) = unframe(bytes)?;
         let ((provenance, control_period, actions), rest) = take::<WireMeta<'a>>(body)?;
         let (layout, rest) = if version == FORMAT_VERSION_PAPER {
-            (WireStateLayout::Paper, rest)
+            (StateLayout::Paper, rest)
         } else {
-            match take::<WireStateLayout>(rest)? {
+            match take::<StateLayout>(rest)? {
                 // The paper's layout is written as version 2: one encoding per model.
-                (WireStateLayout::Paper, _) => return Err(ModelError::BodyMalformed),
+                (StateLayout::Paper, _) => return Err(ModelError::BodyMalformed),
                 other => other,
             }
         };
         // The normalisation's length is the layout's; the first layer's checks follow the tail's.
         let (normalisation, rest) = match layout {
-            WireStateLayout::Paper => {
+            StateLayout::Paper => {
                 let (n, rest) = take::<Normalisation<STATE_LEN>>(rest)?;
                 (WireNormalisation::Paper(n), rest)
             }
-            WireStateLayout::History => {
+            StateLayout::History => {
                 let (n, rest) = take::<Normalisation<HISTORY_STATE_LEN>>(rest)?;
                 (WireNormalisation::History(n), rest)
             }
@@ -562,16 +556,10 @@ impl<'a> Model<'a> {
             expected: self.layout(),
             found: state.len(),
         };
-        let acc = match &self.input {
-            Input::Paper(norm, hidden1) => {
-                let state = state.try_into().map_err(|_| mismatch())?;
-                self.accumulate(norm, hidden1, state)
-            }
-            Input::History(norm, hidden1) => {
-                let state = state.try_into().map_err(|_| mismatch())?;
-                self.accumulate(norm, hidden1, state)
-            }
-        };
+        let acc = with_input!(&self.input, |norm, hidden1| {
+            let state = state.try_into().map_err(|_| mismatch())?;
+            self.accumulate(norm, hidden1, state)
+        });
         let out: [f32; HEAD_ROWS] = core::array::from_fn(|o| acc[o] as f32 * self.head_scales[o]);
         let q = match self.head_kind {
             HeadKind::Dueling => {
@@ -607,10 +595,7 @@ impl<'a> Model<'a> {
     /// Whether every layer runs on the `SMLAD` kernel (see [`PackedLayer::uses_dsp_kernel`]):
     /// the firmware checks it, so a model placed at a misaligned address is caught, not slow.
     pub fn uses_dsp_kernel(&self) -> bool {
-        let hidden1 = match &self.input {
-            Input::Paper(_, l) => l.uses_dsp_kernel(),
-            Input::History(_, l) => l.uses_dsp_kernel(),
-        };
+        let hidden1 = with_input!(&self.input, |_, l| l.uses_dsp_kernel());
         hidden1 && self.hidden2.uses_dsp_kernel() && self.head.uses_dsp_kernel()
     }
 
@@ -631,10 +616,7 @@ impl<'a> Model<'a> {
 
     /// The first hidden layer's packed bytes, as stored (its shape is the layout's).
     pub fn hidden1_blob(&self) -> &'a [u8] {
-        match &self.input {
-            Input::Paper(_, l) => l.blob(),
-            Input::History(_, l) => l.blob(),
-        }
+        with_input!(&self.input, |_, l| l.blob())
     }
 
     /// The first hidden layer of a paper-layout model (`None` for another layout).
@@ -678,10 +660,7 @@ impl<'a> Model<'a> {
     /// Input normalisation, applied by [`Self::infer`]: the scales and the offsets, one per
     /// value of the layout's state.
     pub fn normalisation(&self) -> (&[f32], &[f32]) {
-        match &self.input {
-            Input::Paper(n, _) => (&n.scale, &n.offset),
-            Input::History(n, _) => (&n.scale, &n.offset),
-        }
+        with_input!(&self.input, |n, _| (&n.scale, &n.offset))
     }
 
     /// The input scale `s_in` (see [`crate::quant`]).

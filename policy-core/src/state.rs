@@ -45,8 +45,11 @@ pub const HISTORY_CHANGE_MAX: f32 = 0.5;
 /// Burger covers at most 0.044 m in a 0.2 s period (0.22 m/s).
 pub const HISTORY_JUMP_M: f32 = 0.1;
 
-/// Which values a state holds, recorded in the model file (`SPEC.md` section 8).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+/// Which values a state holds, recorded in the model file (`SPEC.md` section 8; postcard encodes
+/// it as its variant index, a varint).
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
 pub enum StateLayout {
     /// The paper's 28 values (Eq. 10). The default.
     #[default]
@@ -143,35 +146,36 @@ impl StateHistory {
 
     /// The state of this history's layout for `state` (a 28-value state, as from
     /// [`assemble_state`]) seen at `pose`, `layout().state_len()` values long. The paper layout is
-    /// `state` itself.
-    pub fn push(&mut self, state: &[f32; STATE_LEN], pose: Pose) -> &[f32] {
-        self.state[..STATE_LEN].copy_from_slice(state);
-        if self.layout == StateLayout::History {
-            let now = sector_minima(state);
-            let jumped = |before: &Pose| {
-                let (dx, dy) = (pose.x - before.x, pose.y - before.y);
-                // A non-finite pose counts as a jump.
-                let d2 = dx * dx + dy * dy;
-                d2.is_nan() || d2 > HISTORY_JUMP_M * HISTORY_JUMP_M
-            };
-            let changes = &mut self.state[STATE_LEN..HISTORY_STATE_LEN];
-            match &self.previous {
-                Some((ranges, at)) if !jumped(at) => {
-                    // Ray i now points where ray i + shift pointed then.
-                    let turn = wrap_angle(pose.yaw - at.yaw);
-                    let shift = (libm::roundf(turn / RAY_STEP) as i32).rem_euclid(N_RAYS as i32);
-                    let before = sector_minima_turned(ranges, shift as usize);
-                    for (c, (n, b)) in changes.iter_mut().zip(now.iter().zip(&before)) {
-                        *c = (n - b).clamp(-HISTORY_CHANGE_MAX, HISTORY_CHANGE_MAX);
-                    }
-                }
-                _ => changes.fill(0.0),
-            }
-            let mut ranges = [0.0; N_RAYS];
-            ranges.copy_from_slice(&state[..N_RAYS]);
-            self.previous = Some((ranges, pose));
+    /// `state` itself (no copy: this runs every control period on the robot).
+    pub fn push<'s>(&'s mut self, state: &'s [f32; STATE_LEN], pose: Pose) -> &'s [f32] {
+        if self.layout == StateLayout::Paper {
+            return state;
         }
-        &self.state[..self.layout.state_len()]
+        self.state[..STATE_LEN].copy_from_slice(state);
+        let now = sector_minima(state);
+        let jumped = |before: &Pose| {
+            let (dx, dy) = (pose.x - before.x, pose.y - before.y);
+            // A non-finite pose counts as a jump.
+            let d2 = dx * dx + dy * dy;
+            d2.is_nan() || d2 > HISTORY_JUMP_M * HISTORY_JUMP_M
+        };
+        let changes = &mut self.state[STATE_LEN..HISTORY_STATE_LEN];
+        match &self.previous {
+            Some((ranges, at)) if !jumped(at) => {
+                // Ray i now points where ray i + shift pointed then.
+                let turn = wrap_angle(pose.yaw - at.yaw);
+                let shift = (libm::roundf(turn / RAY_STEP) as i32).rem_euclid(N_RAYS as i32);
+                let before = sector_minima_turned(ranges, shift as usize);
+                for (c, (n, b)) in changes.iter_mut().zip(now.iter().zip(&before)) {
+                    *c = (n - b).clamp(-HISTORY_CHANGE_MAX, HISTORY_CHANGE_MAX);
+                }
+            }
+            _ => changes.fill(0.0),
+        }
+        let mut ranges = [0.0; N_RAYS];
+        ranges.copy_from_slice(&state[..N_RAYS]);
+        self.previous = Some((ranges, pose));
+        &self.state[..HISTORY_STATE_LEN]
     }
 }
 

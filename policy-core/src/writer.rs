@@ -56,8 +56,7 @@ use std::vec::Vec;
 
 use crate::action::ActionTable;
 use crate::model::{
-    HEAD_ROWS, HEADER_LEN, MAGIC, Model, ModelError, WireHeadKind, WireStateLayout, crc32,
-    format_version,
+    HEAD_ROWS, HEADER_LEN, MAGIC, Model, ModelError, WireHeadKind, crc32, format_version,
 };
 use crate::net::{FloatHead, FloatNetwork, HeadKind, Normalisation};
 use crate::quant::{
@@ -732,7 +731,7 @@ pub fn encode<const N: usize>(
     };
     let mut body = enc(&(meta.provenance, meta.control_period, meta.actions))?;
     if layout != StateLayout::Paper {
-        body.extend(enc(&WireStateLayout::of(layout))?);
+        body.extend(enc(&layout)?);
     }
     body.extend(enc(&(net.normalisation, net.input_scale, head_kind))?);
     for layer in [&net.hidden1, &net.hidden2, &net.head] {

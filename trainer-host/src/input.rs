@@ -63,7 +63,7 @@ impl NetInput {
 
     /// The raw state of `obs` (the model's input before its normalisation); call once per
     /// observation, in order.
-    pub fn raw(&mut self, obs: &Observation) -> &[f32] {
+    pub fn raw<'a>(&'a mut self, obs: &'a Observation) -> &'a [f32] {
         self.history.push(&obs.state, obs.pose)
     }
 
