@@ -5,22 +5,42 @@
 //! ```text
 //! offset  size  field
 //! 0       4     magic  b"TB3Q"                         (MAGIC)
-//! 4       2     format version, u16 little-endian      (FORMAT_VERSION)
+//! 4       2     format version, u16 little-endian: 2 or 3 (FORMAT_VERSION_PAPER, FORMAT_VERSION)
 //! 6       4     body length B, u32 little-endian
 //! 10      B     body: postcard encoding of the fields below
-//! 10+B    4     CRC-32 (IEEE) of bytes 0..10+B, u32 little-endian
+//! 10+B    4     CRC-32 of bytes 0..10+B, u32 little-endian
 //! ```
-//! The body, in postcard's encoding (varints for integers, f32 as 4 little-endian bytes, byte
-//! strings as a varint length and the bytes), in this order: provenance (str), control period (f32,
-//! s), [`ActionTable`], in version 3 only the state layout (varint: 1 the 36 values with motion,
-//! [`StateLayout`]; 0, the paper's 28, is refused there, since a version 2 file is the paper's), [`Normalisation`] (N scales
-//! then N offsets, N the layout's length), input scale `s_in` (f32), head kind (varint: 0 dueling,
-//! 1 plain), then the layers `hidden1` (64xN), `hidden2` (128x64) and `head` (6x128: dueling row 0
-//! is V and rows 1-5 are A; plain rows 0-4 are Q and row 5 is padding). A layer is: outputs
-//! (varint), inputs (varint), bytes per weight (u8: 1 int8, 2 12-bit codes as i16), padding (byte
-//! string of 0-3 zero bytes, so that the next field's bytes start at a file offset that is a
-//! multiple of 4), packed (byte string, the row-pair layout of [`crate::quant`]). The number
-//! formats are those of [`crate::quant`].
+//! The CRC is CRC-32/ISO-HDLC (zlib's `crc32`: reflected polynomial `0xEDB88320`, initial value
+//! and final xor `0xFFFFFFFF`; `crc32(b"123456789") == 0xCBF43926`).
+//!
+//! The body is postcard's encoding, fields back to back with no tags: integers wider than a byte
+//! (u32, enum variant indices, lengths) as unsigned LEB128 varints (7 bits a byte, least
+//! significant first, the high bit set on every byte but the last); a u8 as the byte itself; an
+//! f32 as 4 little-endian bytes; strings and byte strings as a varint length and the bytes; fixed
+//! arrays as their elements, no length. In this order:
+//! 1. provenance (str, UTF-8);
+//! 2. control period (f32, s);
+//! 3. [`ActionTable`]: the linear speed (f32), then the 5 angular velocities (f32);
+//! 4. in version 3 only, the state layout (varint: 1 the 36 values with motion,
+//!    [`StateLayout::History`]; 0, the paper's 28, is refused there, since a version 2 file is
+//!    the paper's);
+//! 5. [`Normalisation`]: N scales, then N offsets (f32 each; N the layout's length, 28 in version
+//!    2);
+//! 6. input scale `s_in` (f32);
+//! 7. head kind (varint: 0 dueling, 1 plain);
+//! 8. the layers `hidden1` (64xN), `hidden2` (128x64) and `head` (6x128: dueling row 0 is V and
+//!    rows 1-5 are A; plain rows 0-4 are Q and row 5 is padding, which is checked like the other
+//!    rows and not used: the writer stores zeros and a scale of 1.0). A layer is: outputs
+//!    (varint), inputs (varint), bytes per weight (u8: 1 int8, 2 12-bit codes as i16), padding (a
+//!    byte string of 0-3 zero bytes: its length byte, then the zeros), packed (a byte string: its
+//!    length varint, then the row-pair layout of [`crate::quant`]). The padding is the one length
+//!    that puts the packed bytes themselves (after their length varint) at a file offset that is a
+//!    multiple of 4.
+//!
+//! The number formats are those of [`crate::quant`]. [`Model::infer`] normalises the state, runs
+//! the layers as [`crate::quant`] says and dequantises the head's rows to `out[o]`; the Q values
+//! are then `out[0] + out[1 + k] - mean(out[1..6])` for a dueling head ([`dueling_q`]) and
+//! `out[k]` for a plain one, and the action is the first largest Q.
 //!
 //! The writer writes version 2 for the paper's layout, so that those files stay byte for byte what
 //! earlier writers made and what firmware built before version 3 reads, and version 3 for any
@@ -64,8 +84,9 @@ pub const HEAD_ROWS: usize = 6;
 pub const HEADER_LEN: usize = 10;
 /// Bytes after the body: the CRC-32.
 pub const CRC_LEN: usize = 4;
-/// Flash the Cortex-M7 firmware sets aside for the model file (STM32F746 sizes, issue 6). Not a
-/// limit of the format: the exporter warns past it.
+/// Flash the Cortex-M7 firmware sets aside for the model file: 16 KiB of the STM32F746's flash,
+/// the project's target for the robot (SPEC section 20). Not a limit of the format: the exporter
+/// warns past it.
 pub const M7_MODEL_BUDGET: usize = 16 * 1024;
 
 /// The layers of a model, as named in errors.
@@ -132,7 +153,7 @@ pub enum ModelError {
     Truncated,
     /// The first four bytes are not [`MAGIC`]: not a model file.
     BadMagic,
-    /// The format version is not [`FORMAT_VERSION`].
+    /// The format version is neither [`FORMAT_VERSION_PAPER`] nor [`FORMAT_VERSION`].
     UnsupportedVersion {
         /// Version found in the header.
         found: u16,

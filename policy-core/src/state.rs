@@ -25,7 +25,7 @@
 //! the first scan and after a reset: the robot's start, a safety stop, or a pose that jumped
 //! farther than [`HISTORY_JUMP_M`] in one period (an episode reset in the simulator, a relocalised
 //! odometry). Eight sectors, not 24 rays, because the model must stay under 16 KiB of flash:
-//! every input costs 128 bytes of 12-bit first-layer weights (issue 12's note).
+//! every input costs 128 bytes of 12-bit first-layer weights ([`crate::model::M7_MODEL_BUDGET`]).
 
 /// Number of LIDAR rays in the state (LDS-01 downsampled to 24, ray 0 ahead, counter-clockwise).
 pub const N_RAYS: usize = 24;

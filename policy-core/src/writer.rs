@@ -1,34 +1,11 @@
-//! Host-only (feature `writer`): the quantiser that turns a trained [`FloatNetwork`] into integer
-//! codes, scales and multipliers, and the writer of the model file that [`Model::from_bytes`]
-//! reads. The number formats are those of [`crate::quant`]; the layout is in [`crate::model`].
+//! Host-only (feature `writer`): the writer of the model file that [`Model::from_bytes`] reads,
+//! and the quantiser ([`quantiser`]) that makes what it writes from a trained [`FloatNetwork`].
+//! The layout is in [`crate::model`], the number formats in [`crate::quant`].
 //!
-//! # The quantiser ([`quantise`])
-//! Data-driven, layer by layer, on the calibration states; the float function raw state -> Q is
-//! kept, only how it is rounded is chosen (Nagel et al. 2019; Frantar et al. 2023):
-//! 1. **Input re-centring**: every normalised input that the calibration never drives negative
-//!    is mapped from `[0, m]` to `[-m, m]` (`m` the largest input magnitude) by the stored
-//!    normalisation, so it uses all the symmetric input codes instead of half; the first layer's
-//!    weights and biases absorb the change. So the file's normalisation is not the caller's; a
-//!    state whose re-centred input is negative at run time saturates at the bottom code.
-//! 2. **Cross-layer equalisation**: each hidden unit is scaled (ReLU commutes with a positive
-//!    scale, the next layer's column divides it back out) so that every unit's calibration maximum
-//!    is the layer's largest, and each uses all 4096 codes of the layer's single activation scale.
-//! 3. **Activation scales**: the largest magnitude each layer's input reaches over the
-//!    calibration states, over 4095, so no calibration state saturates.
-//! 4. **Sequential fitting**: each layer in turn is fitted to the outputs the integer network
-//!    actually computes for the layers before it (bit-exact with [`crate::quant`]): a ridge
-//!    least-squares refit of its weights and bias onto the float pre-activations (a
-//!    generalised bias correction), per-output-channel weight scales `max_i |w[o][i]| / code_max`
-//!    (raised where needed so the bias fits), then GPTQ rounding: weights are rounded one input at
-//!    a time and each rounding error is compensated on the inputs not yet rounded and on the bias,
-//!    using the calibration inputs' second moments.
-//! 5. **Requantisation multipliers** `m = round(2^32 scale s_in / s_out)`, clamped to `[1, 2^31)`.
-//!
-//! Weight widths per layer come from [`QuantConfig`] (default: 12-bit codes in the first layer and
-//! the head, int8 in the middle). On the trained PER-D2MQN model this gives 99.4-99.6% int8/f32
-//! action agreement on held-out states of its scenario; all-int8 weights give 95-96%, and format
-//! version 1 (8-bit activations too) 94.5% (docs/PERFORMANCE.md). About 0.3 s for 10,000
-//! calibration states.
+//! [`write_model`] runs both: [`quantise`] (the quantiser's default [`QuantConfig`]), then
+//! [`encode`], then checks that [`Model::from_bytes`] accepts the file. The dependency goes one
+//! way: this module takes the quantiser's output ([`QuantisedNetwork`]) and wraps its errors
+//! ([`WriteError::Quantise`]); the quantiser knows nothing of the file or of this module.
 //!
 //! ```
 //! use policy_core::net::{FloatNetwork, HeadKind, Normalisation};
@@ -56,14 +33,16 @@ use std::vec::Vec;
 
 use crate::action::ActionTable;
 use crate::model::{
-    HEAD_ROWS, HEADER_LEN, MAGIC, Model, ModelError, WireHeadKind, crc32, format_version,
+    CRC_LEN, HEADER_LEN, MAGIC, Model, ModelError, WireHeadKind, crc32, format_version,
 };
-use crate::net::{FloatHead, FloatNetwork, HeadKind, Normalisation};
-use crate::quant::{
-    BIAS_LIMIT, HIDDEN_CODE_MAX, INPUT_CODE_MAX, WeightWidth, pack_layer, quantise_input,
-    requantise,
+use crate::net::{FloatNetwork, HeadKind, Normalisation};
+use crate::state::StateLayout;
+
+pub mod quantiser;
+
+pub use quantiser::{
+    QuantConfig, QuantiseError, QuantisedLayer, QuantisedNetwork, quantise, quantise_with,
 };
-use crate::state::{STATE_LEN, StateLayout};
 
 /// What the file says about the model besides its weights.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -76,94 +55,12 @@ pub struct ModelMeta<'a> {
     pub provenance: &'a str,
 }
 
-/// One quantised dense layer (see [`crate::quant`] for the meaning of each number).
-#[derive(Clone, Debug, PartialEq)]
-pub struct QuantisedLayer {
-    /// Number of outputs.
-    pub outputs: usize,
-    /// Number of inputs.
-    pub inputs: usize,
-    /// How the weight codes are stored.
-    pub width: WeightWidth,
-    /// Weight codes, row-major `(outputs, inputs)`.
-    pub weights: Vec<i16>,
-    /// Biases in accumulator units.
-    pub bias: Vec<i32>,
-    /// The word after each row's weights: the requantisation multiplier `m` (hidden layers, i32
-    /// LE) or the head's dequantisation scale (f32 LE).
-    pub post: Vec<[u8; 4]>,
-}
-
-impl QuantisedLayer {
-    /// The layer in the packed row-pair layout of [`crate::quant`] ([`pack_layer`]), written
-    /// from what the struct holds as it is: missing values (a short `weights`, `bias` or `post`)
-    /// are left out, so a malformed layer gives a blob of the wrong length for the reader to
-    /// refuse.
-    pub fn pack(&self) -> Vec<u8> {
-        let mut blob = Vec::with_capacity(
-            self.outputs.div_ceil(2) * crate::quant::pair_stride(self.inputs, self.width),
-        );
-        pack_layer(
-            (self.inputs, self.outputs),
-            self.width,
-            |o, i| self.weights.get(o * self.inputs + i).map(|&q| i32::from(q)),
-            |o| self.bias.get(o).copied(),
-            |o| self.post.get(o).copied(),
-            |bytes| blob.extend_from_slice(bytes),
-        );
-        blob
-    }
-}
-
-/// A quantised network with its input normalisation, ready to be written; `N` is the length of
-/// the state it takes (28 by default: the paper's).
-#[derive(Clone, Debug, PartialEq)]
-pub struct QuantisedNetwork<const N: usize = STATE_LEN> {
-    /// Input normalisation.
-    pub normalisation: Normalisation<N>,
-    /// `s_in`, the step of the input codes.
-    pub input_scale: f32,
-    /// Which head the network has.
-    pub head_kind: HeadKind,
-    /// First hidden layer.
-    pub hidden1: QuantisedLayer,
-    /// Second hidden layer.
-    pub hidden2: QuantisedLayer,
-    /// The head: 6 rows (dueling: value, then the advantages; plain: the Q values, then a row of
-    /// zeros).
-    pub head: QuantisedLayer,
-}
-
-/// How [`quantise_with`] stores each layer's weights.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct QuantConfig {
-    /// Weight width of `hidden1`, `hidden2` and the head. Default `[I16, I8, I16]`: on the trained
-    /// PER-D2MQN model int8 rounding of the first layer alone costs 4 points of action agreement
-    /// and of the head 0.3-0.5 (docs/PERFORMANCE.md), while int8 in the 64x128 middle layer
-    /// (76% of the weights) keeps the model file under the Cortex-M7's 16 KiB budget.
-    pub widths: [WeightWidth; 3],
-}
-
-impl Default for QuantConfig {
-    fn default() -> Self {
-        Self {
-            widths: [WeightWidth::I16, WeightWidth::I8, WeightWidth::I16],
-        }
-    }
-}
-
 /// Why a model could not be written.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[non_exhaustive]
 pub enum WriteError {
-    /// No calibration states were given.
-    CalibrationEmpty,
-    /// A weight or bias of the network is not finite.
-    NonFiniteWeights,
-    /// The normalisation has a non-finite scale or offset.
-    NonFiniteNormalisation,
-    /// A calibration state gives a non-finite activation.
-    NonFiniteCalibration,
+    /// The quantiser refused the network or its calibration states.
+    Quantise(QuantiseError),
     /// The body would be longer than the 32-bit length field allows.
     BodyTooLong,
     /// postcard could not serialise the body.
@@ -181,12 +78,7 @@ impl fmt::Display for WriteError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         use WriteError::*;
         match self {
-            CalibrationEmpty => f.write_str("no calibration states"),
-            NonFiniteWeights => f.write_str("the network has non-finite weights"),
-            NonFiniteNormalisation => f.write_str("the normalisation is not finite"),
-            NonFiniteCalibration => {
-                f.write_str("a calibration state gives a non-finite activation")
-            }
+            Quantise(e) => write!(f, "cannot quantise the network: {e}"),
             BodyTooLong => f.write_str("model body longer than 4 GiB"),
             Encode => f.write_str("postcard could not encode the model body"),
             Refused(e) => write!(f, "the written model does not load: {e}"),
@@ -197,513 +89,19 @@ impl fmt::Display for WriteError {
     }
 }
 
+// No `source()`: the messages already end with the inner error's (callers print `to_string()`).
 impl std::error::Error for WriteError {}
 
-/// Largest bias the quantiser writes.
-const BIAS_WRITE_LIMIT: f32 = BIAS_LIMIT as f32;
-
-/// Ridge term of the per-layer least-squares fits, relative to the mean input energy: keeps the
-/// fit near the float weights in directions the calibration states do not explore.
-const DAMPING: f64 = 0.01;
-
-/// Largest factor cross-layer equalisation scales a hidden unit by.
-const MAX_EQUALISATION: f64 = 1e4;
-
-/// `max / levels`, or 1.0 where that is not a normal f32 (a layer the calibration never drove).
-fn activation_scale(max: f32, levels: i32) -> f32 {
-    let s = max / levels as f32;
-    if s.is_normal() { s } else { 1.0 }
-}
-
-/// A dense layer in f64, weights row-major `(outputs, inputs)`: the quantiser's working copy.
-#[derive(Clone, Debug)]
-struct Dense {
-    outputs: usize,
-    inputs: usize,
-    w: Vec<f64>,
-    b: Vec<f64>,
-}
-
-impl Dense {
-    fn new<const IN: usize, const OUT: usize>(w: &[[f32; IN]; OUT], b: &[f32; OUT]) -> Self {
-        Self {
-            outputs: OUT,
-            inputs: IN,
-            w: w.iter().flatten().map(|&v| f64::from(v)).collect(),
-            b: b.iter().map(|&v| f64::from(v)).collect(),
-        }
+impl From<QuantiseError> for WriteError {
+    fn from(e: QuantiseError) -> Self {
+        Self::Quantise(e)
     }
-
-    /// Stacks the rows of `layers` (the head's value and advantage rows share their input).
-    fn stack(layers: &[Dense]) -> Self {
-        Self {
-            outputs: layers.iter().map(|l| l.outputs).sum(),
-            inputs: layers[0].inputs,
-            w: layers.iter().flat_map(|l| l.w.iter().copied()).collect(),
-            b: layers.iter().flat_map(|l| l.b.iter().copied()).collect(),
-        }
-    }
-
-    /// `w x + b` for every row of `x` (`n x inputs`, row-major), optionally through ReLU.
-    fn apply(&self, x: &[f64], relu: bool) -> Vec<f64> {
-        let mut out = Vec::with_capacity(x.len() / self.inputs * self.outputs);
-        for xs in x.chunks_exact(self.inputs) {
-            for (row, b) in self.w.chunks_exact(self.inputs).zip(&self.b) {
-                let v = b + row.iter().zip(xs).map(|(w, x)| w * x).sum::<f64>();
-                out.push(if relu { v.max(0.0) } else { v });
-            }
-        }
-        out
-    }
-}
-
-/// The float network's layers, as the quantiser transforms them (every transformation keeps the
-/// function of raw state -> Q exactly, up to float rounding).
-struct Layers {
-    hidden1: Dense,
-    hidden2: Dense,
-    /// Dueling: value then advantage rows; plain: the Q rows.
-    head: Dense,
-    dueling: bool,
-}
-
-impl Layers {
-    fn new<const N: usize>(net: &FloatNetwork<N>) -> Self {
-        let (head, dueling) = match &net.head {
-            FloatHead::Dueling { wv, bv, wa, ba } => (
-                Dense::stack(&[Dense::new(&[*wv], &[*bv]), Dense::new(wa, ba)]),
-                true,
-            ),
-            FloatHead::Plain { wq, bq } => (Dense::new(wq, bq), false),
-        };
-        Self {
-            hidden1: Dense::new(&net.w1, &net.b1),
-            hidden2: Dense::new(&net.w2, &net.b2),
-            head,
-            dueling,
-        }
-    }
-}
-
-/// Re-centres the network input so the symmetric input codes are all used: every input that is
-/// never negative over the calibration states is mapped from `[0, m]` to `[-m, m]` (`x' = 2 x - m`,
-/// `m` the largest input magnitude, which sets `s_in` as before), doubling its resolution; the
-/// first layer absorbs the change (`w' = w / 2`, `b' = b + sum w m / 2`). Inputs that go negative
-/// keep their normalisation. Returns the normalisation the file stores.
-fn recentre_inputs<const N: usize>(
-    layers: &mut Layers,
-    norm: &Normalisation<N>,
-    calibration: &[[f32; N]],
-) -> Normalisation<N> {
-    let mut min = [f32::INFINITY; N];
-    let mut m = 0.0f32;
-    for state in calibration {
-        for (i, x) in norm.apply(state).iter().enumerate() {
-            min[i] = min[i].min(*x);
-            m = m.max(x.abs());
-        }
-    }
-    let mut out = *norm;
-    if !m.is_normal() {
-        return out;
-    }
-    let l1 = &mut layers.hidden1;
-    for (i, &lowest) in min.iter().enumerate() {
-        if lowest < 0.0 {
-            continue;
-        }
-        out.scale[i] = 2.0 * norm.scale[i];
-        out.offset[i] = 2.0 * norm.offset[i] - m;
-        if !(out.scale[i].is_finite() && out.offset[i].is_finite()) {
-            out.scale[i] = norm.scale[i];
-            out.offset[i] = norm.offset[i];
-            continue;
-        }
-        // x' = 2 x + c exactly as stored: x = (x' - c) / 2.
-        let c = f64::from(out.offset[i]) - 2.0 * f64::from(norm.offset[i]);
-        for o in 0..l1.outputs {
-            let w = &mut l1.w[o * l1.inputs + i];
-            l1.b[o] -= *w * c / 2.0;
-            *w /= 2.0;
-        }
-    }
-    out
-}
-
-/// Cross-layer equalisation (Nagel et al. 2019): ReLU commutes with a positive scale, so hidden
-/// unit `k` of `first` can be multiplied by `c_k` (its row and bias) and divided back out of
-/// column `k` of `next`. `c_k = top / max_k` brings every unit's calibration maximum up to the
-/// largest one's, so that each unit uses all 256 codes of the layer's single activation scale
-/// (the first layer's per-output-channel weight scales follow the rows; the next layer's weights
-/// are quantised after, by [`quantise_dense`]).
-fn equalise(first: &mut Dense, next: &mut Dense, x: &[f64]) {
-    let h = first.apply(x, true);
-    let mut max = vec![0.0f64; first.outputs];
-    for row in h.chunks_exact(first.outputs) {
-        for (m, v) in max.iter_mut().zip(row) {
-            *m = m.max(*v);
-        }
-    }
-    let top = max.iter().fold(0.0f64, |a, &b| a.max(b));
-    for (k, &m) in max.iter().enumerate() {
-        if !(m > 0.0 && top > 0.0) {
-            continue;
-        }
-        // Capped: a unit that barely turns on is not worth overflowing its row for.
-        let c = (top / m).min(MAX_EQUALISATION);
-        for w in &mut first.w[k * first.inputs..(k + 1) * first.inputs] {
-            *w *= c;
-        }
-        first.b[k] *= c;
-        for o in 0..next.outputs {
-            next.w[o * next.inputs + k] /= c;
-        }
-    }
-}
-
-/// Lower Cholesky factor of the symmetric positive definite `a` (`n x n`), or `None`.
-fn cholesky(a: &[f64], n: usize) -> Option<Vec<f64>> {
-    let mut l = vec![0.0; n * n];
-    for j in 0..n {
-        let mut d = a[j * n + j];
-        for k in 0..j {
-            d -= l[j * n + k] * l[j * n + k];
-        }
-        if d.is_nan() || d <= 0.0 {
-            return None;
-        }
-        let d = d.sqrt();
-        l[j * n + j] = d;
-        for i in j + 1..n {
-            let mut s = a[i * n + j];
-            for k in 0..j {
-                s -= l[i * n + k] * l[j * n + k];
-            }
-            l[i * n + j] = s / d;
-        }
-    }
-    Some(l)
-}
-
-/// Inverse of the symmetric positive definite `a`, from its Cholesky factor.
-fn inverse_spd(a: &[f64], n: usize) -> Option<Vec<f64>> {
-    let l = cholesky(a, n)?;
-    // L^-1 by forward substitution, then A^-1 = L^-T L^-1.
-    let mut li = vec![0.0; n * n];
-    for c in 0..n {
-        for i in c..n {
-            let mut s = if i == c { 1.0 } else { 0.0 };
-            for k in c..i {
-                s -= l[i * n + k] * li[k * n + c];
-            }
-            li[i * n + c] = s / l[i * n + i];
-        }
-    }
-    let mut inv = vec![0.0; n * n];
-    for i in 0..n {
-        for j in 0..=i {
-            let s: f64 = (i..n).map(|k| li[k * n + i] * li[k * n + j]).sum();
-            inv[i * n + j] = s;
-            inv[j * n + i] = s;
-        }
-    }
-    Some(inv)
-}
-
-/// What the fits of one layer need from its calibration inputs: the damped second moments of the
-/// int8 inputs `H` (inverted), their cross moments with the float inputs `C`, the rounding order
-/// and the GPTQ factor (see [`quantise_dense`]).
-struct Factors {
-    hinv: Option<Vec<f64>>,
-    c: Vec<f64>,
-    order: Vec<usize>,
-    u: Option<Vec<f64>>,
-}
-
-impl Factors {
-    /// From `xf`, `xq` (`samples x inputs`).
-    fn new(xf: &[f64], xq: &[f64], inputs: usize) -> Self {
-        let n = inputs + 1;
-        let mut h = vec![0.0; n * n];
-        let mut c = vec![0.0; n * n]; // sum xf_aug xq_aug^T
-        let aug = |x: &[f64], i: usize| if i < inputs { x[i] } else { 1.0 };
-        for (f, q) in xf.chunks_exact(inputs).zip(xq.chunks_exact(inputs)) {
-            for i in 0..n {
-                let (fi, qi) = (aug(f, i), aug(q, i));
-                if fi == 0.0 && qi == 0.0 {
-                    continue;
-                }
-                for j in 0..n {
-                    let qj = aug(q, j);
-                    h[i * n + j] += qi * qj;
-                    c[i * n + j] += fi * qj;
-                }
-            }
-        }
-        let samples = (xq.len() / inputs).max(1) as f64;
-        for v in h.iter_mut().chain(c.iter_mut()) {
-            *v /= samples;
-        }
-        let mean_diag = (0..n).map(|i| h[i * n + i]).sum::<f64>() / n as f64;
-        let lambda = DAMPING * if mean_diag > 0.0 { mean_diag } else { 1.0 };
-        let mut hd = h.clone();
-        for i in 0..n {
-            hd[i * n + i] += lambda;
-            c[i * n + i] += lambda;
-        }
-        let hinv = inverse_spd(&hd, n);
-        // Rounding order: most energetic input first, the bias last.
-        let mut order: Vec<usize> = (0..inputs).collect();
-        order.sort_by(|&a, &b| h[b * n + b].total_cmp(&h[a * n + a]));
-        order.push(inputs);
-        // Upper Cholesky factor U of the inverse Hessian in that order (H^-1 = U^T U).
-        let u = hinv.as_ref().and_then(|hinv| {
-            let p: Vec<f64> = (0..n * n)
-                .map(|k| hinv[order[k / n] * n + order[k % n]])
-                .collect();
-            cholesky(&p, n)
-        });
-        Self { hinv, c, order, u }
-    }
-}
-
-/// One layer's quantised weights before the post words: codes, per-row weight scales and biases.
-struct Fitted {
-    codes: Vec<i16>,
-    scales: Vec<f32>,
-    bias: Vec<i32>,
-}
-
-/// Quantises one layer against calibration data (the sequential, data-driven quantiser).
-///
-/// `xf`: the layer's float inputs on the calibration states; `xq`: the same inputs as the integer
-/// network computes them (already-quantised earlier layers), both `n x inputs`. The target is the
-/// float layer's pre-activation `w xf + b`:
-/// 1. least squares: the float weights and bias that best map `xq` onto that target (ridge towards
-///    the float weights), which corrects the error the earlier layers' quantisation left in `xq`
-///    (bias correction is its constant column);
-/// 2. per-output-channel scales `max |w| / code_max`;
-/// 3. error-compensating rounding (GPTQ, Frantar et al. 2023): the weights are rounded one input
-///    at a time, most energetic input first, and each rounding error is compensated on the inputs
-///    not yet rounded and finally on the bias, so that the row's output error over the
-///    calibration inputs is kept small, rather than each weight's error.
-fn quantise_dense(layer: &Dense, xf: &[f64], xq: &[f64], s_in: f32, width: WeightWidth) -> Fitted {
-    let (inputs, outputs) = (layer.inputs, layer.outputs);
-    let n = inputs + 1; // the constant input of the bias last
-    let f = Factors::new(xf, xq, inputs);
-    let code_max = width.code_max();
-    let mut fitted = Fitted {
-        codes: Vec::with_capacity(outputs * inputs),
-        scales: Vec::with_capacity(outputs),
-        bias: Vec::with_capacity(outputs),
-    };
-    for o in 0..outputs {
-        let (hinv, c, order, u) = (&f.hinv, &f.c, &f.order, &f.u);
-        let mut row: Vec<f64> = layer.w[o * inputs..(o + 1) * inputs].to_vec();
-        row.push(layer.b[o]);
-        // 1. least squares: row' = row (C + l I) (H + l I)^-1.
-        if let Some(hinv) = hinv {
-            let m: Vec<f64> = (0..n)
-                .map(|j| (0..n).map(|i| row[i] * c[i * n + j]).sum())
-                .collect();
-            row = (0..n)
-                .map(|j| (0..n).map(|i| m[i] * hinv[i * n + j]).sum())
-                .collect();
-        }
-        // 2. the channel's scale.
-        let max = row[..inputs].iter().fold(0.0f64, |m, v| m.max(v.abs())) as f32;
-        let mut scale =
-            (max / code_max as f32).max(row[inputs].abs() as f32 / (s_in * BIAS_WRITE_LIMIT));
-        if !scale.is_normal() {
-            scale = 1.0; // an all-zero row with a zero bias: any scale will do
-        }
-        // 3. error-compensating rounding.
-        let (codes, bias) = round_row(&row, f64::from(scale), code_max, order, u.as_deref());
-        let bias_code = (bias as f32 / (scale * s_in))
-            .round()
-            .clamp(-BIAS_WRITE_LIMIT, BIAS_WRITE_LIMIT) as i32;
-        fitted.codes.extend_from_slice(&codes);
-        fitted.scales.push(scale);
-        fitted.bias.push(bias_code);
-    }
-    fitted
-}
-
-/// GPTQ rounding of `row` (weights, then the bias; the least-squares target) on the grid
-/// `step`: the weights are rounded in `order`, each rounding error being spread over the weights
-/// not yet rounded and the bias through `u`, the upper Cholesky factor of the inverse (damped)
-/// input Hessian in that order (`None`: plain rounding). Returns the codes and the bias.
-fn round_row(
-    row: &[f64],
-    step: f64,
-    code_max: i32,
-    order: &[usize],
-    u: Option<&[f64]>,
-) -> (Vec<i16>, f64) {
-    let n = row.len();
-    let inputs = n - 1;
-    let qmax = f64::from(code_max);
-    let mut codes = vec![0i16; inputs];
-    let mut w: Vec<f64> = order.iter().map(|&i| row[i]).collect();
-    for j in 0..inputs {
-        let q = (w[j] / step).round().clamp(-qmax, qmax);
-        codes[order[j]] = q as i16;
-        if let Some(u) = u {
-            let e = (w[j] - q * step) / u[j * n + j];
-            for k in j + 1..n {
-                w[k] -= e * u[k * n + j];
-            }
-        }
-    }
-    (codes, w[inputs])
-}
-
-/// A hidden layer from its fit: requantisation multipliers `round(2^32 scale s_in / s_out)`,
-/// clamped to `[1, 2^31)` (a multiplier of 0.5 or more would need weight steps coarser than half
-/// an output step, which equalised layers do not have).
-fn hidden_layer(
-    fitted: Fitted,
-    inputs: usize,
-    width: WeightWidth,
-    s_in: f32,
-    s_out: f32,
-) -> QuantisedLayer {
-    let post = fitted
-        .scales
-        .iter()
-        .map(|&scale| {
-            let m = (f64::from(scale) * f64::from(s_in) / f64::from(s_out) * 2f64.powi(32)).round();
-            (m.clamp(1.0, f64::from(i32::MAX)) as i32).to_le_bytes()
-        })
-        .collect();
-    QuantisedLayer {
-        outputs: fitted.scales.len(),
-        inputs,
-        width,
-        weights: fitted.codes,
-        bias: fitted.bias,
-        post,
-    }
-}
-
-/// The integer network's hidden codes after `layer` on input codes `x` (`n x inputs`), as
-/// [`crate::quant`] computes them.
-fn run_relu(layer: &QuantisedLayer, x: &[i16]) -> Vec<i16> {
-    let mut out = Vec::with_capacity(x.len() / layer.inputs * layer.outputs);
-    for xs in x.chunks_exact(layer.inputs) {
-        for (o, row) in layer.weights.chunks_exact(layer.inputs).enumerate() {
-            let acc = row.iter().zip(xs).fold(layer.bias[o], |acc, (&w, &x)| {
-                acc.wrapping_add(i32::from(w) * i32::from(x))
-            });
-            out.push(requantise(acc, i32::from_le_bytes(layer.post[o])));
-        }
-    }
-    out
-}
-
-/// Quantises `net` with the default [`QuantConfig`]; see [`quantise_with`].
-pub fn quantise<const N: usize>(
-    net: &FloatNetwork<N>,
-    norm: &Normalisation<N>,
-    calibration: &[[f32; N]],
-) -> Result<QuantisedNetwork<N>, WriteError> {
-    quantise_with(net, norm, calibration, &QuantConfig::default())
-}
-
-/// Quantises `net` with activation scales calibrated on `calibration` (raw states; `norm` is
-/// applied to them as the runtime will). See the module documentation for the method.
-pub fn quantise_with<const N: usize>(
-    net: &FloatNetwork<N>,
-    norm: &Normalisation<N>,
-    calibration: &[[f32; N]],
-    config: &QuantConfig,
-) -> Result<QuantisedNetwork<N>, WriteError> {
-    if calibration.is_empty() {
-        return Err(WriteError::CalibrationEmpty);
-    }
-    if !net.is_finite() {
-        return Err(WriteError::NonFiniteWeights);
-    }
-    if !norm.is_finite() {
-        return Err(WriteError::NonFiniteNormalisation);
-    }
-    for state in calibration {
-        let a = net.activations(norm, state);
-        let mut all = a.input.iter().chain(&a.hidden1).chain(&a.hidden2);
-        if !all.all(|v| v.is_finite()) {
-            return Err(WriteError::NonFiniteCalibration);
-        }
-    }
-    let mut layers = Layers::new(net);
-    let normalisation = recentre_inputs(&mut layers, norm, calibration);
-    // Float activations of the (transformed) network.
-    let inputs: Vec<f32> = calibration
-        .iter()
-        .flat_map(|s| normalisation.apply(s))
-        .collect();
-    let x0: Vec<f64> = inputs.iter().map(|&v| f64::from(v)).collect();
-    equalise(&mut layers.hidden1, &mut layers.hidden2, &x0);
-    let h1 = layers.hidden1.apply(&x0, true);
-    equalise(&mut layers.hidden2, &mut layers.head, &h1);
-    let h1 = layers.hidden1.apply(&x0, true);
-    let h2 = layers.hidden2.apply(&h1, true);
-    let max = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs())) as f32;
-    let s = [
-        activation_scale(max(&x0), INPUT_CODE_MAX),
-        activation_scale(max(&h1), HIDDEN_CODE_MAX),
-        activation_scale(max(&h2), HIDDEN_CODE_MAX),
-    ];
-    let [w1, w2, w3] = config.widths;
-    // Layer by layer, each fitted to the integer outputs of the layers before it.
-    let inv_s0 = 1.0 / s[0];
-    let c0: Vec<i16> = inputs.iter().map(|&x| quantise_input(x, inv_s0)).collect();
-    let values = |codes: &[i16], s: f32| -> Vec<f64> {
-        codes.iter().map(|&q| f64::from(s) * f64::from(q)).collect()
-    };
-    let fit1 = quantise_dense(&layers.hidden1, &x0, &values(&c0, s[0]), s[0], w1);
-    let hidden1 = hidden_layer(fit1, N, w1, s[0], s[1]);
-    let c1 = run_relu(&hidden1, &c0);
-    let fit2 = quantise_dense(&layers.hidden2, &h1, &values(&c1, s[1]), s[1], w2);
-    let hidden2 = hidden_layer(fit2, hidden1.outputs, w2, s[1], s[2]);
-    let c2 = run_relu(&hidden2, &c1);
-    let fit3 = quantise_dense(&layers.head, &h2, &values(&c2, s[2]), s[2], w3);
-    let mut head = QuantisedLayer {
-        outputs: fit3.scales.len(),
-        inputs: hidden2.outputs,
-        width: w3,
-        post: fit3
-            .scales
-            .iter()
-            .map(|&w| (w * s[2]).to_le_bytes())
-            .collect(),
-        weights: fit3.codes,
-        bias: fit3.bias,
-    };
-    // A plain head's 5 rows are padded to the packed layout's 6 with zeros (and scale 1).
-    while head.outputs < HEAD_ROWS {
-        head.outputs += 1;
-        head.weights.extend(std::iter::repeat_n(0, head.inputs));
-        head.bias.push(0);
-        head.post.push(1.0f32.to_le_bytes());
-    }
-    Ok(QuantisedNetwork {
-        normalisation,
-        input_scale: s[0],
-        head_kind: if layers.dueling {
-            HeadKind::Dueling
-        } else {
-            HeadKind::Plain
-        },
-        hidden1,
-        hidden2,
-        head,
-    })
 }
 
 /// Header, body and CRC for a body already encoded.
-pub(crate) fn frame(version: u16, body: &[u8]) -> Result<Vec<u8>, WriteError> {
+fn frame(version: u16, body: &[u8]) -> Result<Vec<u8>, WriteError> {
     let body_len = u32::try_from(body.len()).map_err(|_| WriteError::BodyTooLong)?;
-    let mut out = Vec::with_capacity(crate::model::HEADER_LEN + body.len() + crate::model::CRC_LEN);
+    let mut out = Vec::with_capacity(HEADER_LEN + body.len() + CRC_LEN);
     out.extend_from_slice(&MAGIC);
     out.extend_from_slice(&version.to_le_bytes());
     out.extend_from_slice(&body_len.to_le_bytes());
