@@ -17,6 +17,9 @@ shellcheck "${scripts[@]}" # tools/.shellcheckrc: follow sourced files (tools/li
 log "${#scripts[@]} scripts clean"
 tools/lib-test.sh
 
+step "tracked files: no build products (ELF, shared object, archive, wheel)"
+tools/check-tracked.sh
+
 step "docs/results/check_report.py (the reports' tables against their CSV files)"
 # It exits 1 on a mismatch; the count line also proves that it found cells to check.
 for report_dir in docs/results docs/results/ranking-10 docs/results/new-scenarios; do
@@ -53,11 +56,8 @@ tools/slurm/test.sh
 step "fuzzing: ${FUZZ_SECONDS:-60} s per target (policy-core/fuzz)"
 tools/fuzz.sh "${FUZZ_SECONDS:-60}"
 
-step "Cortex-M7 firmware under QEMU"
-tools/qemu/run-m7.sh
-
-step "Cortex-M7 firmware under QEMU, a model on the state with motion (--state history)"
-M7_MODEL=models/per-d2mqn-dynamic-robotis-history.postcard tools/qemu/run-m7.sh
+step "Cortex-M7 firmware under QEMU: the default model, then one on the state with motion"
+tools/qemu/run-m7.sh "$(default_model)" models/per-d2mqn-dynamic-robotis-history.postcard
 
 step "CAN bus tests (vcan0, in a qemu guest where the kernel has no SocketCAN)"
 tools/vcan/run-bus-tests.sh

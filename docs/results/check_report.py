@@ -36,7 +36,7 @@ for (sc, algo, seed), rows in eps.items():
     c["int8"].append(100 * float(run["eval_int8/success_rate"]))
     c["f32"].append(100 * float(run["eval_f32/success_rate"]))
     c["int8_goals"].append(float(run["eval_int8/goals_per_episode"]))
-    # The completed/stalled columns (issue 12), in reports made since they exist.
+    # The completed/stalled columns (docs/SPEC.md section 13), in reports made since they exist.
     for key in ("completion_rate", "stall_rate"):
         value = run.get(f"eval_int8/{key}") or ""
         c[key].append(100 * float(value) if value else None)

@@ -1,4 +1,4 @@
-//! Reassembles LIDAR scans from their [`LidarSegment`] frames (`SPEC.md` section 8: a scan
+//! Reassembles LIDAR scans from their [`LidarSegment`] frames (`docs/SPEC.md` section 8: a scan
 //! assembled from two sequence numbers is never used).
 //!
 //! A scan is used only when its [`SEGMENT_COUNT`] segments all carry one sequence number and arrive

@@ -59,11 +59,12 @@ impl Policy for Model<'_> {
 /// Settings of the controller.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ControllerConfig {
-    /// Wheel geometry and speed limit. Default [`RobotLimits::BURGER`] (SPEC section 1).
+    /// Wheel geometry and speed limit. Default [`RobotLimits::BURGER`] (docs/SPEC.md section 1).
     pub robot: RobotLimits,
     /// LIDAR range limits for the state's cleaning rule. Default [`LidarLimits::LDS01`].
     pub lidar: LidarLimits,
-    /// Control periods without a complete scan before the safety stop. Default 3 (issue 5).
+    /// Control periods without a complete scan before the safety stop. Default 3 (docs/SPEC.md
+    /// sections 17, 20).
     pub timeout_periods: u32,
 }
 

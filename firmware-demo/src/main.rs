@@ -25,7 +25,8 @@ struct Args {
     /// Write every frame received and sent to this file in `candump -L` format. Default: none.
     #[arg(long)]
     candump: Option<PathBuf>,
-    /// Control periods without a complete scan before the safety stop. Default 3 (issue 5).
+    /// Control periods without a complete scan before the safety stop. Default 3 (docs/SPEC.md
+    /// sections 17, 20).
     #[arg(long, default_value_t = 3)]
     timeout_periods: u32,
     /// Log every command to stderr. Default: only safety stops and the summary.

@@ -1,4 +1,4 @@
-//! Action index -> body twist (v, omega) -> left/right wheel velocities (`SPEC.md` section 1),
+//! Action index -> body twist (v, omega) -> left/right wheel velocities (`docs/SPEC.md` section 1),
 //! saturated to the robot's limits whatever the model says.
 //!
 //! The simulator drives the robot with [`RobotLimits::twist`] of the saturated command, so the
@@ -10,7 +10,7 @@ pub const N_ACTIONS: usize = 5;
 /// The discrete action set: a fixed linear speed and one angular velocity per action.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ActionTable {
-    /// Linear speed of every action (m/s). Default 0.15: paper Sec. 4.1 / SPEC section 1.
+    /// Linear speed of every action (m/s). Default 0.15: paper Sec. 4.1 / docs/SPEC.md section 1.
     pub linear: f32,
     /// Angular velocity of each action (rad/s, + = counter-clockwise).
     /// Default `[-1.5, -0.75, 0, 0.75, 1.5]`: paper Table 1.
@@ -39,13 +39,14 @@ impl ActionTable {
 /// Geometry and speed limits of the robot (TurtleBot3 Burger).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RobotLimits {
-    /// Wheel radius (m). Default 0.033: TurtleBot3 Burger spec (SPEC section 1).
+    /// Wheel radius (m). Default 0.033: TurtleBot3 Burger spec (docs/SPEC.md section 1).
     pub wheel_radius: f32,
-    /// Distance between the wheels (m). Default 0.160: TurtleBot3 Burger spec (SPEC section 1).
+    /// Distance between the wheels (m). Default 0.160: TurtleBot3 Burger spec (docs/SPEC.md
+    /// section 1).
     pub wheel_separation: f32,
     /// Largest wheel speed either way (rad/s). Default 8.08 = 337 x 0.229 rpm, the
     /// `LIMIT_X_MAX_VELOCITY` of the ROBOTIS OpenCR firmware for the XL430 motors. The paper's
-    /// outer wheel at |omega| = 1.5 asks for 8.18 rad/s, so a0 and a4 are scaled down by 1.3%.
+    /// outer wheel at |omega| = 1.5 asks for 8.18 rad/s, so a0 and a4 are scaled down by 1.2%.
     pub max_wheel_speed: f32,
 }
 

@@ -1,5 +1,5 @@
-//! The model file (`SPEC.md` section 8): reading it without copying the weights, and running the
-//! int8 network it holds.
+//! The model file (`docs/SPEC.md` section 8): reading it without copying the weights, and running
+//! the int8 network it holds.
 //!
 //! # Layout (versions 2 and 3)
 //! ```text
@@ -50,8 +50,8 @@
 //! its 8-bit activations flipped the greedy action on 5% of a trained model's states.
 //!
 //! [`Model::from_bytes`] checks, in this order: magic, version, length, checksum, body, then every
-//! shape, width, alignment, length, weight code, bias, multiplier and scale, so inference afterwards
-//! cannot fail and cannot overflow.
+//! shape, width, alignment, length, weight code, bias, multiplier and scale, so inference
+//! afterwards cannot fail and cannot overflow.
 
 use core::fmt;
 
@@ -85,8 +85,8 @@ pub const HEADER_LEN: usize = 10;
 /// Bytes after the body: the CRC-32.
 pub const CRC_LEN: usize = 4;
 /// Flash the Cortex-M7 firmware sets aside for the model file: 16 KiB of the STM32F746's flash,
-/// the project's target for the robot (SPEC section 20). Not a limit of the format: the exporter
-/// warns past it.
+/// the project's target for the robot (docs/SPEC.md section 20). Not a limit of the format: the
+/// exporter warns past it.
 pub const M7_MODEL_BUDGET: usize = 16 * 1024;
 
 /// The layers of a model, as named in errors.

@@ -1,14 +1,14 @@
-//! The Q network of `SPEC.md` section 6 in f32: the reference forward pass that the host uses and
-//! that the int8 path of [`crate::model`] is tested against.
+//! The Q network of `docs/SPEC.md` section 6 in f32: the reference forward pass that the host uses
+//! and that the int8 path of [`crate::model`] is tested against.
 //!
 //! Two heads share the 28-64-128 ReLU trunk:
 //! - [`FloatHead::Dueling`] (Duel DQN, PMR-DQN, PER-D2MQN; paper Eq. 3):
 //!   `Q(s, a) = V(s) + A(s, a) - mean_a' A(s, a')`;
 //! - [`FloatHead::Plain`] (DQN): a 128-5 linear layer.
 //!
-//! Weights are row-major `(out, in)`, the layout of PyTorch's `nn.Linear.weight`, so a trainer copies
-//! tensors in unchanged. The state is normalised by [`Normalisation`] (`x * scale + offset`) before
-//! the first layer, on the host and on the robot alike (SPEC section 2).
+//! Weights are row-major `(out, in)`, the layout of PyTorch's `nn.Linear.weight`, so a trainer
+//! copies tensors in unchanged. The state is normalised by [`Normalisation`] (`x * scale + offset`)
+//! before the first layer, on the host and on the robot alike (docs/SPEC.md section 2).
 
 use crate::action::N_ACTIONS;
 use crate::state::{
@@ -16,9 +16,9 @@ use crate::state::{
     STATE_LEN,
 };
 
-/// Width of the first hidden layer (SPEC section 6).
+/// Width of the first hidden layer (docs/SPEC.md section 6).
 pub const HIDDEN1: usize = 64;
-/// Width of the second hidden layer (SPEC section 6).
+/// Width of the second hidden layer (docs/SPEC.md section 6).
 pub const HIDDEN2: usize = 128;
 
 /// Per-input affine normalisation applied before the first layer: `x[i] * scale[i] + offset[i]`,
@@ -82,10 +82,12 @@ impl<const N: usize> Normalisation<N> {
         offset: [0.0; N],
     };
 
-    /// Range divisor (m): the LDS-01's maximum range, 3.5 m (SPEC section 1). Used for `r_i`, `d_o`.
+    /// Range divisor (m): the LDS-01's maximum range, 3.5 m (docs/SPEC.md section 1). Used for
+    /// `r_i`, `d_o`.
     pub const RANGE_MAX: f32 = 3.5;
     /// Goal distance divisor (m): 7.0, longer than any distance inside scenario (c)'s walls (inner
-    /// square 4.7 m, diagonal 6.65 m; SPEC section 5), so every reachable `d_g` maps into [0, 1].
+    /// square 4.7 m, diagonal 6.65 m; docs/SPEC.md section 5), so every reachable `d_g` maps into
+    /// [0, 1].
     pub const GOAL_DISTANCE_MAX: f32 = 7.0;
     /// Goal bearing divisor (rad): pi, so `theta_g` in (-pi, pi] maps into (-1, 1].
     pub const BEARING_MAX: f32 = core::f32::consts::PI;

@@ -1,14 +1,16 @@
-//! The 28-value state of the paper's Eq. 10 (`SPEC.md` section 2):
+//! The 28-value state of the paper's Eq. 10 (`docs/SPEC.md` section 2):
 //! `[r_0 .. r_23, d_g, theta_g, d_o, n]`.
 //!
 //! # Range cleaning rule
 //! A LIDAR driver reports "no return" in several ways (0, `inf`, `NaN`, a value past the maximum).
 //! Every range goes through [`LidarLimits::clean`] before it enters the state:
-//! - non-finite, zero or negative, or above `range_max` -> `range_max` (no return, SPEC section 1);
+//! - non-finite, zero or negative, or above `range_max` -> `range_max` (no return, docs/SPEC.md
+//!   section 1);
 //! - positive but below `range_min` -> `range_min` (something is closer than the sensor can see:
 //!   keep it as close as it can be, never as "free").
 //!
-//! The minimum range `d_o` and its index `n` are taken over the cleaned ranges (first index on ties).
+//! The minimum range `d_o` and its index `n` are taken over the cleaned ranges (first index on
+//! ties).
 //!
 //! # The state with motion ([`StateLayout::History`], not the paper's)
 //! One scan cannot tell an approaching cylinder from a receding one. The history layout appends
@@ -45,8 +47,8 @@ pub const HISTORY_CHANGE_MAX: f32 = 0.5;
 /// Burger covers at most 0.044 m in a 0.2 s period (0.22 m/s).
 pub const HISTORY_JUMP_M: f32 = 0.1;
 
-/// Which values a state holds, recorded in the model file (`SPEC.md` section 8; postcard encodes
-/// it as its variant index, a varint).
+/// Which values a state holds, recorded in the model file (`docs/SPEC.md` section 8; postcard
+/// encodes it as its variant index, a varint).
 #[derive(
     Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
 )]
@@ -202,9 +204,10 @@ pub struct Pose {
 /// Range limits of the LIDAR, used to clean raw ranges.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LidarLimits {
-    /// Closest measurable range (m). Default 0.12: LDS-01 datasheet (SPEC section 1).
+    /// Closest measurable range (m). Default 0.12: LDS-01 datasheet (docs/SPEC.md section 1).
     pub range_min: f32,
-    /// Farthest range, also the "no return" value (m). Default 3.5: LDS-01 datasheet (SPEC section 1).
+    /// Farthest range, also the "no return" value (m). Default 3.5: LDS-01 datasheet (docs/SPEC.md
+    /// section 1).
     pub range_max: f32,
 }
 

@@ -21,8 +21,8 @@
 //! let norm = Normalisation::default_for_lds01();
 //! let mut state = [3.5f32; 28];
 //! state[25] = 1.0;
-//! let meta = ModelMeta { actions: ActionTable::PAPER, control_period: 0.2, provenance: "doctest" };
-//! let bytes = write_model(&net, &norm, &[state], &meta).unwrap();
+//! let meta = ModelMeta { actions: ActionTable::PAPER, control_period: 0.2, provenance: "doctest"
+//! }; let bytes = write_model(&net, &norm, &[state], &meta).unwrap();
 //! let model = Model::from_bytes(&bytes).unwrap();
 //! assert_eq!(model.infer(&state).unwrap().action, 4);
 //! assert_eq!(model.provenance(), "doctest");
@@ -49,7 +49,7 @@ pub use quantiser::{
 pub struct ModelMeta<'a> {
     /// The action table the network was trained with.
     pub actions: ActionTable,
-    /// Seconds between two actions (0.2 s: SPEC section 1).
+    /// Seconds between two actions (0.2 s: docs/SPEC.md section 1).
     pub control_period: f32,
     /// The run that made the model (e.g. run directory and git revision).
     pub provenance: &'a str,

@@ -1,7 +1,7 @@
 //! The int8 network picks the f32 network's action on at least 99% of states, and on every state
 //! where the f32 network has a clear preference (`CLEAR_GAP`: a flip there is a quantisation
 //! error, not a near-tie), for freshly initialised and for trained-looking weights, on random
-//! states and on a scripted rollout: the agreement target of SPEC section 20. Run with
+//! states and on a scripted rollout: the agreement target of docs/SPEC.md section 20. Run with
 //! `--nocapture` to see the measured agreement.
 
 mod common;

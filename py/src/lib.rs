@@ -281,7 +281,7 @@ struct Simulator {
 #[pymethods]
 impl Simulator {
     /// `scenario`: a built-in name (static, dynamic, complex) or a scenario TOML path;
-    /// `params_json`: sim-host `EnvParams` as JSON (missing fields take SPEC.md's defaults).
+    /// `params_json`: sim-host `EnvParams` as JSON (missing fields take docs/SPEC.md's defaults).
     #[new]
     #[pyo3(signature = (scenario, params_json=None))]
     fn new(scenario: &str, params_json: Option<&str>) -> PyResult<Self> {

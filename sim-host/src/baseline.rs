@@ -1,6 +1,7 @@
-//! Scripted controllers that bound what a learner can reach in a scenario (issue 12), run through
-//! the same episodes and figures as a learned policy's greedy evaluation (`trainer-host eval`:
-//! evaluation seeds [`eval_episode_seed`], [`RolloutStats`]).
+//! Scripted controllers that bound what a learner can reach in a scenario (the figures a learned
+//! policy is measured against, `docs/results/baselines/`), run through the same episodes and
+//! figures as a learned policy's greedy evaluation (`trainer-host eval`: evaluation seeds
+//! [`eval_episode_seed`], [`RolloutStats`]).
 //!
 //! - [`Controller::Circle`]: action 4 forever. Collision-free almost everywhere, no goal: the
 //!   policy that the paper's success rate alone would call perfect.
@@ -46,7 +47,8 @@ pub const REACTIVE_LOOKAHEAD: u32 = 5;
 /// `docs/results/baselines/` shows the sweep in every scenario.
 pub const REACTIVE_MARGIN: f32 = 0.15;
 
-/// The oracle's plans: three actions held for these many periods each (2 + 4 + 8 = 14 periods).
+/// The oracle's plans: four actions held for these many periods each (2 + 4 + 8 + 16 = 30
+/// periods, 6 s).
 pub const PLAN_SEGMENTS: [u32; 4] = [2, 4, 8, 16];
 
 /// Cell size of the oracle's distance field (m).

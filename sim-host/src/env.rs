@@ -6,19 +6,21 @@
 //!    an index outside the table is a stop. The robot moves as a unicycle holding (v, omega) for
 //!    `control_period`, integrated exactly (closed-form circular arc, in f64).
 //! 2. The clock advances by `control_period`; obstacles move to the new time.
-//! 3. The LIDAR casts 24 rays from the robot's centre; Gaussian noise (sd `lidar_noise_sd`) is added
-//!    to the rays that hit something; a ray with no hit within `range_max` reads `range_max`.
+//! 3. The LIDAR casts 24 rays from the robot's centre; Gaussian noise (sd `lidar_noise_sd`) is
+//!    added to the rays that hit something; a ray with no hit within `range_max` reads `range_max`.
 //! 4. The 28-value state is built by policy-core's `assemble_state` (the robot's code), which also
 //!    applies the range cleaning rule.
 //! 5. Collision: `d_o < collision_distance`, `d_o` the minimum of the cleaned, noisy ranges in the
-//!    state (SPEC section 3, ROBOTIS stages 2-4). Goal: `d_g < goal_radius`, only if no collision.
+//!    state (docs/SPEC.md section 3; ROBOTIS ML's ROS 2 `dqn_environment.py`). Goal:
+//!    `d_g < goal_radius`, only if no collision.
 //! 6. Reward (paper Eq. 15, piecewise): collision -> `collision_reward`; goal -> `goal_reward`;
 //!    otherwise `yaw_scale * r_yaw(a) * r_d + r_ob`. [`RewardTerms`] holds the terms, and always
 //!    `reward == yaw_scale * yaw * distance + obstacle + terminal` (on a collision or goal step the
 //!    shaping terms are 0 and `terminal` holds the whole reward).
-//! 7. On a goal the next goal is drawn (scenario rule), `d_start` becomes the distance from the robot
-//!    to it, and the episode goes on: the returned observation already shows the new goal.
-//! 8. `terminated` = collision; `truncated` = the step count reached `max_steps` without a collision.
+//! 7. On a goal the next goal is drawn (scenario rule), `d_start` becomes the distance from the
+//!    robot to it, and the episode goes on: the returned observation already shows the new goal.
+//! 8. `terminated` = collision; `truncated` = the step count reached `max_steps` without a
+//!    collision.
 
 use policy_core::action::{ActionTable, N_ACTIONS, RobotLimits, WheelCommand};
 use policy_core::state::{
@@ -38,28 +40,32 @@ use crate::world::{MIN_HIT, World, gaussian_pair};
 /// from this one generator, seeded by [`Env::reset`].
 pub type EnvRng = ChaCha8Rng;
 
-/// Parameters of an environment that are not part of the scenario. Every default is from SPEC.md.
+/// Parameters of an environment that are not part of the scenario. Every default is from
+/// docs/SPEC.md (sections 1, 3, 4).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct EnvParams {
-    /// Steps per episode before truncation. Default 500: paper Sec. 5.1 / SPEC section 4.
+    /// Steps per episode before truncation. Default 500: paper Sec. 5.3 / docs/SPEC.md section 4.
     pub max_steps: u32,
-    /// Simulated time per step (s). Default 0.2: one action per LDS-01 scan at 5 Hz, SPEC section 1.
+    /// Simulated time per step (s). Default 0.2: one action per LDS-01 scan at 5 Hz, docs/SPEC.md
+    /// section 1.
     pub control_period: f32,
-    /// LIDAR range limits. Default 0.12 to 3.5 m: LDS-01 datasheet, SPEC section 1.
+    /// LIDAR range limits. Default 0.12 to 3.5 m: LDS-01 datasheet, docs/SPEC.md section 1.
     pub lidar: LidarLimits,
     /// Standard deviation of the Gaussian range noise (m), added to rays that hit. Default 0.01:
-    /// SPEC section 1 (the ROBOTIS Gazebo LDS-01 model). 0 turns it off.
+    /// docs/SPEC.md section 1 (the ROBOTIS Gazebo LDS-01 model). 0 turns it off.
     pub lidar_noise_sd: f32,
     /// The discrete actions. Default: paper Table 1 (0.15 m/s; -1.5, -0.75, 0, 0.75, 1.5 rad/s).
     pub actions: ActionTable,
-    /// Wheel geometry and saturation. Default: TurtleBot3 Burger, SPEC section 1 / policy-core.
+    /// Wheel geometry and saturation. Default: TurtleBot3 Burger, docs/SPEC.md section 1 /
+    /// policy-core.
     pub robot: RobotLimits,
-    /// Radius of the robot's disc (m). Default 0.105: TurtleBot3 Burger, SPEC section 1.
+    /// Radius of the robot's disc (m). Default 0.105: TurtleBot3 Burger, docs/SPEC.md section 1.
     pub robot_radius: f32,
     /// Factor of the shaped step reward `yaw_scale * r_yaw * r_d`. Default 5: paper Eq. 14.
     pub yaw_scale: f32,
-    /// Reward of a step that reaches the goal. Default 500: paper Eq. 15 (ROBOTIS stage 4 used 1000).
+    /// Reward of a step that reaches the goal. Default 500: paper Eq. 15 (ROBOTIS stage 4 used
+    /// 1000).
     pub goal_reward: f32,
     /// Reward of a collision step. Default -1000: paper Eq. 15 (ROBOTIS stage 4 used -500).
     pub collision_reward: f32,
@@ -67,9 +73,11 @@ pub struct EnvParams {
     pub obstacle_reward: f32,
     /// Distance (m) under which the obstacle term applies. Default 0.5: paper Eq. 13.
     pub obstacle_distance: f32,
-    /// The goal is reached when `d_g` is below this (m). Default 0.2: ROBOTIS, SPEC section 3.
+    /// The goal is reached when `d_g` is below this (m). Default 0.2: ROBOTIS, docs/SPEC.md
+    /// section 3.
     pub goal_radius: f32,
-    /// A collision is `d_o` below this (m). Default 0.15: ROBOTIS stages 2-4, SPEC section 3.
+    /// A collision is `d_o` below this (m). Default 0.15: ROBOTIS ML's ROS 2
+    /// `dqn_environment.py`, docs/SPEC.md section 3.
     pub collision_distance: f32,
 }
 
@@ -330,7 +338,8 @@ impl Env {
         if sd > 0.0 {
             for i in (0..N_RAYS).step_by(2) {
                 let (a, b) = gaussian_pair(&mut self.rng);
-                // Noise never turns a hit into a non-positive range (which would read as "no return").
+                // Noise never turns a hit into a non-positive range (which would read as "no
+                // return").
                 if hits[i] {
                     self.ranges[i] = (self.ranges[i] + sd * a).max(MIN_HIT);
                 }

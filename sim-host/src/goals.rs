@@ -1,8 +1,9 @@
-//! Goal spawning (SPEC section 4): the ROBOTIS stage 1-3 grid rule and the stage 4 list rule.
+//! Goal spawning (docs/SPEC.md section 4): the ROBOTIS stage 1-3 grid rule and the stage 4 list
+//! rule.
 //!
-//! ROBOTIS draws grid goals by rejection sampling (x and y each uniform over the grid, redrawn while
-//! rejected). Drawing one point uniformly from the admissible points gives the same distribution in
-//! one draw and cannot loop forever; that is what [`GoalSpawner::respawn`] does.
+//! ROBOTIS draws grid goals by rejection sampling (x and y each uniform over the grid, redrawn
+//! while rejected). Drawing one point uniformly from the admissible points gives the same
+//! distribution in one draw and cannot loop forever; that is what [`GoalSpawner::respawn`] does.
 
 use rand::RngExt;
 
@@ -72,7 +73,8 @@ pub fn admissible_grid(rule: &GoalRule, obstacles: &[Obstacle]) -> Vec<[f32; 2]>
     out
 }
 
-/// True when the grid rule accepts `p` as the goal after `previous` (used by tests and the spawner).
+/// True when the grid rule accepts `p` as the goal after `previous` (used by tests and the
+/// spawner).
 pub fn grid_accepts(
     rule: &GoalRule,
     obstacles: &[Obstacle],
@@ -106,7 +108,8 @@ pub struct GoalSpawner {
 }
 
 impl GoalSpawner {
-    /// A spawner for `rule`; grid rejection uses the obstacles' start positions (SPEC section 4).
+    /// A spawner for `rule`; grid rejection uses the obstacles' start positions (docs/SPEC.md
+    /// section 4).
     pub fn new(rule: &GoalRule, obstacles: &[Obstacle]) -> Self {
         let points = match rule {
             GoalRule::Grid { .. } => admissible_grid(rule, obstacles),

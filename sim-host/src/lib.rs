@@ -18,5 +18,6 @@ pub mod vec_env;
 pub mod world;
 
 pub use env::{Env, EnvParams, Observation, RewardTerms, Step, StepInfo, integrate_unicycle};
-pub use scenario::{GoalRule, Motion, Obstacle, Scenario, ScenarioError, Wall, load_scenario};
+pub use scenario::file::{ScenarioError, load_scenario};
+pub use scenario::{GoalRule, Motion, Obstacle, Scenario, Wall};
 pub use vec_env::VecEnv;

@@ -1,4 +1,5 @@
-//! `sim-host`: pictures of the scenarios and throughput figures. Glue only; the logic is in the library.
+//! `sim-host`: pictures of the scenarios and throughput figures. Glue only; the logic is in the
+//! library.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -25,12 +26,14 @@ enum Command {
     Bench(BenchArgs),
     /// Run scripted controllers (circling, a scan-only reactive avoider, an oracle planner that
     /// knows the obstacles' true states) through the evaluation episodes of `trainer-host eval`
-    /// and print their figures: the bound a learner is measured against (issue 12).
+    /// and print their figures: the bound a learner is measured against (docs/results/baselines/).
     ///
-    /// Example: sim-host baseline --scenario dynamic --controllers reactive,oracle --margins 0.02,0.03
+    /// Example: sim-host baseline --scenario dynamic --controllers reactive,oracle --margins
+    /// 0.02,0.03
     Baseline(BaselineArgs),
-    /// Be the robot on a CAN bus (issue 5): publish LIDAR segments, odometry and goal every control
-    /// period, apply the wheel commands that answer them, print goals and collisions.
+    /// Be the robot on a CAN bus (for firmware-demo's controller and the bus tests): publish LIDAR
+    /// segments, odometry and goal every control period, apply the wheel commands that answer
+    /// them, print goals and collisions.
     ///
     /// Example: sim-host robot --iface vcan0 --scenario static --seed 1 --clock lock-step
     Robot(sim_host::robot::RobotConfig),
@@ -39,7 +42,8 @@ enum Command {
 /// Arguments of `sim-host render`.
 #[derive(Args, Debug)]
 struct RenderArgs {
-    /// Builtin scenario (static, dynamic, complex, dynamic-robotis, crowd) or path to a .toml scenario file. Default: static.
+    /// Builtin scenario (static, dynamic, complex, dynamic-robotis, crowd) or path to a .toml
+    /// scenario file. Default: static.
     #[arg(long, default_value = "static")]
     scenario: String,
     /// Output PNG. Default: world.png.
@@ -62,7 +66,8 @@ struct BenchArgs {
     /// Environments in the VecEnv measurements. Default: 64.
     #[arg(long, default_value_t = 64)]
     envs: usize,
-    /// Largest thread count for VecEnv (measured at 1, 2, 4, ... up to it). Default: the number of cores.
+    /// Largest thread count for VecEnv (measured at 1, 2, 4, ... up to it). Default: the number of
+    /// cores.
     #[arg(long)]
     max_threads: Option<usize>,
     /// Scenarios to measure (builtin names or paths). Default: static, dynamic, complex.
@@ -92,7 +97,7 @@ struct BaselineArgs {
     /// Controllers to run. Default: circle, reactive, oracle.
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = [ControllerName::Circle, ControllerName::Reactive, ControllerName::Oracle])]
     controllers: Vec<ControllerName>,
-    /// Evaluation episodes (the targets of issue 12 use 100). Default: 100.
+    /// Evaluation episodes (the project's targets for learned policies use 100). Default: 100.
     #[arg(long, default_value_t = 100)]
     episodes: u32,
     /// Run seed of the evaluation episodes (as `trainer-host eval --seed`). Default: 1.
@@ -109,7 +114,7 @@ struct BaselineArgs {
     /// Default: 0 (exact).
     #[arg(long, value_delimiter = ',', default_values_t = [0.0])]
     position_errors: Vec<f32>,
-    /// Steps per episode (SPEC section 4). Default: 500.
+    /// Steps per episode (docs/SPEC.md section 4). Default: 500.
     #[arg(long, default_value_t = 500)]
     max_steps: u32,
     /// Trajectory CSV of the last row run (for `sim-host render --trajectory`). Default: none.
@@ -291,9 +296,14 @@ fn baseline(a: BaselineArgs) -> anyhow::Result<ExitCode> {
 fn robot(config: sim_host::robot::RobotConfig) -> anyhow::Result<ExitCode> {
     let report = sim_host::robot::run(&config, &mut std::io::stdout().lock())
         .with_context(|| format!("robot on {}", config.iface))?;
-    println!("{}", report.summary());
-    if let Some(latency) = report.latency_summary() {
+    let figures = report.figures(&config);
+    println!("{}", figures.summary());
+    if let Some(latency) = figures.latency_summary() {
         println!("{latency}");
+    }
+    if let Some(path) = &config.report {
+        let json = serde_json::to_string_pretty(&figures)? + "\n";
+        std::fs::write(path, json).with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -1,4 +1,5 @@
-//! The reward of SPEC section 3 (paper Eq. 11-15, ROBOTIS `turtlebot3_dqn` stage 4), term by term.
+//! The reward of docs/SPEC.md section 3 (paper Eq. 11-15, ROBOTIS `turtlebot3_dqn` stage 4), term
+//! by term.
 
 use core::f32::consts::{FRAC_PI_8, PI};
 
@@ -39,7 +40,8 @@ mod tests {
         use std::f64::consts::PI;
         let j = (4 - i) as f64;
         let angle = -PI / 4.0 + heading + (PI / 8.0 * j) + PI / 2.0;
-        // Python: 0.5 * angle % (2 * pi) / pi parses as ((0.5 * angle) % (2 pi)) / pi, and % is floored.
+        // Python: 0.5 * angle % (2 * pi) / pi parses as ((0.5 * angle) % (2 pi)) / pi, and % is
+        // floored.
         let a = 0.5 * angle;
         let m = a - (2.0 * PI) * (a / (2.0 * PI)).floor();
         let x = 0.25 + m / PI;

@@ -1,5 +1,6 @@
-//! `sim-host robot`: the simulated TurtleBot3 as the robot on a CAN bus (issue 5; frames in
-//! `tools/can/turtlebot3.dbc`, codec `policy_core::can`).
+//! `sim-host robot`: the simulated TurtleBot3 as the robot on a CAN bus, the one that
+//! `firmware-demo`'s controller and the bus tests drive (frames in `tools/can/turtlebot3.dbc`,
+//! codec `policy_core::can`).
 //!
 //! Every control period the robot publishes the [`period_frames`] of the current observation (goal,
 //! odometry, the 8 LIDAR segments, raw ranges in mm, all tagged with the scan's sequence number);
@@ -13,7 +14,8 @@
 //!
 //! Episode `e` of `--seed S` resets the world with [`eval_episode_seed`]`(S, e)`, the seed
 //! `trainer-host eval --seed S` gives its episode `e`, through the same rollout loop
-//! ([`run_episode`]), so a bus run and a non-bus evaluation of the same model are the same episodes.
+//! ([`run_episode`]), so a bus run and a non-bus evaluation of the same model are the same
+//! episodes.
 
 use std::cell::Cell;
 use std::io::Write;
@@ -77,7 +79,8 @@ pub struct RobotConfig {
     /// CAN interface. Default `vcan0` (the bus tests' virtual CAN).
     #[cfg_attr(feature = "cli", arg(long, default_value = "vcan0"))]
     pub iface: String,
-    /// Builtin scenario (static, dynamic, complex, dynamic-robotis, crowd) or path to a .toml scenario file. Default: static.
+    /// Builtin scenario (static, dynamic, complex, dynamic-robotis, crowd) or path to a .toml
+    /// scenario file. Default: static.
     #[cfg_attr(feature = "cli", arg(long, default_value = "static"))]
     pub scenario: String,
     /// Run seed; episode e resets the world as `trainer-host eval --seed` does. Default 1
@@ -87,7 +90,7 @@ pub struct RobotConfig {
     /// Episodes to run. Default 1.
     #[cfg_attr(feature = "cli", arg(long, default_value_t = 1))]
     pub episodes: u32,
-    /// Steps per episode. Default 500: SPEC section 4.
+    /// Steps per episode. Default 500: docs/SPEC.md section 4.
     #[cfg_attr(feature = "cli", arg(long, default_value_t = 500))]
     pub max_steps: u32,
     /// Pacing: real-time (5 Hz, a demo) or lock-step (as fast as the controller answers, tests).
@@ -106,6 +109,10 @@ pub struct RobotConfig {
     /// config next to it (`NAME.config.toml`). Default: none.
     #[cfg_attr(feature = "cli", arg(long))]
     pub trajectory: Option<PathBuf>,
+    /// JSON file for the run's figures ([`BusFigures`]; the fields `trainer-host eval --json`
+    /// also has keep its names). Default: none (the figures go to stdout as text only).
+    #[cfg_attr(feature = "cli", arg(long, value_name = "JSON"))]
+    pub report: Option<PathBuf>,
 }
 
 /// Outcome of one episode on the bus.
@@ -130,40 +137,140 @@ pub struct RobotReport {
     pub control_period: f32,
 }
 
+/// The figures of a bus run, as `sim-host robot --report FILE` writes them (JSON). The fields
+/// that `trainer-host eval --json` also has keep its names and meanings: rates are shares in
+/// 0..=1, a per-goal figure without goals is `null`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct BusFigures {
+    /// The scenario, as given.
+    pub scenario: String,
+    /// Seed of the episodes (`trainer-host eval --seed`'s episodes).
+    pub seed: u64,
+    /// Episodes run.
+    pub episodes: u32,
+    /// Share of episodes without a collision.
+    pub success_rate: f64,
+    /// Goals per episode.
+    pub goals_per_episode: f64,
+    /// Mean steps per goal reached (none with no goal).
+    pub steps_per_goal: Option<f64>,
+    /// Mean simulated seconds per goal reached (none with no goal).
+    pub seconds_per_goal: Option<f64>,
+    /// Periods without an answer, over all episodes.
+    pub missed_commands: u32,
+    /// Safety stops the controller sent, over all episodes.
+    pub safety_stops: u32,
+    /// Each episode, in order.
+    pub per_episode: Vec<BusEpisode>,
+    /// Scan-to-command latency (none without an answered scan).
+    pub latency_us: Option<Latency>,
+}
+
+/// One episode of [`BusFigures`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct BusEpisode {
+    /// Steps run.
+    pub steps: u32,
+    /// Goals reached.
+    pub goals: u32,
+    /// Whether it ended in a collision.
+    pub collision: bool,
+    /// Periods without an answer (the robot stopped).
+    pub missed_commands: u32,
+    /// Safety stops the controller sent.
+    pub safety_stops: u32,
+}
+
+/// Percentiles of the time from sending a scan's last segment to receiving its wheel command (us,
+/// nearest rank).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Latency {
+    /// Answered scans.
+    pub samples: usize,
+    /// Fastest answer.
+    pub min: u64,
+    /// Median.
+    pub median: u64,
+    /// 90th percentile.
+    pub p90: u64,
+    /// 99th percentile.
+    pub p99: u64,
+    /// Slowest answer.
+    pub max: u64,
+}
+
 impl RobotReport {
-    /// One line with the figures of `trainer-host eval` (success rate = share of episodes without
-    /// a collision; goals per episode; steps and seconds per goal reached).
-    pub fn summary(&self) -> String {
+    /// The run's figures (`config` names the scenario and seed).
+    pub fn figures(&self, config: &RobotConfig) -> BusFigures {
         let stats: RolloutStats = self.episodes.iter().map(|e| &e.stats).collect();
-        let missed: u32 = self.episodes.iter().map(|e| e.missed_commands).sum();
-        let steps_per_goal = stats.steps_per_goal();
-        format!(
-            "robot/bus: episodes {} success_rate {:.1}% goals/episode {:.2} steps/goal {:.1} s/goal {:.1} \
-             missed_commands {missed}",
-            self.episodes.len(),
-            100.0 * stats.success_rate(),
-            stats.goals_per_episode(),
+        let steps_per_goal = Some(stats.steps_per_goal()).filter(|s| s.is_finite());
+        BusFigures {
+            scenario: config.scenario.clone(),
+            seed: config.seed,
+            episodes: self.episodes.len() as u32,
+            success_rate: stats.success_rate(),
+            goals_per_episode: stats.goals_per_episode(),
             steps_per_goal,
-            steps_per_goal * f64::from(self.control_period),
-        )
+            seconds_per_goal: steps_per_goal.map(|s| s * f64::from(self.control_period)),
+            missed_commands: self.episodes.iter().map(|e| e.missed_commands).sum(),
+            safety_stops: self.episodes.iter().map(|e| e.safety_stops).sum(),
+            per_episode: self
+                .episodes
+                .iter()
+                .map(|e| BusEpisode {
+                    steps: e.stats.steps,
+                    goals: e.stats.goals,
+                    collision: e.stats.collision,
+                    missed_commands: e.missed_commands,
+                    safety_stops: e.safety_stops,
+                })
+                .collect(),
+            latency_us: self.latency(),
+        }
     }
 
-    /// Latency percentiles, one line (`None` without samples).
-    pub fn latency_summary(&self) -> Option<String> {
+    /// The latency percentiles (`None` without samples).
+    pub fn latency(&self) -> Option<Latency> {
         if self.latency_us.is_empty() {
             return None;
         }
         let mut v = self.latency_us.clone();
         v.sort_unstable();
         let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+        Some(Latency {
+            samples: v.len(),
+            min: v[0],
+            median: q(0.5),
+            p90: q(0.9),
+            p99: q(0.99),
+            max: v[v.len() - 1],
+        })
+    }
+}
+
+impl BusFigures {
+    /// One line with the figures of `trainer-host eval` (success rate = share of episodes
+    /// without a collision; goals per episode; steps and seconds per goal reached), for people.
+    pub fn summary(&self) -> String {
+        format!(
+            "robot/bus: episodes {} success_rate {:.1}% goals/episode {:.2} steps/goal {:.1} \
+             s/goal {:.1} missed_commands {}",
+            self.episodes,
+            100.0 * self.success_rate,
+            self.goals_per_episode,
+            self.steps_per_goal.unwrap_or(f64::NAN),
+            self.seconds_per_goal.unwrap_or(f64::NAN),
+            self.missed_commands,
+        )
+    }
+
+    /// The latency percentiles, one line for people (`None` without samples).
+    pub fn latency_summary(&self) -> Option<String> {
+        let l = self.latency_us?;
         Some(format!(
-            "robot/latency: samples {} min {} median {} p90 {} p99 {} max {} us (last segment sent -> wheel command received)",
-            v.len(),
-            v[0],
-            q(0.5),
-            q(0.9),
-            q(0.99),
-            v[v.len() - 1]
+            "robot/latency: samples {} min {} median {} p90 {} p99 {} max {} us (last segment sent \
+             -> wheel command received)",
+            l.samples, l.min, l.median, l.p90, l.p99, l.max
         ))
     }
 }
@@ -381,20 +488,48 @@ mod tests {
     }
 
     #[test]
-    fn summary_has_trainer_host_evals_figures() {
+    fn figures_are_trainer_host_evals_and_the_summary_shows_them() {
         let report = RobotReport {
             episodes: vec![episode(3, 150, false), episode(1, 70, true)],
             latency_us: vec![300, 100, 200],
             control_period: 0.2,
         };
+        let config = RobotConfig {
+            iface: "vcan0".into(),
+            scenario: "static".into(),
+            seed: 4,
+            episodes: 2,
+            max_steps: 500,
+            clock: RobotClock::LockStep,
+            command_timeout_s: 2.0,
+            give_up_after: 10,
+            trajectory: None,
+            report: None,
+        };
+        let figures = report.figures(&config);
+        assert_eq!((figures.scenario.as_str(), figures.seed), ("static", 4));
+        assert_eq!(figures.episodes, 2);
+        assert_eq!(figures.success_rate, 0.5);
+        assert_eq!(figures.goals_per_episode, 2.0);
+        // (150 + 70) steps / 4 goals; 0.2 s per step.
+        assert_eq!(figures.steps_per_goal, Some(55.0));
+        assert!((figures.seconds_per_goal.unwrap() - 11.0).abs() < 1e-6);
+        assert_eq!(figures.per_episode[1].goals, 1);
+        assert!(figures.per_episode[1].collision);
+        let latency = figures.latency_us.unwrap();
+        assert_eq!((latency.min, latency.median, latency.max), (100, 200, 300));
         assert_eq!(
-            report.summary(),
+            figures.summary(),
             "robot/bus: episodes 2 success_rate 50.0% goals/episode 2.00 steps/goal 55.0 s/goal 11.0 missed_commands 0"
         );
         assert_eq!(
-            report.latency_summary().unwrap(),
+            figures.latency_summary().unwrap(),
             "robot/latency: samples 3 min 100 median 200 p90 300 p99 300 max 300 us (last segment sent -> wheel command received)"
         );
-        assert_eq!(RobotReport::default().latency_summary(), None);
+        let json = serde_json::to_string(&figures).unwrap();
+        assert_eq!(serde_json::from_str::<BusFigures>(&json).unwrap(), figures);
+        assert!(json.contains("\"steps_per_goal\":55.0"), "{json}");
+        let empty = RobotReport::default().figures(&config);
+        assert_eq!((empty.steps_per_goal, empty.latency_us), (None, None));
     }
 }

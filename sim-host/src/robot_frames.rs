@@ -1,7 +1,8 @@
-//! What the robot puts on the bus each control period (SPEC section 8, `tools/can/turtlebot3.dbc`):
-//! the goal, the odometry of the current pose and the 8 LIDAR segments of the current scan, all of
-//! scan `seq`. Shared by `sim-host robot` (over SocketCAN) and by an in-process evaluation that runs
-//! the controller on the same frames (`trainer-host eval --bus-codec`), so both quantise alike.
+//! What the robot puts on the bus each control period (docs/SPEC.md section 8,
+//! `tools/can/turtlebot3.dbc`): the goal, the odometry of the current pose and the 8 LIDAR segments
+//! of the current scan, all of scan `seq`. Shared by `sim-host robot` (over SocketCAN) and by an
+//! in-process evaluation that runs the controller on the same frames (`trainer-host eval
+//! --bus-codec`), so both quantise alike.
 
 use policy_core::can::{CanError, Frame, Goal, LidarSegment, Odometry, SEGMENT_COUNT};
 

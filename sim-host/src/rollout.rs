@@ -1,7 +1,7 @@
 //! Episodes, written once: the seed of every episode, the loop that runs a controller through one
-//! episode, and the figures of a set of episodes (SPEC section 7). Training, evaluation, export
-//! calibration and the robot on the bus all go through here, so "episode 3 of seed 1" is the same
-//! world everywhere.
+//! episode, and the figures of a set of episodes (docs/SPEC.md section 7). Training, evaluation,
+//! export calibration and the robot on the bus all go through here, so "episode 3 of seed 1" is the
+//! same world everywhere.
 
 use policy_core::WheelCommand;
 use policy_core::splitmix::{GOLDEN_GAMMA, mix64};
@@ -134,11 +134,12 @@ pub const GOAL_BINS: usize = 32;
 /// its goals) when at least this share of its episodes are collision-free but not completed.
 pub const STALL_FLAG_SHARE: f64 = 0.5;
 
-/// The paper's figures over a set of episodes (SPEC section 7): success rate = share of episodes
-/// without a collision; goals per episode; steps and seconds per goal = mean over the goals
-/// reached of the steps since the episode start or the previous goal. Beside them the figures that
-/// circling cannot win (issue 12): the share of *completed* episodes, collision-free with at
-/// least N goals (`Scenario::completion_goals`), and of *stalled* ones, collision-free with fewer.
+/// The paper's figures over a set of episodes (docs/SPEC.md section 7): success rate = share of
+/// episodes without a collision; goals per episode; steps and seconds per goal = mean over the
+/// goals reached of the steps since the episode start or the previous goal. Beside them the figures
+/// that circling cannot win (circling in place is collision-free, so the success rate alone calls
+/// it perfect): the share of *completed* episodes, collision-free with at least N goals
+/// (`Scenario::completion_goals`), and of *stalled* ones, collision-free with fewer.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RolloutStats {
     /// Episodes counted.

@@ -1,6 +1,6 @@
-//! The scripted controllers of `sim-host baseline` (issue 12): the oracle never collides in the
-//! static world, every controller is deterministic per seed, and the table reports the figures
-//! that circling cannot win.
+//! The scripted controllers of `sim-host baseline` (the bound a learner is measured against): the
+//! oracle never collides in the static world, every controller is deterministic per seed, and the
+//! table reports the figures that circling cannot win.
 
 use std::process::Command;
 

@@ -6,6 +6,7 @@ use std::process::Command;
 use policy_core::state::IDX_GOAL_BEARING;
 use sim_host::reward::yaw_reward;
 use sim_host::rollout::{self, run_episode};
+use sim_host::scenario::BUILTIN;
 use sim_host::trajectory::TrajectoryWriter;
 use sim_host::{Env, EnvParams, Scenario};
 
@@ -67,7 +68,7 @@ fn write_trajectory(scenario: &str, path: &Path) {
 
 #[test]
 fn render_writes_a_png_of_each_scenario() {
-    for name in ["static", "dynamic", "complex"] {
+    for (name, _) in BUILTIN {
         let out = tmp(&format!("{name}.png"));
         let st = bin()
             .args(["render", "--scenario", name, "-o"])

@@ -1,5 +1,5 @@
-//! The environment against SPEC sections 1-5: geometry, collision, moving obstacles, goal rules,
-//! reward, episode flow, determinism.
+//! The environment against docs/SPEC.md sections 1-5: geometry, collision, moving obstacles, goal
+//! rules, reward, episode flow, determinism.
 
 use policy_core::action::{RobotLimits, WheelCommand};
 use policy_core::state::{IDX_GOAL_BEARING, IDX_GOAL_DISTANCE, IDX_MIN_INDEX, IDX_MIN_RANGE, Pose};
@@ -7,6 +7,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sim_host::goals::grid_accepts;
 use sim_host::reward::{distance_rate, yaw_reward};
+use sim_host::scenario::BUILTIN;
 use sim_host::{Env, EnvParams, Scenario, Step, VecEnv, integrate_unicycle};
 
 /// Stop: any index outside the action table.
@@ -222,7 +223,8 @@ fn reward_terms_follow_the_closed_form_for_every_action() {
             assert_eq!(s.reward, 5.0 * t.yaw * t.distance + t.obstacle + t.terminal);
         }
     }
-    // Goal dead ahead after the step (driving straight keeps theta_g = 0): values [.5,.75,1,.75,.5] * 5 * r_d.
+    // Goal dead ahead after the step (driving straight keeps theta_g = 0): values [.5,.75,1,.75,.5]
+    // * 5 * r_d.
     let rates = [0.5f32, 0.75, 1.0, 0.75, 0.5];
     for (i, rate) in rates.iter().enumerate() {
         assert!(close(yaw_reward(0.0, i) * 5.0, rate * 5.0, 1e-6));
@@ -378,7 +380,7 @@ fn trace(env: &mut Env, seed: u64, actions: &[usize]) -> Vec<(Vec<u32>, u32, boo
 fn same_seed_same_trace_different_seed_different_trace() {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let actions: Vec<usize> = (0..1500).map(|_| rng.random_range(0..5)).collect();
-    for name in ["static", "dynamic", "complex"] {
+    for (name, _) in BUILTIN {
         let mut a = env(name, EnvParams::default());
         let mut b = env(name, EnvParams::default());
         let ta = trace(&mut a, 42, &actions);
@@ -449,7 +451,7 @@ fn vec_env_matches_single_envs_for_any_thread_count() {
 fn the_robot_never_overlaps_a_shape_without_a_collision() {
     // At every scan, a disc that overlaps a wall or cylinder must have been seen (d_o < 0.15).
     let mut rng = ChaCha8Rng::seed_from_u64(9);
-    for name in ["static", "dynamic", "complex"] {
+    for (name, _) in BUILTIN {
         let mut e = env(name, quiet());
         let mut seed = 0;
         e.reset(seed);

@@ -3,6 +3,7 @@
 use policy_core::state::{IDX_MIN_RANGE, Pose};
 use proptest::prelude::*;
 use sim_host::reward::yaw_reward;
+use sim_host::scenario::BUILTIN;
 use sim_host::{Env, EnvParams, Scenario};
 
 fn quiet_env(name: &str) -> Env {
@@ -18,20 +19,22 @@ fn quiet_env(name: &str) -> Env {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(400))]
 
-    /// Wherever the robot is put (inside a wall or cylinder included), a disc that overlaps a shape
-    /// reads `d_o` below the collision distance, and every range is in [MIN_HIT, 3.5].
+    /// Wherever the robot is put (inside a wall or cylinder included), in every builtin scenario, a
+    /// disc that overlaps a shape reads `d_o` below the collision distance, and every range is in
+    /// [MIN_HIT, 3.5].
     #[test]
     fn an_overlapping_disc_always_reads_a_collision(
-        scenario in prop::sample::select(vec!["static", "dynamic", "complex"]),
         fx in 0.0f32..1.0, fy in 0.0f32..1.0, yaw in -3.2f32..3.2,
     ) {
-        let mut env = quiet_env(scenario);
-        let (x0, y0, x1, y1) = env.scenario().bounds();
-        let pose = Pose { x: x0 + fx * (x1 - x0), y: y0 + fy * (y1 - y0), yaw };
-        let obs = env.set_pose(pose);
-        prop_assert!(obs.ranges.iter().all(|&r| (1e-4..=3.5).contains(&r)), "{:?}", obs.ranges);
-        if env.world().robot_clearance(obs.pose) <= 0.0 {
-            prop_assert!(obs.state[IDX_MIN_RANGE] < env.params().collision_distance, "{pose:?}: d_o {}", obs.state[IDX_MIN_RANGE]);
+        for (scenario, _) in BUILTIN {
+            let mut env = quiet_env(scenario);
+            let (x0, y0, x1, y1) = env.scenario().bounds();
+            let pose = Pose { x: x0 + fx * (x1 - x0), y: y0 + fy * (y1 - y0), yaw };
+            let obs = env.set_pose(pose);
+            prop_assert!(obs.ranges.iter().all(|&r| (1e-4..=3.5).contains(&r)), "{scenario}: {:?}", obs.ranges);
+            if env.world().robot_clearance(obs.pose) <= 0.0 {
+                prop_assert!(obs.state[IDX_MIN_RANGE] < env.params().collision_distance, "{scenario} {pose:?}: d_o {}", obs.state[IDX_MIN_RANGE]);
+            }
         }
     }
 

@@ -8,6 +8,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rapier2d::prelude::RigidBodyType;
 use sim_host::bench::generated_scenario;
+use sim_host::scenario::BUILTIN;
 use sim_host::world::{AUTO_BRUTE_FORCE_MAX_SHAPES, RayCaster, World};
 use sim_host::{Env, EnvParams, Motion, Obstacle, Scenario, Wall};
 
@@ -140,9 +141,9 @@ fn walls_and_static_cylinders_sit_on_a_fixed_body_moving_ones_on_kinematic_bodie
 #[test]
 fn both_casters_give_identical_scans_in_every_scenario_as_obstacles_move() {
     let mut rng = ChaCha8Rng::seed_from_u64(17);
-    let mut worlds: Vec<Scenario> = ["static", "dynamic", "complex"]
+    let mut worlds: Vec<Scenario> = BUILTIN
         .iter()
-        .map(|n| Scenario::builtin(n).unwrap())
+        .map(|(n, _)| Scenario::builtin(n).unwrap())
         .collect();
     worlds.extend([16, 64, 150].map(generated_scenario));
     for sc in &worlds {

@@ -23,7 +23,8 @@ PROFILE = os.environ.get("TURTLENAV_PROFILE", "debug")
 FIRMWARE = pathlib.Path(os.environ.get("TURTLENAV_FIRMWARE", TARGET / PROFILE / "firmware-demo"))
 SIM_HOST = pathlib.Path(os.environ.get("TURTLENAV_SIM_HOST", TARGET / PROFILE / "sim-host"))
 
-# SPEC section 1 / policy-core RobotLimits::BURGER, written out independently of the Rust code.
+# docs/SPEC.md section 1 / policy-core RobotLimits::BURGER, written out independently of the Rust
+# code.
 WHEEL_RADIUS = 0.033
 WHEEL_SEPARATION = 0.160
 MAX_WHEEL = 337.0 * 0.229 * 2 * math.pi / 60.0
@@ -35,7 +36,7 @@ CONTROLLER_IDS = (0x080, 0x081, 0x082)
 
 
 def wheels_for(action):
-    """Saturated (left, right) wheel speeds of an action: SPEC section 1 formula."""
+    """Saturated (left, right) wheel speeds of an action: docs/SPEC.md section 1 formula."""
     w = ANGULAR[action]
     left = (LINEAR - w * WHEEL_SEPARATION / 2) / WHEEL_RADIUS
     right = (LINEAR + w * WHEEL_SEPARATION / 2) / WHEEL_RADIUS

@@ -11,9 +11,9 @@ range changes from the scans it receives, no frame changes) in its own world, dy
 """
 import csv
 import io
+import json
 import os
 import pathlib
-import re
 import subprocess
 import time
 
@@ -27,8 +27,10 @@ HISTORY_MODEL = ROOT / "models" / "per-d2mqn-dynamic-robotis-history.postcard"
 HISTORY_SCENARIO = "dynamic-robotis"
 HISTORY_EPISODES = int(os.environ.get("TURTLENAV_BUS_HISTORY_EPISODES", "4"))
 TRAINER = pathlib.Path(os.environ.get("TURTLENAV_TRAINER_HOST", TARGET / PROFILE / "trainer-host"))
-FIGURES = re.compile(r"success_rate (?P<success>[\d.]+)% goals/episode (?P<goals>[\d.]+) "
-                     r"steps/goal (?P<steps>[\d.]+|NaN)")
+# The figures both reports have, by the same names (trainer_host::eval::EvalReport and
+# sim_host::robot::BusFigures).
+SHARED_FIGURES = ("episodes", "seed", "scenario", "success_rate", "goals_per_episode",
+                  "steps_per_goal", "seconds_per_goal")
 
 
 @pytest.fixture(scope="module")
@@ -59,25 +61,25 @@ def goals_per_episode(trajectory_csv):
 
 
 def non_bus_eval(model_path, tmp_path, scenario, episodes, env_prefix):
-    """`trainer-host eval` summary line and per-episode goals: from the files run-bus-tests.sh
-    wrote on the host ($<env_prefix>_REPORT and _TRAJECTORY: libtorch is slow to load in the
-    emulated guest), else by running it here."""
+    """`trainer-host eval --bus-codec --json` report (a dict) and trajectory CSV: from the files
+    run-bus-tests.sh wrote on the host ($<env_prefix>_REPORT and _TRAJECTORY: libtorch is slow to
+    load in the emulated guest), else by running it here."""
     report = os.environ.get(f"{env_prefix}_REPORT")
     trajectory = os.environ.get(f"{env_prefix}_TRAJECTORY")
     if not (report and trajectory and pathlib.Path(report).exists()):
         if not TRAINER.exists():
             pytest.fail(f"{TRAINER} not built and no {env_prefix}_REPORT")
-        report, trajectory = tmp_path / "eval.txt", tmp_path / "eval.csv"
+        report, trajectory = tmp_path / "eval.json", tmp_path / "eval.csv"
         with open(report, "w") as out:
             subprocess.run(
                 [str(TRAINER), "eval", "--model", str(model_path), "--scenario", scenario,
-                 "--seed", str(SEED), "--episodes", str(episodes), "--bus-codec",
+                 "--seed", str(SEED), "--episodes", str(episodes), "--bus-codec", "--json",
                  "--trajectory", str(trajectory)],
                 check=True, stdout=out)
-    text = pathlib.Path(report).read_text()
-    line = next(l for l in text.splitlines() if l.startswith("eval/int8-bus-codec"))
-    assert f"episodes {episodes} " in line, line
-    return line, FIGURES.search(line).groupdict(), pathlib.Path(trajectory).read_text()
+    figures = json.loads(pathlib.Path(report).read_text())
+    assert figures["path"] == "int8-bus-codec", figures
+    assert (figures["episodes"], figures["scenario"]) == (episodes, scenario), figures
+    return figures, pathlib.Path(trajectory).read_text()
 
 
 def test_closed_loop_matches_non_bus_eval(model, tmp_path):
@@ -94,37 +96,36 @@ def test_closed_loop_on_the_state_with_motion(tmp_path):
 def closed_loop(model_path, kind, tmp_path, scenario, episodes, env_prefix):
     """`sim-host robot` against firmware-demo over vcan0 equals `trainer-host eval --bus-codec`:
     figures, goals of every episode, and the trajectory file byte for byte."""
-    eval_line, expected, eval_trajectory = non_bus_eval(model_path, tmp_path, scenario, episodes,
-                                                        env_prefix)
+    expected, eval_trajectory = non_bus_eval(model_path, tmp_path, scenario, episodes, env_prefix)
     eval_goals = goals_per_episode(eval_trajectory)
     fw = Firmware(model_path, tmp_path)
-    trajectory = tmp_path / "bus-trajectory.csv"
+    trajectory, report = tmp_path / "bus-trajectory.csv", tmp_path / "bus.json"
     try:
         robot = subprocess.run(
             [str(SIM_HOST), "robot", "--iface", IFACE, "--scenario", scenario, "--seed", str(SEED),
-             "--episodes", str(episodes), "--clock", "lock-step", "--trajectory", str(trajectory)],
+             "--episodes", str(episodes), "--clock", "lock-step", "--trajectory", str(trajectory),
+             "--report", str(report)],
             capture_output=True, text=True, timeout=600)
     finally:
         rc = fw.stop()
     assert robot.returncode == 0, robot.stderr
     assert rc == 0, fw.log()
-    bus_line = next(l for l in robot.stdout.splitlines() if l.startswith("robot/bus"))
-    got = FIGURES.search(bus_line).groupdict()
-    latency = next((l for l in robot.stdout.splitlines() if l.startswith("robot/latency")), "")
+    got = json.loads(report.read_text())
     print(f"model: {model_path} ({kind})")
-    print(f"non-bus: {eval_line}")
-    print(f"bus:     {bus_line}")
-    print(latency)
-    assert "missed_commands 0" in bus_line
-    assert got["success"] == expected["success"], "the bus changed the success rate"
-    bus_goals = [int(m) for m in re.findall(r"^robot/episode: \d+ steps \d+ goals (\d+)", robot.stdout, re.M)]
+    print(f"non-bus: {json.dumps({k: expected[k] for k in SHARED_FIGURES})}")
+    print(f"bus:     {json.dumps({k: got[k] for k in SHARED_FIGURES})}")
+    print(f"latency: {got['latency_us']}")
+    assert got["missed_commands"] == 0, got
+    assert got["success_rate"] == expected["success_rate"], "the bus changed the success rate"
+    bus_goals = [e["goals"] for e in got["per_episode"]]
     assert len(bus_goals) == len(eval_goals) == episodes
-    assert sum(bus_goals) / episodes == pytest.approx(float(got["goals"]), abs=0.01)
-    assert sum(eval_goals) / episodes == pytest.approx(float(expected["goals"]), abs=0.01)
+    assert sum(bus_goals) / episodes == pytest.approx(got["goals_per_episode"])
+    assert sum(eval_goals) / episodes == pytest.approx(expected["goals_per_episode"])
     print(f"goals per episode, non-bus {eval_goals}, bus {bus_goals}")
     assert sum(bus_goals) > 0, "no goal reached"
     assert bus_goals == eval_goals, "the bus changed an episode"
-    assert got == expected, "the bus changed the figures"
+    assert {k: got[k] for k in SHARED_FIGURES} == {k: expected[k] for k in SHARED_FIGURES}, \
+        "the bus changed the figures"
     assert goals_per_episode(trajectory.read_text()) == bus_goals
     assert trajectory.read_text() == eval_trajectory, "the bus changed a path"
     # The firmware used every scan: no fault on a clean bus.
@@ -134,25 +135,27 @@ def closed_loop(model_path, kind, tmp_path, scenario, episodes, env_prefix):
 
 
 def run_robot(tmp_path, model_path, *args, timeout=120):
+    """`sim-host robot` against firmware-demo; its JSON report (sim_host::robot::BusFigures)."""
     fw = Firmware(model_path, tmp_path)
+    report = tmp_path / "robot.json"
     try:
-        robot = subprocess.run([str(SIM_HOST), "robot", "--iface", IFACE, *args],
-                               capture_output=True, text=True, timeout=timeout)
+        robot = subprocess.run([str(SIM_HOST), "robot", "--iface", IFACE, "--report", str(report),
+                                *args], capture_output=True, text=True, timeout=timeout)
     finally:
         rc = fw.stop()
     assert rc == 0, fw.log()
     assert robot.returncode == 0, robot.stderr
-    return robot.stdout
+    return json.loads(report.read_text())
 
 
 def test_real_time_clock_paces_at_the_control_period(model, tmp_path):
     model_path, _ = model
     t0 = time.monotonic()
-    out = run_robot(tmp_path, model_path, "--scenario", "static", "--max-steps", "10",
-                    "--clock", "real-time")
+    figures = run_robot(tmp_path, model_path, "--scenario", "static", "--max-steps", "10",
+                        "--clock", "real-time")
     elapsed = time.monotonic() - t0
-    assert "robot/episode: 0 steps 10 " in out, out
-    assert "missed_commands 0" in out, out
+    assert [e["steps"] for e in figures["per_episode"]] == [10], figures
+    assert figures["missed_commands"] == 0, figures
     # 10 periods of 0.2 s of wall time at least (the robot waits out every period).
     assert elapsed >= 10 * 0.2, elapsed
 

@@ -2,7 +2,7 @@
 
 The controller runs the demo model (`firmware-demo --write-demo-model`: steer to the goal, turn
 away from close rays ahead), so a goal straight ahead must give action 2 and a goal on the left
-action 4, with the wheel speeds of SPEC section 1.
+action 4, with the wheel speeds of docs/SPEC.md section 1.
 """
 import random
 import time

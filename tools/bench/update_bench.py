@@ -103,7 +103,7 @@ def main():
     max_priority = 1.0
 
     def td_errors(slots):
-        """Munchausen TD errors q(s, a) - y of the stored rows `slots` (SPEC section 6, Eq. 9)."""
+        """Munchausen TD errors q(s, a) - y of the stored rows `slots` (docs/SPEC.md section 6, Eq. 9)."""
         rows = data.index_select(0, slots)
         s, s2 = rows[:, :STATE], rows[:, STATE : 2 * STATE]
         a = rows[:, 2 * STATE : 2 * STATE + 1].long()

@@ -2,7 +2,7 @@
 """Stable-Baselines3's DQN as a peer learner of trainer-host's DQN on ``turtlenav/Static-v0``.
 
 DQN: Mnih et al., "Human-level control through deep reinforcement learning", Nature 518 (2015),
-as SB3 implements it (``stable_baselines3.DQN``), set up like our DQN (SPEC section 6, the paper's
+as SB3 implements it (``stable_baselines3.DQN``), set up like our DQN (docs/SPEC.md section 6, the paper's
 Table 2, ``docs/results/runs/static/dqn/seed-N/config.toml``) so that the comparison isolates the
 learner's code:
 
@@ -26,7 +26,7 @@ learner's code:
 
 Then a greedy evaluation of the final network over 100 episodes of the evaluation seeds of
 ``trainer-host eval --seed N`` (``reset(seed=N ^ 0xE7A1)``, then ``reset()``), with the figures of
-sim-host's ``RolloutStats`` (SPEC section 7). Writes, per seed, ``seed-N/metrics.csv`` (one row per
+sim-host's ``RolloutStats`` (docs/SPEC.md section 7). Writes, per seed, ``seed-N/metrics.csv`` (one row per
 finished training episode), ``seed-N/config.json`` and ``seed-N/eval.json``, and a summary
 ``README.md`` beside our DQN and PER-D2MQN (``docs/results/runs.csv``).
 
@@ -91,7 +91,7 @@ class PeerConfig:
     total_steps: int
     """Environment steps. Default: our 500-episode DQN run of the same seed (its metrics.csv)."""
     lr: float = 2.5e-4
-    """Adam learning rate. Default 2.5e-4: paper Table 2 (SPEC section 6)."""
+    """Adam learning rate. Default 2.5e-4: paper Table 2 (docs/SPEC.md section 6)."""
     adam_eps: float = 1e-8
     """Adam epsilon. Default 1e-8: our config.toml (adam_eps), PyTorch's default."""
     gamma: float = 0.99
@@ -105,7 +105,7 @@ class PeerConfig:
     target_update: int = 2000
     """Hard target copy every this many environment steps. Default 2000: paper Table 2."""
     net_arch: tuple[int, ...] = (64, 128)
-    """Hidden layers (ReLU). Default 64, 128: SPEC section 6 (28-64-128-5)."""
+    """Hidden layers (ReLU). Default 64, 128: docs/SPEC.md section 6 (28-64-128-5)."""
     loss: str = "mse"
     """TD loss, "mse" (mean delta^2, ours) or "huber" (SB3's smooth L1, delta 1). Default mse."""
     max_grad_norm: float | None = None

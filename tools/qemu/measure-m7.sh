@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
-# Cortex-M7 figures for docs/PERFORMANCE.md (issue 6): exact instructions per full inference
-# (state assembly + network + argmax: `firmware_demo_m7::full_inference`, callees included) with
-# the SMLAD and the portable int8 kernel, counted by a QEMU TCG plugin (insn-count.c); section
-# sizes of the firmware ELF; stack high-water marks (painted stack, reported by the firmware).
-# Runs tools/qemu/run-m7.sh first (vectors, checks). Prints a Markdown table.
+# Cortex-M7 figures for docs/PERFORMANCE.md (targets: docs/SPEC.md section 20): exact instructions
+# per full inference (state assembly + network + argmax: `firmware_demo_m7::full_inference`, callees
+# included) with the SMLAD and the portable int8 kernel, counted by a QEMU TCG plugin
+# (insn-count.c); section sizes of the firmware ELF; stack high-water marks (painted stack, reported
+# by the firmware). Runs tools/qemu/run-m7.sh first (vectors, checks). Prints a Markdown table.
 set -euo pipefail
 # shellcheck source=../lib.sh
 . "$(dirname "${BASH_SOURCE[0]}")/../lib.sh"
@@ -27,7 +27,8 @@ range_of() {
   printf '%x-%x' $((16#$addr)) $((16#$addr + 16#$size))
 }
 
-# Builds with cargo flags "$2..", runs under the plugin; output in $work/$1.txt, ELF in $work/$1.elf.
+# Builds with cargo flags "$2..", runs under the plugin; output in $work/$1.txt, ELF in
+# $work/$1.elf.
 measure() {
   local name=$1
   shift

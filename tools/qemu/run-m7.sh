@@ -1,16 +1,20 @@
 #!/usr/bin/env bash
-# The Cortex-M7 check (issue 6): writes the model and test vectors on the host, builds the
-# firmware (firmware-demo/m7) for thumbv7em-none-eabihf, runs it under
+# The Cortex-M7 check (targets: docs/SPEC.md section 20): writes the model and test vectors on the
+# host, builds the firmware (firmware-demo/m7) for thumbv7em-none-eabihf, runs it under
 # `qemu-system-arm -machine mps2-an500` with semihosting, and fails unless every frame and action
 # matches the host's. First proves the check can fail: firmwares given one wrong expected action
 # and one wrong expected frame must exit 4 and 3. Also runs rustfmt, clippy and the generator's
 # host tests (vector formats, in-memory bus) on the two crates, which the workspace's lints and
 # tests do not see. Idempotent set-up; safe to run again.
 #
-# Model: $M7_MODEL if set (a model file, or `seeded`: policy-core's writer from fixed seeded
-# weights), else the tools' default model (tools/lib.sh `default_model`: $TURTLENAV_MODEL, else
-# runs/default/policy.postcard if a training run exported one, else the committed trained model
-# models/per-d2mqn-static.postcard, what CI uses: runs/ is not committed).
+#   tools/qemu/run-m7.sh [MODEL...]
+#
+# Models: the arguments, each replayed in turn (the lints, host tests and self-check run once,
+# on the first); without any, $M7_MODEL if set (a model file, or `seeded`: policy-core's writer
+# from fixed seeded weights), else the tools' default model (tools/lib.sh `default_model`:
+# $TURTLENAV_MODEL, else runs/default/policy.postcard if a training run exported one, else the
+# committed trained model models/per-d2mqn-static.postcard: runs/ is not committed). The vectors
+# of the last model stay in firmware-demo/m7/vectors (tools/qemu/measure-m7.sh reads them).
 set -euo pipefail
 # shellcheck source=../lib.sh
 . "$(dirname "${BASH_SOURCE[0]}")/../lib.sh"
@@ -23,17 +27,23 @@ elf=$m7/target/$target/release/firmware-demo-m7
 grep -qx "$target" <<<"$(rustup target list --installed)" || rustup target add "$target"
 need_debian_packages qemu-system-arm
 
-model_args=()
-model=${M7_MODEL:-$(default_model)}
-if [[ "$model" == seeded ]]; then
-  log "writing vectors (model: seeded weights)"
-else
-  [[ -f "$model" ]] || die "no model file $model"
-  model_args=(--model "$model")
-  log "writing vectors (model: $model, $(describe_model "$model"))"
-fi
-cargo run --release --quiet --manifest-path "$m7/gen/Cargo.toml" --target-dir "$m7/target" -- \
-  --out "$m7/vectors" "${model_args[@]}"
+models=("$@")
+((${#models[@]})) || models=("${M7_MODEL:-$(default_model)}")
+
+# Writes $m7/vectors for the model $1 (a file, or `seeded`).
+write_vectors() {
+  local model_args=()
+  if [[ "$1" == seeded ]]; then
+    log "writing vectors (model: seeded weights)"
+  else
+    [[ -f "$1" ]] || die "no model file $1"
+    model_args=(--model "$1")
+    log "writing vectors (model: $1, $(describe_model "$1"))"
+  fi
+  cargo run --release --quiet --manifest-path "$m7/gen/Cargo.toml" --target-dir "$m7/target" -- \
+    --out "$m7/vectors" "${model_args[@]}"
+}
+write_vectors "${models[0]}"
 
 # After the vectors: the firmware embeds them, clippy included.
 log "rustfmt and clippy (firmware and generator)"
@@ -84,10 +94,14 @@ expect_exit 4 "$tampered/a"
 expect_exit 3 "$tampered/f"
 log "self-check: a wrong action exits 4, a wrong frame exits 3"
 
-rc=0
-run_firmware "$PWD/$m7/vectors" || rc=$?
-if [[ $rc -ne 0 ]]; then
-  log "FAIL: the Cortex-M7 firmware exited $rc (README: 3 frames differ, 4 actions differ)"
-  exit 1
-fi
-log "ok: every frame and action on the Cortex-M7 matches the host"
+for i in "${!models[@]}"; do
+  ((i == 0)) || write_vectors "${models[i]}"
+  rc=0
+  run_firmware "$PWD/$m7/vectors" || rc=$?
+  if [[ $rc -ne 0 ]]; then
+    log "FAIL: the Cortex-M7 firmware exited $rc on ${models[i]} (README: 3 frames differ, 4" \
+      "actions differ)"
+    exit 1
+  fi
+  log "ok: every frame and action on the Cortex-M7 matches the host (${models[i]})"
+done

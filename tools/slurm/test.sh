@@ -5,7 +5,7 @@
 # seed, so the results must agree exactly: report.md's tables, every run's metrics.csv but its
 # wall-time column, every exported model byte for byte):
 #   1. --dry-run prints the batch script and submits and writes nothing;
-#   2. the matrix (2 algorithms x 1 scenario x 2 seeds) through sbatch, with a compare
+#   2. a small matrix (2 algorithms x 1 scenario x 2 seeds) through sbatch, with a compare
 #      SIGKILLed after its first finished run: the next call waits for the earlier call's jobs
 #      and re-runs nothing;
 #   3. Ctrl-C cancels the jobs (none left in the queue), and the next call submits only the runs

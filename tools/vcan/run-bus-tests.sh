@@ -22,21 +22,22 @@ TURTLENAV_MODEL=$(default_model)
 TURTLENAV_MODEL_KIND=${TURTLENAV_MODEL_KIND:-$(describe_model "$TURTLENAV_MODEL")}
 export TURTLENAV_MODEL TURTLENAV_MODEL_KIND
 episodes=${TURTLENAV_BUS_EPISODES:-10}
-export TURTLENAV_BUS_EPISODES=$episodes TURTLENAV_EVAL_REPORT=$PWD/$out/eval.txt \
+export TURTLENAV_BUS_EPISODES=$episodes TURTLENAV_EVAL_REPORT=$PWD/$out/eval.json \
   TURTLENAV_EVAL_TRAJECTORY=$PWD/$out/eval.csv
 # --bus-codec: quantised exactly as the bus quantises, so the bus run must match it step for step.
+# --json: the report the tests read (trainer_host::eval::EvalReport).
 target/debug/trainer-host eval --model "$TURTLENAV_MODEL" --scenario static --seed 1 --bus-codec \
-  --episodes "$episodes" --trajectory "$TURTLENAV_EVAL_TRAJECTORY" >"$TURTLENAV_EVAL_REPORT"
-log "model: $TURTLENAV_MODEL ($TURTLENAV_MODEL_KIND); non-bus: $(grep '^eval/' "$TURTLENAV_EVAL_REPORT")"
+  --episodes "$episodes" --trajectory "$TURTLENAV_EVAL_TRAJECTORY" --json >"$TURTLENAV_EVAL_REPORT"
+log "model: $TURTLENAV_MODEL ($TURTLENAV_MODEL_KIND); non-bus: $(cat "$TURTLENAV_EVAL_REPORT")"
 # The second closed loop: the committed model on the state with motion, in its own world.
 history_episodes=${TURTLENAV_BUS_HISTORY_EPISODES:-4}
 export TURTLENAV_BUS_HISTORY_EPISODES=$history_episodes \
-  TURTLENAV_HISTORY_EVAL_REPORT=$PWD/$out/eval-history.txt \
+  TURTLENAV_HISTORY_EVAL_REPORT=$PWD/$out/eval-history.json \
   TURTLENAV_HISTORY_EVAL_TRAJECTORY=$PWD/$out/eval-history.csv
 target/debug/trainer-host eval --model models/per-d2mqn-dynamic-robotis-history.postcard \
   --scenario dynamic-robotis --seed 1 --bus-codec --episodes "$history_episodes" \
-  --trajectory "$TURTLENAV_HISTORY_EVAL_TRAJECTORY" >"$TURTLENAV_HISTORY_EVAL_REPORT"
-log "history model: $(grep '^eval/' "$TURTLENAV_HISTORY_EVAL_REPORT")"
+  --trajectory "$TURTLENAV_HISTORY_EVAL_TRAJECTORY" --json >"$TURTLENAV_HISTORY_EVAL_REPORT"
+log "history model: $(cat "$TURTLENAV_HISTORY_EVAL_REPORT")"
 
 export PYTHONDONTWRITEBYTECODE=1
 pytest=("$py" -m pytest -p no:cacheprovider --color=no -q -rA tests/python "$@")

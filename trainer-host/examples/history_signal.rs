@@ -1,4 +1,5 @@
-//! How much of the state with motion's range change is the robot's own motion (issue 12): mean
+//! How much of the state with motion's range change is the robot's own motion (docs/SPEC.md
+//! section 10): mean
 //! |change| per sector and share of changes above 5 cm, under uniformly random actions, in a world
 //! where nothing else moves (`static`) and in ones where cylinders do. Two definitions side by
 //! side: the sector changes compared in the robot's frame (the first definition, commit 2ea496e),

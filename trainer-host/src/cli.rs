@@ -7,7 +7,9 @@ use std::process::ExitCode;
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
 use trainer_host::config::TrainConfig;
-use trainer_host::train::{ProgressMode, TrainOptions, read_run_config};
+use trainer_host::progress::ProgressMode;
+use trainer_host::run::{OpenMode, read_config};
+use trainer_host::train::TrainOptions;
 
 /// Train, export, evaluate and plot DQN-family obstacle-avoidance policies for the TurtleBot3
 /// simulator (sim-host), in the format the robot runs (policy-core).
@@ -69,20 +71,27 @@ pub struct TrainArgs {
     /// Run directory to create (or to continue with --resume).
     #[arg(long)]
     pub out: PathBuf,
-    /// Continue the run in --out from its last checkpoint (its config.toml, overridden by any
-    /// flag given here, e.g. --episodes to extend it).
-    #[arg(long)]
+    /// Continue the run in --out from its last checkpoint, with its config.toml. Only
+    /// --episodes may be given, to extend it; any other change is refused and the folder is left
+    /// as it was.
+    #[arg(long, conflicts_with = "resume_if_any")]
     pub resume: bool,
-    /// Start from another run's trained weights (knowledge transfer, the paper's Fig. 12).
+    /// Resume the run in --out if it has a checkpoint of this configuration (the flags and
+    /// --config), else start it; a run killed before its first checkpoint starts again. What
+    /// scripts that may be re-run use (tools/train.sh).
+    #[arg(long)]
+    pub resume_if_any: bool,
+    /// Start from another run's trained weights (knowledge transfer, the paper's Fig. 12); used
+    /// only when the run starts.
     #[arg(long, value_name = "RUN", conflicts_with = "resume")]
     pub init_from: Option<PathBuf>,
     /// TOML file of configuration values (flags given here override it).
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with = "resume")]
     pub config: Option<PathBuf>,
     /// No progress output.
     #[arg(long, short)]
     pub quiet: bool,
-    /// Training configuration (defaults: SPEC section 6, the paper's Table 2).
+    /// Training configuration (defaults: docs/SPEC.md section 6, the paper's Table 2).
     #[command(flatten)]
     pub train: TrainConfig,
 }
@@ -119,13 +128,17 @@ pub struct EvalArgs {
     /// Seed of the evaluation episodes.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Steps per episode (SPEC section 4).
+    /// Steps per episode (docs/SPEC.md section 4).
     #[arg(long, default_value_t = 500)]
     pub max_steps: u32,
-    /// Trajectory CSV for `sim-host render --trajectory` (default: next to the model,
-    /// eval-SCENARIO.csv; "-" for none).
-    #[arg(long)]
+    /// Write every step to this trajectory CSV (for `sim-host render --trajectory`). Default
+    /// none: eval writes no file unless asked.
+    #[arg(long, value_name = "CSV")]
     pub trajectory: Option<PathBuf>,
+    /// Print the figures as one JSON object (`EvalReport`'s fields; rates as shares in 0..=1,
+    /// null for a per-goal figure without goals) instead of the text line.
+    #[arg(long)]
+    pub json: bool,
     /// Run the int8 model as the robot does over the CAN bus: observations go through the bus
     /// frames (mm ranges, odometry, goal) into firmware-demo's controller, its wheel command
     /// (0.25 mrad/s) drives the world. What `sim-host robot --clock lock-step` should reproduce.
@@ -199,7 +212,7 @@ fn dispatch(cli: Cli, sub: Option<clap::ArgMatches>) -> anyhow::Result<()> {
         Command::Train(args) => {
             let matches = sub.expect("train has matches");
             let base = if args.resume {
-                read_run_config(&args.out)?
+                read_config(&args.out)?
             } else if let Some(path) = &args.config {
                 let text = std::fs::read_to_string(path)
                     .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
@@ -207,25 +220,15 @@ fn dispatch(cli: Cli, sub: Option<clap::ArgMatches>) -> anyhow::Result<()> {
             } else {
                 TrainConfig::default()
             };
+            // The run folder decides what may resume (trainer_host::run's rules).
             let config = TrainConfig::merge_cli(&base, &args.train, &matches)?;
-            if args.resume && config.state != base.state {
-                // The networks' input width is the layout's: the checkpoint cannot change it.
-                anyhow::bail!(
-                    "--state {} is not the run's state ({}); a run keeps its state layout",
-                    config.state.name(),
-                    base.state.name()
-                );
-            }
-            if args.resume && config.episodes < base.episodes {
-                anyhow::bail!(
-                    "--episodes {} is fewer than the run's {}",
-                    config.episodes,
-                    base.episodes
-                );
-            }
             let options = TrainOptions {
                 out: args.out.clone(),
-                resume: args.resume,
+                mode: match (args.resume, args.resume_if_any) {
+                    (true, _) => OpenMode::Resume,
+                    (false, true) => OpenMode::CreateOrResume,
+                    (false, false) => OpenMode::Create,
+                },
                 init_from: args.init_from,
                 progress: if args.quiet {
                     ProgressMode::Quiet
@@ -233,13 +236,6 @@ fn dispatch(cli: Cli, sub: Option<clap::ArgMatches>) -> anyhow::Result<()> {
                     ProgressMode::Auto
                 },
             };
-            if args.resume && config != base {
-                // Record the extended configuration before training goes on.
-                trainer_host::checkpoint::write_atomically(
-                    &args.out.join(trainer_host::train::CONFIG_FILE),
-                    config.to_toml().as_bytes(),
-                )?;
-            }
             let summary = trainer_host::train::train(&config, &options)?;
             println!(
                 "train: {} episodes ({} new), {} steps, {:.1} s; run in {}",
@@ -274,24 +270,6 @@ fn dispatch(cli: Cli, sub: Option<clap::ArgMatches>) -> anyhow::Result<()> {
             }
         }
         Command::Eval(args) => {
-            let trajectory = match &args.trajectory {
-                Some(p) if p.as_os_str() == "-" => None,
-                Some(p) => Some(p.clone()),
-                None => {
-                    let stem: String = args
-                        .scenario
-                        .rsplit('/')
-                        .next()
-                        .unwrap_or("scenario")
-                        .trim_end_matches(".toml")
-                        .to_string();
-                    let suffix = if args.float { "-f32" } else { "" };
-                    Some(
-                        args.model
-                            .with_file_name(format!("eval-{stem}{suffix}.csv")),
-                    )
-                }
-            };
             let report = trainer_host::eval::eval(&trainer_host::eval::EvalOptions {
                 model: args.model,
                 scenario: args.scenario,
@@ -299,12 +277,16 @@ fn dispatch(cli: Cli, sub: Option<clap::ArgMatches>) -> anyhow::Result<()> {
                 float: args.float,
                 seed: args.seed,
                 max_steps: args.max_steps,
-                trajectory: trajectory.clone(),
+                trajectory: args.trajectory.clone(),
                 bus_codec: args.bus_codec,
             })?;
-            println!("{report}");
-            if let Some(t) = trajectory {
-                println!("trajectories: {}", t.display());
+            if args.json {
+                println!("{}", serde_json::to_string(&report)?);
+            } else {
+                println!("{report}");
+                if let Some(t) = args.trajectory {
+                    println!("trajectories: {}", t.display());
+                }
             }
         }
         Command::Plot(args) => {
@@ -333,6 +315,7 @@ fn dispatch(cli: Cli, sub: Option<clap::ArgMatches>) -> anyhow::Result<()> {
             );
         }
         Command::Compare(args) => {
+            let args = args.resolve_base(&sub.expect("compare has matches"))?;
             let command = std::env::args().collect::<Vec<_>>().join(" ");
             let s = trainer_host::compare::compare(&args, &command)?;
             if args.dry_run {

@@ -1,14 +1,14 @@
-//! The one training configuration: every default of SPEC section 6 / the paper's Table 2, each
-//! field documented with its default and its source. Defaults, then a TOML file (`--config`), then
-//! command-line flags, each overriding the one before. The resolved configuration is written to
-//! every run directory as `config.toml`.
+//! The one training configuration: every default of docs/SPEC.md section 6 / the paper's Table 2,
+//! each field documented with its default and its source. Defaults, then a TOML file (`--config`),
+//! then command-line flags, each overriding the one before. The resolved configuration is written
+//! to every run directory as `config.toml`.
 
 use std::fmt;
 
 use clap::{ArgMatches, parser::ValueSource};
 use serde::{Deserialize, Serialize};
 
-/// The four algorithms of the paper (SPEC section 6).
+/// The four algorithms of the paper (docs/SPEC.md section 6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum Algo {
@@ -61,7 +61,7 @@ pub struct TrainConfig {
     /// Algorithm. Default `per-d2mqn`: the paper's method.
     #[arg(long, value_enum, default_value_t = Algo::PerD2mqn)]
     pub algo: Algo,
-    /// Training episodes. Default 500: paper Sec. 4 (all its curves and tables).
+    /// Training episodes. Default 500: paper Sec. 5.3 (all its curves and tables).
     #[arg(long, default_value_t = 500)]
     pub episodes: u32,
     /// Seed of every random draw (network init, exploration, replay, environment).
@@ -69,7 +69,7 @@ pub struct TrainConfig {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Steps after which an episode is truncated (bootstrapped, not terminal).
-    /// Default 500: SPEC section 4 / ROBOTIS `turtlebot3_dqn`.
+    /// Default 500: docs/SPEC.md section 4 / ROBOTIS `turtlebot3_dqn`.
     #[arg(long, default_value_t = 500)]
     pub max_steps: u32,
     /// Discount factor gamma. Default 0.99: paper Table 2.
@@ -91,7 +91,7 @@ pub struct TrainConfig {
     #[arg(long, default_value_t = 2000)]
     pub target_update: u64,
     /// Transitions the buffer must hold before the first gradient step; then one step per
-    /// environment step. Default 64 (one batch): SPEC section 6.
+    /// environment step. Default 64 (one batch): docs/SPEC.md section 6.
     #[arg(long, default_value_t = 64)]
     pub learning_starts: usize,
     /// Initial epsilon. Default 1.0: paper Table 2 / ROBOTIS.
@@ -100,37 +100,40 @@ pub struct TrainConfig {
     /// Epsilon is multiplied by this after every episode. Default 0.99: paper Table 2 / ROBOTIS.
     #[arg(long, default_value_t = 0.99)]
     pub epsilon_decay: f64,
-    /// Epsilon floor. Default 0.01: paper Table 2 / ROBOTIS.
+    /// Epsilon floor. Default 0.01: paper Table 2 (ROBOTIS uses 0.05).
     #[arg(long, default_value_t = 0.01)]
     pub epsilon_min: f64,
-    /// Prioritized replay exponent alpha. Default 0.6: Schaul et al. 2016 (proportional) / SPEC 6.
+    /// Prioritized replay exponent alpha. Default 0.6: Schaul et al. 2016 (proportional) /
+    /// docs/SPEC.md section 6.
     #[arg(long, default_value_t = 0.6)]
     pub per_alpha: f64,
     /// Initial importance-sampling exponent beta, annealed linearly to `per_beta_end` over the
-    /// run. Default 0.4: Schaul et al. 2016 / SPEC 6.
+    /// run. Default 0.4: Schaul et al. 2016 / docs/SPEC.md section 6.
     #[arg(long, default_value_t = 0.4)]
     pub per_beta_start: f64,
-    /// Final beta. Default 1.0: Schaul et al. 2016 / SPEC 6.
+    /// Final beta. Default 1.0: Schaul et al. 2016 / docs/SPEC.md section 6.
     #[arg(long, default_value_t = 1.0)]
     pub per_beta_end: f64,
-    /// Added to |delta| for a priority. Default 1e-6: OpenAI baselines / SPEC 6.
+    /// Added to |delta| for a priority. Default 1e-6: OpenAI baselines / docs/SPEC.md section 6.
     #[arg(long, default_value_t = 1e-6)]
     pub per_eps: f64,
-    /// Munchausen scaling alpha. Default 0.9: Vieillard et al. 2020 / SPEC 6.
+    /// Munchausen scaling alpha. Default 0.9: Vieillard et al. 2020 / docs/SPEC.md section 6.
     #[arg(long, default_value_t = 0.9)]
     pub m_alpha: f64,
-    /// Munchausen entropy temperature tau. Default 0.03: Vieillard et al. 2020 / SPEC 6.
+    /// Munchausen entropy temperature tau. Default 0.03: Vieillard et al. 2020 / docs/SPEC.md
+    /// section 6.
     #[arg(long, default_value_t = 0.03)]
     pub m_tau: f64,
-    /// Lower clip of the Munchausen bonus `tau log pi`. Default -1: Vieillard et al. 2020 / SPEC 6.
+    /// Lower clip of the Munchausen bonus `tau log pi`. Default -1: Vieillard et al. 2020 /
+    /// docs/SPEC.md section 6.
     #[arg(long, default_value_t = -1.0, allow_negative_numbers = true)]
     pub m_clip: f64,
     /// Multiplier of every reward the learner sees (replay and targets; the metrics keep the
     /// world's reward). Default 1: the paper's rewards (goal +500, collision -1000). With Q near
     /// 800, tau 0.03 makes `softmax(q / tau)` a hard argmax and the Munchausen terms nearly
-    /// constant; 0.01 brings the rewards near the scale of Vieillard et al. 2020 (issue 12's
-    /// ablation, docs/results/ablation). Scaling by c is tau / c and l0 / c at scale 1, plus
-    /// Adam's epsilon and the loss's scale.
+    /// constant; 0.01 brings the rewards near the scale of Vieillard et al. 2020 (docs/SPEC.md
+    /// section 14; the ablation, docs/results/ablation). Scaling by c is tau / c and l0 / c at
+    /// scale 1, plus Adam's epsilon and the loss's scale.
     #[arg(long, default_value_t = 1.0)]
     pub reward_scale: f64,
     /// Rewards summed before bootstrapping (n-step returns, `crate::nstep`). Default 1: the
@@ -139,7 +142,8 @@ pub struct TrainConfig {
     pub n_step: u32,
     /// The state the network sees (`policy_core::StateLayout`): `paper` (the 28 values of Eq. 10)
     /// or `history` (those and the range change of 8 LIDAR sectors since the previous period,
-    /// 36 values: motion in the state, issue 12). Default `paper`. Recorded in the model file.
+    /// 36 values: motion in the state, docs/SPEC.md section 10). Default `paper`. Recorded in the
+    /// model file.
     #[arg(long = "state", default_value = "paper", value_parser = layout_name::parse)]
     #[serde(with = "layout_name")]
     pub state: policy_core::StateLayout,

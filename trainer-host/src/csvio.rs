@@ -1,5 +1,5 @@
 //! CSV files as rows of one serde struct each, read and written with the `csv` crate: the one
-//! schema of `metrics.csv` ([`crate::train::EpisodeMetrics`]), `calls.csv`, `episodes.csv` and
+//! schema of `metrics.csv` ([`crate::metrics::EpisodeMetrics`]), `calls.csv`, `episodes.csv` and
 //! `runs.csv` ([`crate::compare`]).
 //!
 //! A struct's field names (serde `rename`s: `train/reward`) are its file's header, its field

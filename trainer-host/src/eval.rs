@@ -1,9 +1,9 @@
 //! Greedy evaluation of an exported model, through `policy-core`'s int8 runtime (the code the
 //! robot runs) or, with `--float`, its f32 reference network.
 //!
-//! Figures as the paper defines them (SPEC section 7): success rate = share of episodes without a
-//! collision; goals per episode; steps and seconds per goal = mean over goals reached of the steps
-//! since the episode start or the previous goal (seconds = steps x control period).
+//! Figures as the paper defines them (docs/SPEC.md section 7): success rate = share of episodes
+//! without a collision; goals per episode; steps and seconds per goal = mean over goals reached of
+//! the steps since the episode start or the previous goal (seconds = steps x control period).
 
 use std::cell::Cell;
 use std::path::{Path, PathBuf};
@@ -17,7 +17,42 @@ use sim_host::trajectory::{TrajectoryError, TrajectoryWriter};
 
 use crate::export::{read_float_safetensors, safetensors_path};
 use crate::input::NetInput;
-use crate::train::TrainError;
+
+/// An evaluation that could not run.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum EvalError {
+    /// The model (or its float weights) could not be used.
+    #[error("{path}: {reason}")]
+    Model {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The options contradict each other.
+    #[error("eval: {0}")]
+    Options(String),
+    /// The scenario could not be loaded.
+    #[error("scenario: {0}")]
+    Scenario(String),
+    /// The policy could not act on a state (the model's message).
+    #[error("{path}: {reason}")]
+    Policy {
+        /// The model.
+        path: String,
+        /// What failed.
+        reason: String,
+    },
+    /// The trajectory file could not be written.
+    #[error("{path}: {reason}")]
+    Trajectory {
+        /// The file.
+        path: String,
+        /// What failed.
+        reason: String,
+    },
+}
 
 /// What to evaluate.
 #[derive(Clone, Debug)]
@@ -47,19 +82,50 @@ pub struct EvalOptions {
     pub bus_codec: bool,
 }
 
-/// The paper's figures for one evaluation.
-#[derive(Clone, Debug, PartialEq)]
+/// Which network an evaluation ran.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EvalPath {
+    /// policy-core's integer runtime.
+    Int8,
+    /// The f32 reference network.
+    F32,
+    /// The integer runtime behind the CAN frames and firmware-demo's controller.
+    Int8BusCodec,
+}
+
+impl EvalPath {
+    /// `int8`, `f32` or `int8-bus-codec`.
+    pub fn name(self) -> &'static str {
+        match self {
+            EvalPath::Int8 => "int8",
+            EvalPath::F32 => "f32",
+            EvalPath::Int8BusCodec => "int8-bus-codec",
+        }
+    }
+}
+
+/// The paper's figures for one evaluation; `eval --json` prints it (the one schema of an
+/// evaluation's figures: field names as here, rates as shares in 0..=1, `null` for a per-goal
+/// figure without goals).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EvalReport {
+    /// The model file evaluated.
+    pub model: String,
+    /// The scenario, as given.
+    pub scenario: String,
+    /// Seed of the evaluation episodes.
+    pub seed: u64,
     /// Episodes run.
     pub episodes: u32,
     /// Share of episodes without a collision.
     pub success_rate: f64,
     /// Goals per episode.
     pub goals_per_episode: f64,
-    /// Mean steps per goal reached (NaN with no goal).
-    pub steps_per_goal: f64,
-    /// Mean simulated seconds per goal reached (NaN with no goal).
-    pub seconds_per_goal: f64,
+    /// Mean steps per goal reached (none with no goal).
+    pub steps_per_goal: Option<f64>,
+    /// Mean simulated seconds per goal reached (none with no goal).
+    pub seconds_per_goal: Option<f64>,
     /// Mean episode reward.
     pub mean_reward: f64,
     /// The scenario's goals for a completed episode (`Scenario::completion_goals`).
@@ -71,7 +137,7 @@ pub struct EvalReport {
     /// Whether that share is the flag's ([`sim_host::rollout::RolloutStats::mostly_stalls`]).
     pub mostly_stalls: bool,
     /// Int8, f32 or int8 through the bus codec.
-    pub path: &'static str,
+    pub path: EvalPath,
 }
 
 impl std::fmt::Display for EvalReport {
@@ -80,12 +146,12 @@ impl std::fmt::Display for EvalReport {
             f,
             "eval/{}: episodes {} success_rate {:.1}% goals/episode {:.2} steps/goal {:.1} \
              s/goal {:.1} reward/episode {:.1} completed(>={}) {:.1}% stalled {:.1}%{}",
-            self.path,
+            self.path.name(),
             self.episodes,
             100.0 * self.success_rate,
             self.goals_per_episode,
-            self.steps_per_goal,
-            self.seconds_per_goal,
+            self.steps_per_goal.unwrap_or(f64::NAN),
+            self.seconds_per_goal.unwrap_or(f64::NAN),
             self.mean_reward,
             self.completion_goals,
             100.0 * self.completion_rate,
@@ -126,15 +192,8 @@ impl Policy<'_> {
     }
 }
 
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
-    move |source| TrainError::Io {
-        path: path.display().to_string(),
-        source,
-    }
-}
-
-fn trajectory_err(path: &Path) -> impl Fn(TrajectoryError) -> TrainError + '_ {
-    move |e| TrainError::Run {
+fn trajectory_err(path: &Path) -> impl Fn(TrajectoryError) -> EvalError + '_ {
+    move |e| EvalError::Trajectory {
         path: path.display().to_string(),
         reason: e.to_string(),
     }
@@ -180,24 +239,24 @@ impl<'a> BusCodec<'a> {
 }
 
 /// Runs the evaluation.
-pub fn eval(options: &EvalOptions) -> Result<EvalReport, TrainError> {
-    let bytes = std::fs::read(&options.model).map_err(io(&options.model))?;
-    let model = Model::from_bytes(&bytes).map_err(|e| TrainError::Run {
+pub fn eval(options: &EvalOptions) -> Result<EvalReport, EvalError> {
+    let model_err = |reason| EvalError::Model {
         path: options.model.display().to_string(),
-        reason: format!("not a policy-core model: {e}"),
-    })?;
+        reason,
+    };
+    let bytes = std::fs::read(&options.model).map_err(|e| model_err(e.to_string()))?;
+    let model = Model::from_bytes(&bytes)
+        .map_err(|e| model_err(format!("not a policy-core model: {e}")))?;
     if options.float && options.bus_codec {
-        return Err(TrainError::Run {
-            path: options.model.display().to_string(),
-            reason: "the bus codec runs the integer model; it cannot be combined with --float"
-                .into(),
-        });
+        return Err(EvalError::Options(
+            "the bus codec runs the integer model; it cannot be combined with --float".into(),
+        ));
     }
     let mut bus = options.bus_codec.then(|| BusCodec::new(model));
     let mut input = NetInput::new(model.layout());
     let policy = if options.float {
         let st = safetensors_path(&options.model);
-        let shown = |reason| TrainError::Run {
+        let shown = |reason| EvalError::Model {
             path: st.display().to_string(),
             reason,
         };
@@ -215,7 +274,7 @@ pub fn eval(options: &EvalOptions) -> Result<EvalReport, TrainError> {
         Policy::Int8(model)
     };
     let scenario = sim_host::load_scenario(&options.scenario)
-        .map_err(|e| TrainError::Scenario(crate::config::one_line(&e.to_string())))?;
+        .map_err(|e| EvalError::Scenario(crate::config::one_line(&e.to_string())))?;
     let params = sim_host::EnvParams {
         max_steps: options.max_steps,
         ..sim_host::EnvParams::default()
@@ -233,7 +292,7 @@ pub fn eval(options: &EvalOptions) -> Result<EvalReport, TrainError> {
     let mut stats = RolloutStats::default();
     // The goal frame's id, as `sim-host robot` counts it: bumped on every goal reached.
     let goal_id = Cell::new(0u8);
-    let run_err = |reason| TrainError::Run {
+    let run_err = |reason| EvalError::Policy {
         path: options.model.display().to_string(),
         reason,
     };
@@ -264,24 +323,27 @@ pub fn eval(options: &EvalOptions) -> Result<EvalReport, TrainError> {
         w.finish()
             .map_err(trajectory_err(path))?
             .into_inner()
-            .map_err(|e| io(path)(e.into_error()))?;
+            .map_err(|e| trajectory_err(path)(e.into_error().into()))?;
     }
-    let steps_per_goal = stats.steps_per_goal();
+    let steps_per_goal = Some(stats.steps_per_goal()).filter(|s| s.is_finite());
     Ok(EvalReport {
+        model: options.model.display().to_string(),
+        scenario: options.scenario.clone(),
+        seed: options.seed,
         episodes: options.episodes,
         success_rate: stats.success_rate(),
         goals_per_episode: stats.goals_per_episode(),
         steps_per_goal,
-        seconds_per_goal: steps_per_goal * period,
+        seconds_per_goal: steps_per_goal.map(|s| s * period),
         mean_reward: stats.mean_reward(),
         completion_goals,
         completion_rate: stats.completion_rate(completion_goals),
         stall_rate: stats.stall_rate(completion_goals),
         mostly_stalls: stats.mostly_stalls(completion_goals),
         path: match (options.float, options.bus_codec) {
-            (true, _) => "f32",
-            (false, true) => "int8-bus-codec",
-            (false, false) => "int8",
+            (true, _) => EvalPath::F32,
+            (false, true) => EvalPath::Int8BusCodec,
+            (false, false) => EvalPath::Int8,
         },
     })
 }

@@ -21,6 +21,31 @@ use crate::input::NetInput;
 use crate::nets::{NetKind, QNet};
 use crate::train::{TrainError, load_online, make_env};
 
+/// An export that could not be made.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ExportError {
+    /// The run (its configuration, checkpoint or scenario) could not be loaded.
+    #[error(transparent)]
+    Load(#[from] TrainError),
+    /// policy-core's writer refused the network.
+    #[error("run {path}: model writer refused the network: {reason}")]
+    Writer {
+        /// The run.
+        path: String,
+        /// The writer's message.
+        reason: String,
+    },
+    /// An output file or folder could not be written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file or folder.
+        path: String,
+        /// The error.
+        source: std::io::Error,
+    },
+}
+
 /// Seed offset of calibration rollouts (kept apart from training and evaluation seeds).
 pub const CALIBRATION_SEED: u64 = 0xCA11_B8A7;
 
@@ -126,7 +151,7 @@ pub fn calibration_states<const N: usize>(
 
 /// Exports `run`'s latest checkpoint to `model` (policy-core format) and its `.safetensors`
 /// sibling (f32).
-pub fn export(run: &Path, model: &Path, episodes: u32) -> Result<ExportSummary, TrainError> {
+pub fn export(run: &Path, model: &Path, episodes: u32) -> Result<ExportSummary, ExportError> {
     let (config, net) = load_online(run)?;
     tch::set_num_threads(config.threads as i32);
     match config.state {
@@ -142,7 +167,7 @@ fn export_n<const N: usize>(
     episodes: u32,
     config: &crate::config::TrainConfig,
     net: &QNet,
-) -> Result<ExportSummary, TrainError> {
+) -> Result<ExportSummary, ExportError> {
     let mut env = make_env(config)?;
     let norm = Normalisation::<N>::default_for_lds01();
     let calibration = calibration_states::<N>(net, &mut env, episodes);
@@ -162,24 +187,24 @@ fn export_n<const N: usize>(
     };
     let bytes =
         policy_core::writer::write_model(&float, &norm, &calibration, &meta).map_err(|e| {
-            TrainError::Run {
+            ExportError::Writer {
                 path: run.display().to_string(),
-                reason: format!("model writer refused the network: {e}"),
+                reason: e.to_string(),
             }
         })?;
     if let Some(dir) = model.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|source| TrainError::Io {
+        std::fs::create_dir_all(dir).map_err(|source| ExportError::Io {
             path: dir.display().to_string(),
             source,
         })?;
     }
-    write_atomically(model, &bytes).map_err(|source| TrainError::Io {
+    write_atomically(model, &bytes).map_err(|source| ExportError::Io {
         path: model.display().to_string(),
         source,
     })?;
     let st_path = safetensors_path(model);
     let st = float_safetensors(net, &norm, &provenance);
-    write_atomically(&st_path, &st).map_err(|source| TrainError::Io {
+    write_atomically(&st_path, &st).map_err(|source| ExportError::Io {
         path: st_path.display().to_string(),
         source,
     })?;

@@ -34,6 +34,8 @@ pub struct Learner {
     /// The replay buffer.
     pub replay: Replay,
     batch_size: usize,
+    /// No update until the buffer holds this many transitions (and at least one batch).
+    learning_starts: usize,
     munchausen: Munchausen,
     loss: LossKind,
     huber_delta: f64,
@@ -65,6 +67,7 @@ impl Learner {
             target,
             replay: Replay::new(config.buffer_size, inputs, per),
             batch_size: config.batch_size,
+            learning_starts: config.learning_starts,
             munchausen: Munchausen {
                 alpha: config.m_alpha,
                 tau: config.m_tau,
@@ -110,7 +113,7 @@ impl Learner {
 
     /// One gradient step on a batch drawn from the replay buffer (Algorithm 1, lines 9-19), with
     /// importance weights at `beta` under prioritized replay. Returns `None` while the buffer
-    /// holds fewer than a batch.
+    /// holds fewer than `learning_starts` transitions or fewer than a batch.
     ///
     /// libtorch does the network work (three forward passes' worth of matrix products, the
     /// backward pass, Adam); the per-transition arithmetic on 5-vectors (targets, TD errors,
@@ -118,7 +121,7 @@ impl Learner {
     /// libtorch call. Two small copies come back from libtorch: the target network's and the
     /// online network's Q-values.
     pub fn update(&mut self, beta: f64, rng: &mut impl rand::Rng) -> Option<UpdateStats> {
-        if self.replay.len() < self.batch_size {
+        if self.replay.len() < self.batch_size.max(self.learning_starts) {
             return None;
         }
         let bsz = self.batch_size;
@@ -409,5 +412,24 @@ mod tests {
             );
         }
         assert_ne!(learner.online.to_vec(), before, "Adam moved the parameters");
+    }
+
+    /// The first update waits for `learning_starts` transitions when that is more than a batch.
+    #[test]
+    fn no_update_before_learning_starts() {
+        let config = TrainConfig {
+            batch_size: 8,
+            buffer_size: 64,
+            learning_starts: 20,
+            ..TrainConfig::default()
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(6);
+        let mut learner = Learner::new(&config, &mut rng);
+        for i in 0..20 {
+            assert!(learner.update(0.4, &mut rng).is_none(), "{i} transitions");
+            let s = [0.1 * i as f32; STATE_LEN];
+            learner.remember(&s, i % N_ACTIONS, 1.0, 0.99, &s);
+        }
+        assert!(learner.update(0.4, &mut rng).is_some(), "20 transitions");
     }
 }

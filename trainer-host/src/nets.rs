@@ -1,4 +1,4 @@
-//! The Q-networks of SPEC section 6, on libtorch, with every parameter in one flat tensor.
+//! The Q-networks of docs/SPEC.md section 6, on libtorch, with every parameter in one flat tensor.
 //!
 //! - [`NetKind::Plain`]: the DQN MLP N-64-128-5, ReLU.
 //! - [`NetKind::Dueling`]: the N-64-128 trunk with a value head V (1) and an advantage head A (5),
@@ -23,13 +23,13 @@
 use rand::RngExt;
 use tch::{Kind, Tensor};
 
-/// Length of the paper's state vector (SPEC section 2).
+/// Length of the paper's state vector (docs/SPEC.md section 2).
 pub const STATE_LEN: usize = policy_core::STATE_LEN;
 /// Number of actions (paper Table 1).
 pub const N_ACTIONS: usize = 5;
-/// Width of the first hidden layer (SPEC section 6).
+/// Width of the first hidden layer (docs/SPEC.md section 6).
 pub const HIDDEN1: usize = 64;
-/// Width of the second hidden layer (SPEC section 6).
+/// Width of the second hidden layer (docs/SPEC.md section 6).
 pub const HIDDEN2: usize = 128;
 
 /// Which head the network has.

@@ -5,7 +5,24 @@ use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
 
-use crate::train::{TrainError, read_metrics};
+use crate::run::{RunError, read_metrics};
+
+/// A plot that could not be drawn.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PlotError {
+    /// A run's `metrics.csv` could not be read.
+    #[error(transparent)]
+    Run(#[from] RunError),
+    /// The PNG could not be drawn or written.
+    #[error("{path}: plotting failed: {reason}")]
+    Draw {
+        /// The PNG.
+        path: String,
+        /// What failed.
+        reason: String,
+    },
+}
 
 /// One run's episode rewards.
 #[derive(Clone, Debug)]
@@ -16,8 +33,8 @@ pub struct Curve {
     pub rewards: Vec<f64>,
 }
 
-/// Reads `RUN/metrics.csv`'s episode rewards ([`crate::train::read_metrics`]).
-pub fn read_curve(run: &Path) -> Result<Curve, TrainError> {
+/// Reads `RUN/metrics.csv`'s episode rewards ([`crate::run::read_metrics`]).
+pub fn read_curve(run: &Path) -> Result<Curve, RunError> {
     let rewards = read_metrics(run)?.iter().map(|m| m.reward).collect();
     let label = run
         .file_name()
@@ -42,14 +59,14 @@ pub fn moving_average(values: &[f64], window: usize) -> Vec<f64> {
 }
 
 /// Draws the curves of `runs` into the PNG `out`.
-pub fn plot(runs: &[PathBuf], out: &Path, window: usize) -> Result<(), TrainError> {
+pub fn plot(runs: &[PathBuf], out: &Path, window: usize) -> Result<(), PlotError> {
     let curves = runs
         .iter()
         .map(|r| read_curve(r))
         .collect::<Result<Vec<_>, _>>()?;
-    draw(&curves, out, window).map_err(|e| TrainError::Run {
+    draw(&curves, out, window).map_err(|e| PlotError::Draw {
         path: out.display().to_string(),
-        reason: format!("plotting failed: {e}"),
+        reason: e.to_string(),
     })
 }
 

@@ -1,8 +1,8 @@
-//! Exploration and importance-sampling schedules (SPEC section 6).
+//! Exploration and importance-sampling schedules (docs/SPEC.md section 6).
 
 /// Epsilon for episode `episode` (0-based): `max(start * decay^episode, floor)`, i.e. epsilon
 /// starts at `start` and is multiplied by `decay` after every episode until it reaches `floor`
-/// (ROBOTIS `turtlebot3_dqn`: 1.0, x0.99, 0.01).
+/// (paper Table 2: 1.0, x0.99, 0.01; ROBOTIS `turtlebot3_dqn` floors at 0.05).
 pub fn epsilon(start: f64, decay: f64, floor: f64, episode: u32) -> f64 {
     (start * decay.powi(episode as i32)).max(floor)
 }

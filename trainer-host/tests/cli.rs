@@ -9,7 +9,9 @@ use std::time::{Duration, Instant};
 
 use policy_core::{FloatNetwork, Model, Normalisation};
 use rand::{RngExt, SeedableRng};
-use trainer_host::train::{EpisodeMetrics, read_metrics};
+use trainer_host::eval::{EvalPath, EvalReport};
+use trainer_host::metrics::EpisodeMetrics;
+use trainer_host::run::read_metrics;
 
 mod common;
 use common::{BIN, easy_scenario, ok, run, scratch};
@@ -36,18 +38,17 @@ fn without_wall(row: &EpisodeMetrics) -> Vec<u8> {
     }])
 }
 
-/// Reads the `eval` line's figure after `key`.
-fn figure(report: &str, key: &str) -> f64 {
-    let rest = report
-        .split(key)
-        .nth(1)
-        .unwrap_or_else(|| panic!("no {key} in {report}"));
-    rest.split_whitespace()
-        .next()
-        .unwrap()
-        .trim_end_matches('%')
-        .parse()
-        .unwrap()
+/// Runs `eval` with `args` and `--json`; its one-line JSON report.
+fn eval_json(args: &[&str]) -> EvalReport {
+    let mut args = args.to_vec();
+    args.push("--json");
+    let stdout = ok(&args);
+    assert_eq!(
+        stdout.lines().count(),
+        1,
+        "--json prints one line: {stdout}"
+    );
+    serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{e}: {stdout}"))
 }
 
 #[test]
@@ -92,14 +93,41 @@ fn every_algorithm_trains_exports_evaluates_and_plots() {
         let bytes = std::fs::read(&model).unwrap();
         Model::from_bytes(&bytes).expect("policy-core loads the export");
         assert!(out.join("policy.safetensors").exists());
-        for extra in [&[][..], &["--float"][..]] {
+        let trajectory = dir.join(format!("{algo}-eval.csv"));
+        let trajectory_s = trajectory.display().to_string();
+        for (extra, path) in [(&[][..], EvalPath::Int8), (&["--float"][..], EvalPath::F32)] {
             let mut args = vec!["eval", "--model", &model, "--scenario", "dynamic"];
-            args.extend_from_slice(&["--episodes", "2", "--max-steps", "40"]);
+            args.extend_from_slice(&["--episodes", "2", "--max-steps", "40", "--seed", "4"]);
+            args.extend_from_slice(&["--trajectory", &trajectory_s]);
             args.extend_from_slice(extra);
-            let report = ok(&args);
-            assert!(report.contains("success_rate"), "{report}");
+            let report = eval_json(&args);
+            assert_eq!(report.path, path);
+            assert_eq!((report.episodes, report.seed), (2, 4));
+            assert_eq!(report.scenario, "dynamic");
+            assert_eq!(report.model, model);
+            // The figures are those of the trajectory it wrote: 2 episodes of at most 40 steps.
+            let rows = std::fs::read_to_string(&trajectory).unwrap();
+            let episodes: std::collections::BTreeSet<&str> = rows
+                .lines()
+                .skip(1)
+                .map(|l| l.split(',').next().unwrap())
+                .collect();
+            assert_eq!(episodes.len(), 2, "{rows:.200}");
+            assert!((0.0..=1.0).contains(&report.success_rate), "{report:?}");
+            assert!(rows.lines().count() - 1 <= 2 * 41, "{rows:.200}");
         }
-        let traj = std::fs::read_to_string(out.join("eval-dynamic.csv")).unwrap();
+        // Nothing is written beside the model: only what --trajectory asked for.
+        let mut beside: Vec<_> = std::fs::read_dir(&out)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.starts_with("eval"))
+            .collect();
+        beside.sort();
+        assert!(
+            beside.is_empty(),
+            "eval wrote {beside:?} into the model's folder"
+        );
+        let traj = std::fs::read_to_string(&trajectory).unwrap();
         assert!(
             traj.starts_with(&format!(
                 "{}\n0,0,",
@@ -220,8 +248,8 @@ const LEARN_SEEDS: [u64; 3] = [3, 4, 5];
 
 /// The learning runs shared by the learning and int8-agreement tests: one per seed of
 /// [`LEARN_SEEDS`], run side by side; (model, eval report) each.
-fn learned_models() -> &'static [(PathBuf, String)] {
-    static RUNS: OnceLock<Vec<(PathBuf, String)>> = OnceLock::new();
+fn learned_models() -> &'static [(PathBuf, EvalReport)] {
+    static RUNS: OnceLock<Vec<(PathBuf, EvalReport)>> = OnceLock::new();
     RUNS.get_or_init(|| {
         let runs: Vec<_> = LEARN_SEEDS
             .iter()
@@ -232,7 +260,7 @@ fn learned_models() -> &'static [(PathBuf, String)] {
 }
 
 /// A short PER-D2MQN run of `seed` in the easy scenario, exported and evaluated.
-fn learn(seed: u64) -> (PathBuf, String) {
+fn learn(seed: u64) -> (PathBuf, EvalReport) {
     let dir = scratch(&format!("learn-{seed}"));
     let out = dir.join("run").display().to_string();
     ok(&[
@@ -266,7 +294,7 @@ fn learn(seed: u64) -> (PathBuf, String) {
     let model = dir.join("policy.postcard");
     let model_s = model.display().to_string();
     ok(&["export", &out, "-o", &model_s]);
-    let report = ok(&[
+    let report = eval_json(&[
         "eval",
         "--model",
         &model_s,
@@ -308,7 +336,7 @@ fn short_per_d2mqn_runs_of_every_seed_learn_to_reach_goals() {
     let random = random_policy_goals();
     let learned: Vec<f64> = learned_models()
         .iter()
-        .map(|(_, report)| figure(report, "goals/episode"))
+        .map(|(_, report)| report.goals_per_episode)
         .collect();
     eprintln!(
         "goals/episode after 100 episodes, seeds {LEARN_SEEDS:?}: {learned:?}; random {random:.2}"
@@ -451,6 +479,90 @@ fn bad_input_gets_a_one_line_error_and_loses_nothing() {
     assert!(e.contains("not a policy-core model"), "{e}");
 }
 
+/// Every file of a run folder, name -> bytes.
+fn folder_bytes(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).unwrap(),
+            )
+        })
+        .collect()
+}
+
+/// The run folder's resume rules from the command line: a resume that changes the seed (or any
+/// other training value) is refused by name and leaves every file as it was; more episodes
+/// resume; `--resume-if-any` starts, resumes or finishes the same run and refuses another's.
+#[test]
+fn a_resume_keeps_the_run_it_resumes() {
+    let dir = scratch("resume-rules");
+    let out = dir.join("run");
+    let out_s = out.display().to_string();
+    let base = ["--max-steps", "30", "--buffer-size", "1000", "-q", "--out"];
+    let train = |extra: &[&str]| -> Vec<String> {
+        let mut args = vec!["train"];
+        args.extend_from_slice(&base);
+        args.push(&out_s);
+        args.extend_from_slice(extra);
+        args.into_iter().map(String::from).collect()
+    };
+    let ok = |args: Vec<String>| ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let fails = |args: Vec<String>| fails(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    ok(train(&["--episodes", "4", "--seed", "1"]));
+    let before = folder_bytes(&out);
+    let e = fails(train(&["--resume", "--episodes", "6", "--seed", "7"]));
+    assert!(
+        e.contains("a resume cannot change seed (run: 1, given: 7)"),
+        "{e}"
+    );
+    let e = fails(train(&["--resume", "--episodes", "6", "--lr", "0.5"]));
+    assert!(e.contains("cannot change lr (run: "), "{e}");
+    let e = fails(train(&["--resume", "--episodes", "3"]));
+    assert!(e.contains("--episodes 3 is fewer than the run's 4"), "{e}");
+    let e = fails(train(&[
+        "--resume-if-any",
+        "--episodes",
+        "4",
+        "--seed",
+        "2",
+    ]));
+    assert!(e.contains("cannot change seed (run: 1, given: 2)"), "{e}");
+    assert_eq!(
+        folder_bytes(&out),
+        before,
+        "a refused resume changed the folder"
+    );
+    let config = std::fs::read_to_string(out.join("config.toml")).unwrap();
+    assert!(config.contains("seed = 1\n"), "{config}");
+
+    // More episodes resume the same run; then the same call again is a no-op.
+    let stdout = ok(train(&[
+        "--resume-if-any",
+        "--episodes",
+        "6",
+        "--seed",
+        "1",
+    ]));
+    assert!(stdout.contains("6 episodes (2 new)"), "{stdout}");
+    assert_eq!(metrics_rows(&out).len(), 6);
+    let stdout = ok(train(&[
+        "--resume-if-any",
+        "--episodes",
+        "6",
+        "--seed",
+        "1",
+    ]));
+    assert!(stdout.contains("(0 new)"), "{stdout}");
+    let config = std::fs::read_to_string(out.join("config.toml")).unwrap();
+    assert!(config.contains("episodes = 6\n"), "{config}");
+    // Without --resume a folder holding a run is refused.
+    let e = fails(train(&["--episodes", "6"]));
+    assert!(e.contains("already holds a run"), "{e}");
+}
+
 /// The replay rows of a one-episode run (episode 0: epsilon 1, so its actions do not depend on
 /// the rewards), with `flags`.
 fn replay_rows(name: &str, flags: &[&str]) -> Vec<Vec<f32>> {
@@ -473,7 +585,7 @@ fn replay_rows(name: &str, flags: &[&str]) -> Vec<Vec<f32>> {
     ];
     args.extend_from_slice(flags);
     ok(&args);
-    let (_, tensors) = trainer_host::train::read_checkpoint(&out).unwrap();
+    let (_, tensors) = trainer_host::run::read_checkpoint(&out).unwrap();
     tensors
         .replay_rows
         .chunks_exact(ROWS.len())
@@ -486,9 +598,9 @@ const ROWS: trainer_host::replay::RowLayout = trainer_host::replay::RowLayout {
     state_len: policy_core::STATE_LEN,
 };
 
-/// Issue 12's learner flags reach the replay: `--reward-scale` multiplies every stored reward
-/// and changes nothing else; `--n-step 3` stores each step's three discounted rewards and
-/// bootstraps three steps on, flushing at the episode's end.
+/// The learner options of docs/SPEC.md section 14 reach the replay: `--reward-scale` multiplies
+/// every stored reward and changes nothing else; `--n-step 3` stores each step's three discounted
+/// rewards and bootstraps three steps on, flushing at the episode's end.
 #[test]
 fn reward_scale_and_n_step_shape_what_the_replay_stores() {
     const S: usize = policy_core::STATE_LEN;
@@ -583,14 +695,14 @@ fn the_state_with_motion_trains_resumes_exports_and_evaluates() {
         "3",
     ]);
     assert!(
-        err.contains("--state paper is not the run's state (history)"),
+        err.contains(r#"cannot change state (run: "history", given: "paper")"#),
         "{err}"
     );
     assert_eq!(
         std::fs::read(resumed.join("config.toml")).unwrap(),
         config_before
     );
-    let (_, tensors) = trainer_host::train::read_checkpoint(&whole).unwrap();
+    let (_, tensors) = trainer_host::run::read_checkpoint(&whole).unwrap();
     let rows = trainer_host::replay::RowLayout { state_len: H };
     assert_eq!(tensors.replay_rows.len() % rows.len(), 0);
     let moved = tensors
@@ -626,17 +738,15 @@ fn the_state_with_motion_trains_resumes_exports_and_evaluates() {
             "2",
             "--max-steps",
             "40",
-            "--trajectory",
-            "-",
         ];
         args.extend_from_slice(extra);
-        let report = ok(&args);
+        let report = eval_json(&args);
         let path = match extra {
-            [] => "eval/int8:",
-            ["--float"] => "eval/f32:",
-            _ => "eval/int8-bus-codec:",
+            [] => EvalPath::Int8,
+            ["--float"] => EvalPath::F32,
+            _ => EvalPath::Int8BusCodec,
         };
-        assert!(report.contains(&format!("{path} episodes 2 ")), "{report}");
+        assert_eq!((report.path, report.episodes), (path, 2), "{report:?}");
     }
     let paper = dir.join("paper");
     ok(&[

@@ -7,7 +7,8 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use trainer_host::train::{EpisodeMetrics, read_metrics};
+use trainer_host::metrics::EpisodeMetrics;
+use trainer_host::run::read_metrics;
 
 mod common;
 use common::{BIN, easy_scenario, ok, scratch};
@@ -141,7 +142,10 @@ fn smoke_compare_writes_every_section_and_figure() {
         report.contains("| 65.8 | "),
         "paper success next to ours:\n{report}"
     );
-    assert!(report.contains("Issue 7 target"), "{report}");
+    assert!(
+        report.contains("Target (docs/SPEC.md section 20), PER-D2MQN"),
+        "{report}"
+    );
 }
 
 #[test]
@@ -348,4 +352,134 @@ fn a_second_compare_into_the_same_out_is_refused() {
     );
     drop(lock);
     ok(&tiny(&out_s, &easy, "dqn", "2"));
+}
+
+/// Any training option is the matrix's base configuration: it reaches every run's
+/// `config.toml`; the run's figures in `compare.json` and `runs.csv` are exactly what `train`,
+/// `export` and `eval --json` give by hand for that run (the ablation's protocol); the matrix's
+/// own keys (`--seed`) are refused before anything is written.
+#[test]
+fn compare_takes_training_options_and_its_figures_are_evals() {
+    let dir = scratch("compare-base");
+    let out = dir.join("cmp");
+    let out_s = out.display().to_string();
+    let easy = easy_scenario();
+    let mut args = tiny(&out_s, &easy, "per-d2mqn", "3");
+    args.extend(["--reward-scale", "0.01", "--n-step", "2", "--lr", "0.0003"]);
+    ok(&args);
+    let run = out.join("runs/easy/per-d2mqn/seed-1");
+    let config = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    for line in [
+        "reward_scale = 0.01\n",
+        "n_step = 2\n",
+        "lr = 0.0003\n",
+        "max_steps = 60\n",
+    ] {
+        assert!(config.contains(line), "no {line:?} in {config}");
+    }
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        report.contains("reward_scale"),
+        "the base is not in the report"
+    );
+
+    // By hand: the same run trained with `train`, exported and evaluated with `eval --json`.
+    let by_hand = dir.join("by-hand");
+    let by_hand_s = by_hand.display().to_string();
+    ok(&[
+        "train",
+        "--config",
+        &run.join("config.toml").display().to_string(),
+        "--out",
+        &by_hand_s,
+        "-q",
+    ]);
+    assert_eq!(
+        without_wall(&metrics_rows(&by_hand)),
+        without_wall(&metrics_rows(&run)),
+        "compare's run is not the train run of its config"
+    );
+    let model = by_hand.join("policy.postcard").display().to_string();
+    ok(&[
+        "export",
+        &by_hand_s,
+        "-o",
+        &model,
+        "--calibration-episodes",
+        "1",
+    ]);
+    assert_eq!(
+        std::fs::read(&model).unwrap(),
+        std::fs::read(run.join("policy.postcard")).unwrap(),
+        "compare's export differs"
+    );
+    let eval = |float: bool| -> trainer_host::eval::EvalReport {
+        let mut a = vec!["eval", "--model", &model, "--scenario", &easy, "--json"];
+        a.extend(["--episodes", "3", "--seed", "1", "--max-steps", "60"]);
+        if float {
+            a.push("--float");
+        }
+        serde_json::from_str(&ok(&a)).unwrap()
+    };
+    let (int8, f32) = (eval(false), eval(true));
+    let result: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("compare.json")).unwrap()).unwrap();
+    for (key, report) in [("eval_int8", &int8), ("eval_f32", &f32)] {
+        let got = &result[key];
+        assert_eq!(got["episodes"], 3);
+        assert_eq!(
+            got["success_rate"].as_f64().unwrap(),
+            report.success_rate,
+            "{key}"
+        );
+        assert_eq!(
+            got["goals_per_episode"].as_f64().unwrap(),
+            report.goals_per_episode,
+            "{key}"
+        );
+        assert_eq!(
+            got["mean_reward"].as_f64().unwrap(),
+            report.mean_reward,
+            "{key}"
+        );
+        assert_eq!(
+            got["stall_rate"].as_f64().unwrap(),
+            report.stall_rate,
+            "{key}"
+        );
+    }
+    // runs.csv's row holds the same figures, to its 4 decimals.
+    let mut rows = csv::Reader::from_path(out.join("runs.csv")).unwrap();
+    let header = rows.headers().unwrap().clone();
+    let row = rows.records().next().unwrap().unwrap();
+    let cell = |name: &str| -> f64 {
+        let i = header.iter().position(|h| h == name).unwrap();
+        row[i].parse().unwrap()
+    };
+    assert_eq!(
+        cell("eval_int8/success_rate"),
+        (int8.success_rate * 1e4).round() / 1e4
+    );
+    assert_eq!(
+        cell("eval_int8/goals_per_episode"),
+        (int8.goals_per_episode * 1e4).round() / 1e4
+    );
+    assert_eq!(
+        cell("eval_f32/success_rate"),
+        (f32.success_rate * 1e4).round() / 1e4
+    );
+
+    // The matrix sets the seed, scenario and algorithm itself.
+    let refused = dir.join("refused");
+    let refused_s = refused.display().to_string();
+    let mut args = tiny(&refused_s, &easy, "per-d2mqn", "3");
+    args.extend(["--seed", "7"]);
+    let output = common::run(&args);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success());
+    assert!(
+        stderr.contains("--seed") && stderr.contains("--seeds"),
+        "{stderr}"
+    );
+    assert!(!refused.exists(), "the refused call wrote {refused_s}");
 }

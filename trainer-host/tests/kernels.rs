@@ -1,14 +1,16 @@
 //! Kernel pinning (`machine::pin_kernels`, docs/REPRODUCIBILITY.md): each run records its
 //! machine and kernel settings in `machines.csv`; `TURTLENAV_KERNELS=avx2` pins (a setting of the
-//! user's wins, a bad value is refused), and a pinned run is bit-identical on another CPU: this Intel CPU natively against the same binary
-//! under `qemu-x86_64 -cpu Haswell` (qemu-user, from tools/setup.sh), where MKL, ATen and glibc
-//! all see a CPU without AVX-512 and choose their code paths for it.
+//! user's wins, a bad value is refused), and a pinned run is bit-identical on another CPU: this
+//! Intel CPU natively against the same binary under `qemu-x86_64 -cpu Haswell` (qemu-user, from
+//! tools/setup.sh), where MKL, ATen and glibc all see a CPU without AVX-512 and choose their code
+//! paths for it.
 
 use std::path::Path;
 use std::process::Command;
 
 use trainer_host::machine::{MachineRecord, read};
-use trainer_host::train::{EpisodeMetrics, read_checkpoint, read_metrics};
+use trainer_host::metrics::EpisodeMetrics;
+use trainer_host::run::{read_checkpoint, read_metrics};
 
 mod common;
 use common::{BIN, scratch};

@@ -17,8 +17,8 @@ use policy_core::{
 };
 
 /// One full inference, as the controller runs it for every scan: state assembly from raw ranges,
-/// pose and goal (SPEC section 2), the state with motion from `history` where the model takes it
-/// (`history` is of the model's layout), normalisation, the int8 network and argmax. Never
+/// pose and goal (docs/SPEC.md section 2), the state with motion from `history` where the model
+/// takes it (`history` is of the model's layout), normalisation, the int8 network and argmax. Never
 /// inlined, so the firmware's instruction counter (tools/qemu/insn-count.c) can find its address
 /// range.
 #[inline(never)]

@@ -23,7 +23,8 @@
 //!              action (u8), fresh (u8: 1 where the controller starts its state history over,
 //!              else 0), 2 zero bytes
 //! ```
-//! Version 2 added `fresh` (the state with motion, issue 12) to a byte that was zero.
+//! Version 2 added `fresh` (the state with motion, docs/SPEC.md section 10) to a byte that was
+//! zero.
 
 use core::fmt;
 

@@ -50,7 +50,7 @@ pub fn torch_default<const N: usize>(rng: &mut Rng, kind: HeadKind) -> FloatNetw
     net
 }
 
-/// The ROBOTIS yaw reward of action `k` at goal bearing `theta` (SPEC section 3).
+/// The ROBOTIS yaw reward of action `k` at goal bearing `theta` (docs/SPEC.md section 3).
 pub fn yaw_reward(k: usize, theta: f32) -> f32 {
     let phi = (k as f32 - 2.0) * FRAC_PI_8;
     1.0 - 2.0 * wrap_angle(theta - phi).abs() / PI
@@ -81,8 +81,8 @@ const SECTORS: [([usize; 3], [f32; N_ACTIONS]); 5] = [
 ///   `relu(1 - 4/3 sum r_n)` (active under 0.88 m), the goal distance; 23 units left random;
 /// - layer 2: bearing tuning curves `hat_j = relu(1 - 4 ramp+_j - 4 ramp-_j)` (half-width
 ///   two knot spacings), copies of the sector and distance features; 106 units random;
-/// - head: A_k = 5 r_yaw(k, theta_g) smoothed over the tuning curves (SPEC section 3) minus 8x the
-///   closeness of the sectors action k turns into; V falls with goal distance.
+/// - head: A_k = 5 r_yaw(k, theta_g) smoothed over the tuning curves (docs/SPEC.md section 3) minus
+///   8x the closeness of the sectors action k turns into; V falls with goal distance.
 ///
 /// Every other weight keeps PyTorch-default noise, so Q values are dense functions of all inputs.
 pub fn trained_looking(rng: &mut Rng, kind: HeadKind) -> FloatNetwork {
@@ -181,8 +181,8 @@ pub fn random_states(seed: u64, n: usize) -> Vec<[f32; STATE_LEN]> {
     (0..n).map(|_| random_state(&mut rng)).collect()
 }
 
-/// Scenario (a)'s geometry (SPEC section 5): walls with inner faces at +-1.85 m, four cylinders
-/// r = 0.15 m at (+-0.6, +-0.6), static.
+/// Scenario (a)'s geometry (docs/SPEC.md section 5): walls with inner faces at +-1.85 m, four
+/// cylinders r = 0.15 m at (+-0.6, +-0.6), static.
 const WALL: f32 = 1.85;
 const CYLINDERS: [(f32, f32); 4] = [(0.6, 0.6), (-0.6, 0.6), (-0.6, -0.6), (0.6, -0.6)];
 const CYLINDER_RADIUS: f32 = 0.15;

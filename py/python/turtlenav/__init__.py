@@ -11,8 +11,9 @@ A model trained with ``--state history`` (``policy.state_layout == "history"``) 
 ``turtlenav.StateHistory()`` builds them from each observation and the pose in ``info``
 (``history.push(obs, info["x"], info["y"], info["yaw"])``, ``history.reset()`` at each reset).
 
-Registered ids: ``turtlenav/Static-v0``, ``Dynamic-v0``, ``Complex-v0``, ``DynamicRobotis-v0``, ``Crowd-v0``
-(the paper's scenarios (a), (b), (c), and issue 12's two); ``gymnasium.make_vec(id, num_envs=8,
+Registered ids: ``turtlenav/Static-v0``, ``Dynamic-v0``, ``Complex-v0``, ``DynamicRobotis-v0``,
+``Crowd-v0`` (the paper's scenarios (a), (b), (c), and the two moving-obstacle worlds of
+docs/SPEC.md section 11); ``gymnasium.make_vec(id, num_envs=8,
 vectorization_mode="vector_entry_point")`` gives the threaded `TurtleNavVectorEnv`.
 """
 

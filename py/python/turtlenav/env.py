@@ -51,7 +51,7 @@ class TurtleNavEnv(gym.Env):
         render_mode: ``None`` or ``"rgb_array"`` (``render()`` returns an ``(H, W, 3)`` uint8 array).
         render_size: side of the rendered picture in pixels (400).
         **env_params: sim-host ``EnvParams`` fields, e.g. ``max_steps=300``,
-            ``lidar_noise_sd=0.0``, ``goal_reward=1.0`` (defaults: SPEC.md, the paper).
+            ``lidar_noise_sd=0.0``, ``goal_reward=1.0`` (defaults: docs/SPEC.md sections 1, 3, 4).
 
     ``info`` (reset and step): ``goal_reached``, ``collision``, ``goal_distance`` (m, to the goal
     the reward was computed for), pose ``x``, ``y``, ``yaw``, the reward's terms ``reward_yaw``,

@@ -1,5 +1,5 @@
-//! The four algorithms of SPEC section 6, one file each. An algorithm is a choice of network,
-//! replay and TD target ([`AlgoSpec`]); the shared update that uses them is
+//! The four algorithms of docs/SPEC.md section 6, one file each. An algorithm is a choice of
+//! network, replay and TD target ([`AlgoSpec`]); the shared update that uses them is
 //! [`crate::learner::Learner::update`].
 
 pub mod dqn;
@@ -31,7 +31,7 @@ pub struct AlgoSpec {
 }
 
 impl Algo {
-    /// Network, replay and target of this algorithm (SPEC section 6 table).
+    /// Network, replay and target of this algorithm (docs/SPEC.md section 6 table).
     pub fn spec(self) -> AlgoSpec {
         match self {
             Algo::Dqn => dqn::SPEC,

@@ -5,13 +5,17 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::Algo;
+use crate::config::{Algo, TrainConfig};
+use crate::eval::EvalError;
+use crate::export::ExportError;
+use crate::plot::PlotError;
+use crate::run::RunError;
 use crate::train::TrainError;
 
 /// `compare`'s arguments.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, clap::Args)]
 pub struct CompareArgs {
-    /// Algorithms, comma-separated. Default all four of SPEC section 6.
+    /// Algorithms, comma-separated. Default all four of docs/SPEC.md section 6.
     #[arg(
         long,
         value_enum,
@@ -20,12 +24,9 @@ pub struct CompareArgs {
     )]
     pub algos: Vec<Algo>,
     /// Scenarios (names or scenario TOML paths), comma-separated. Default the paper's (a), (b),
-    /// (c): `static,dynamic,complex` (SPEC section 5).
+    /// (c): `static,dynamic,complex` (docs/SPEC.md section 5).
     #[arg(long, value_delimiter = ',', default_value = "static,dynamic,complex")]
     pub scenarios: Vec<String>,
-    /// Training episodes per run. Default 500: paper Sec. 4 (its tables and curves).
-    #[arg(long, default_value_t = 500)]
-    pub episodes: u32,
     /// Seeds, comma-separated; figures are mean +- std over them. Default 1,2,3.
     #[arg(long, value_delimiter = ',', default_value = "1,2,3")]
     pub seeds: Vec<u64>,
@@ -47,15 +48,9 @@ pub struct CompareArgs {
     /// Greedy evaluation episodes of each final policy, int8 and f32 each. Default 100.
     #[arg(long, default_value_t = 100)]
     pub eval_episodes: u32,
-    /// Steps per episode (training and evaluation). Default 500: SPEC section 4.
-    #[arg(long, default_value_t = 500)]
-    pub max_steps: u32,
     /// Calibration episodes of the int8 export. Default 10: `export`'s default.
     #[arg(long, default_value_t = 10)]
     pub calibration_episodes: u32,
-    /// Checkpoint every this many episodes. Default 25: `TrainConfig`'s default.
-    #[arg(long, default_value_t = 25)]
-    pub checkpoint_every: u32,
     /// Moving-average window of the figures and of the convergence rule, episodes. Default 20:
     /// `plot`'s default.
     #[arg(long, default_value_t = 20)]
@@ -75,7 +70,29 @@ pub struct CompareArgs {
     /// Slurm options (`--executor slurm`).
     #[command(flatten)]
     pub slurm: SlurmArgs,
+    /// The configuration every run of the matrix starts from: any `train` option (e.g.
+    /// `--episodes`, `--max-steps`, `--reward-scale`, `--n-step`, `--state`) or `--config FILE`;
+    /// each run then takes its scenario, algorithm and seed from the matrix. Default
+    /// `TrainConfig`'s defaults (docs/SPEC.md section 6, the paper's Table 2). `--max-steps` also
+    /// limits the evaluation episodes.
+    #[command(
+        flatten,
+        next_help_heading = "The matrix's base configuration (train's options)"
+    )]
+    pub base: TrainConfig,
+    /// TOML file of the base configuration (`train --config`'s format; flags given here override
+    /// it). Default none.
+    #[arg(long, value_name = "FILE")]
+    #[serde(skip)]
+    pub config: Option<PathBuf>,
 }
+
+/// The matrix's own options, which the base configuration may not set.
+pub const MATRIX_FIELDS: [(&str, &str); 3] = [
+    ("scenario", "--scenarios"),
+    ("algo", "--algos"),
+    ("seed", "--seeds"),
+];
 
 /// Where `compare` runs its runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -105,6 +122,41 @@ pub struct SlurmArgs {
     pub poll_s: f64,
 }
 
+impl CompareArgs {
+    /// Resolves the base configuration as `train` does (flags beat `--config`'s file, the file
+    /// beats the defaults) and refuses the matrix's own fields in it. `matches` are `compare`'s.
+    pub fn resolve_base(mut self, matches: &clap::ArgMatches) -> Result<Self, CompareError> {
+        for (field, matrix_flag) in MATRIX_FIELDS {
+            if matches.value_source(field) == Some(clap::parser::ValueSource::CommandLine) {
+                return Err(CompareError::Args(format!(
+                    "--{field} is the matrix's: use {matrix_flag}"
+                )));
+            }
+        }
+        let file = match &self.config {
+            Some(path) => {
+                let text = std::fs::read_to_string(path).map_err(|e| file_err(path, e))?;
+                let config = TrainConfig::from_toml_str(&text, &path.display().to_string())
+                    .map_err(|e| CompareError::Args(e.to_string()))?;
+                let set = crate::run::changed_fields(&TrainConfig::default(), &config);
+                for (field, matrix_flag) in MATRIX_FIELDS {
+                    if set.iter().any(|c| c.field == field) {
+                        return Err(CompareError::Args(format!(
+                            "{}: `{field}` is the matrix's: use {matrix_flag}",
+                            path.display()
+                        )));
+                    }
+                }
+                config
+            }
+            None => TrainConfig::default(),
+        };
+        self.base = TrainConfig::merge_cli(&file, &self.base, matches)
+            .map_err(|e| CompareError::Args(e.to_string()))?;
+        Ok(self)
+    }
+}
+
 impl Default for CompareArgs {
     fn default() -> Self {
         use clap::Parser;
@@ -130,7 +182,7 @@ pub enum CompareError {
         /// The run directory.
         run: String,
         /// What failed.
-        source: TrainError,
+        source: StageError,
     },
     /// A file could not be read or written.
     #[error("{path}: {reason}")]
@@ -184,10 +236,31 @@ pub(super) fn file_err(path: &Path, e: impl std::fmt::Display) -> CompareError {
     }
 }
 
+/// What failed in one run of the comparison (or one figure).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum StageError {
+    /// Training.
+    #[error(transparent)]
+    Train(#[from] TrainError),
+    /// Reading the run folder.
+    #[error(transparent)]
+    Run(#[from] RunError),
+    /// The export.
+    #[error(transparent)]
+    Export(#[from] ExportError),
+    /// An evaluation.
+    #[error(transparent)]
+    Eval(#[from] EvalError),
+    /// A figure.
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+}
+
 /// [`CompareError::Run`] of the run (or figure) `run`.
-pub(super) fn run_err(run: &Path) -> impl FnOnce(TrainError) -> CompareError + '_ {
+pub(super) fn run_err<E: Into<StageError>>(run: &Path) -> impl FnOnce(E) -> CompareError + '_ {
     move |source| CompareError::Run {
         run: run.display().to_string(),
-        source,
+        source: source.into(),
     }
 }

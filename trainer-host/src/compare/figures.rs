@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use super::args::{CompareArgs, CompareError, file_err};
+use super::args::{CompareArgs, CompareError, file_err, run_err};
 use super::runs::FinishedRun;
 use super::stats::mean_curve;
 use crate::config::Algo;
@@ -35,12 +35,8 @@ pub fn scenario_figures(
             continue;
         }
         let name = format!("fig-reward-{stem}-{algo}.png");
-        crate::plot::plot(&dirs, &args.out.join(&name), args.window).map_err(|source| {
-            CompareError::Run {
-                run: name.clone(),
-                source,
-            }
-        })?;
+        crate::plot::plot(&dirs, &args.out.join(&name), args.window)
+            .map_err(run_err(Path::new(&name)))?;
         figures.push(name);
     }
     let lines: Vec<Curve> = args

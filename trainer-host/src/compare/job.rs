@@ -3,35 +3,30 @@
 //! prints for it ([`Progress`]).
 //!
 //! Resuming: `compare.json` is written (atomically) only once a run is trained, exported and
-//! evaluated, so a run that has it is finished and is never touched again. A run directory with a
-//! checkpoint but no `compare.json` was killed: it goes on with the trainer's `--resume` (exact
-//! resume from the last checkpoint; a no-op if training had finished), then is exported and
-//! evaluated. A directory killed before its first checkpoint holds nothing to resume and starts
-//! again.
+//! evaluated, so a run that has it is finished and is never touched again. Any other run folder
+//! is opened by the run folder's own rules ([`crate::run`], create or resume): killed after a
+//! checkpoint it resumes exactly (a no-op if training had finished), killed before one it starts
+//! again, and a folder holding a run of another configuration is refused by name. Then it is
+//! exported and evaluated.
 
 use std::time::Instant;
 
-use super::args::{CompareArgs, CompareError, file_err, run_err};
+use super::args::{CompareArgs, CompareError, run_err};
 use super::runs::{EvalFigures, MODEL_FILE, RunResult, RunSpec, finished_result, write_result};
-use crate::checkpoint::{CHECKPOINT_FILE, write_atomically};
 use crate::config::TrainConfig;
 use crate::eval::EvalOptions;
-use crate::train::{
-    CONFIG_FILE, METRICS_FILE, ProgressMode, TrainOptions, read_metrics, read_run_config,
-};
+use crate::progress::ProgressMode;
+use crate::run::{OpenMode, read_metrics};
+use crate::train::TrainOptions;
 
-/// The configuration of a run of the comparison: `TrainConfig`'s defaults (SPEC section 6) but
-/// for the scenario, algorithm, seed, episodes, step limit and checkpoint interval.
+/// The configuration of a run of the comparison: the matrix's base configuration
+/// (`CompareArgs::base`) with the run's scenario, algorithm and seed.
 pub fn run_config(args: &CompareArgs, spec: &RunSpec) -> TrainConfig {
     TrainConfig {
         scenario: spec.scenario.clone(),
         algo: spec.algo,
         seed: spec.seed,
-        episodes: args.episodes,
-        max_steps: args.max_steps,
-        checkpoint_every: args.checkpoint_every,
-        threads: 1,
-        ..TrainConfig::default()
+        ..args.base.clone()
     }
 }
 
@@ -51,56 +46,25 @@ pub enum RunStart {
 /// Brings one run to finished: trains (fresh or resumed), exports, evaluates int8 and f32, and
 /// writes `compare.json`. A run that has `compare.json` is left as it is.
 pub fn run_one(args: &CompareArgs, spec: &RunSpec) -> Result<(RunResult, RunStart), CompareError> {
-    if let Some(result) = finished_result(&spec.dir, args.episodes) {
+    if let Some(result) = finished_result(&spec.dir, args.base.episodes) {
         return Ok((result, RunStart::Skipped));
     }
-    let failed = || run_err(&spec.dir);
     let config = run_config(args, spec);
-    let ckpt = spec.dir.join(CHECKPOINT_FILE);
-    let start = if ckpt.exists() {
-        let existing = read_run_config(&spec.dir).map_err(failed())?;
-        if existing != config {
-            let extended = TrainConfig {
-                episodes: existing.episodes,
-                ..config.clone()
-            };
-            if extended != existing || existing.episodes > config.episodes {
-                return Err(CompareError::Args(format!(
-                    "{} holds a run with another configuration; move it away or choose another \
-                     --out",
-                    spec.dir.display()
-                )));
-            }
-            // A shorter run of the same configuration: extend it, as `train --resume
-            // --episodes N` does.
-            let path = spec.dir.join(CONFIG_FILE);
-            write_atomically(&path, config.to_toml().as_bytes()).map_err(|e| file_err(&path, e))?;
-        }
-        let (state, _) = crate::train::read_checkpoint(&spec.dir).map_err(failed())?;
-        RunStart::Resumed(state.episodes_done)
-    } else {
-        // Killed before its first checkpoint: nothing to resume.
-        for name in [METRICS_FILE, CONFIG_FILE] {
-            let path = spec.dir.join(name);
-            if path.exists() {
-                std::fs::remove_file(&path).map_err(|e| file_err(&path, e))?;
-            }
-        }
-        RunStart::Fresh
-    };
     let options = TrainOptions {
         out: spec.dir.clone(),
-        resume: matches!(start, RunStart::Resumed(_)),
-        init_from: match (&start, &spec.transfer_from) {
-            (RunStart::Fresh, Some((_, from))) => Some(from.clone()),
-            _ => None,
-        },
+        mode: OpenMode::CreateOrResume,
+        init_from: spec.transfer_from.as_ref().map(|(_, from)| from.clone()),
         progress: ProgressMode::Quiet,
     };
-    crate::train::train(&config, &options).map_err(failed())?;
+    let trained = crate::train::train(&config, &options).map_err(run_err(&spec.dir))?;
+    let start = match trained.resumed_at {
+        Some(episode) => RunStart::Resumed(episode),
+        None => RunStart::Fresh,
+    };
     let after_train = Instant::now();
     let model = spec.dir.join(MODEL_FILE);
-    crate::export::export(&spec.dir, &model, args.calibration_episodes).map_err(failed())?;
+    crate::export::export(&spec.dir, &model, args.calibration_episodes)
+        .map_err(run_err(&spec.dir))?;
     let eval = |float: bool| {
         crate::eval::eval(&EvalOptions {
             model: model.clone(),
@@ -108,20 +72,20 @@ pub fn run_one(args: &CompareArgs, spec: &RunSpec) -> Result<(RunResult, RunStar
             episodes: args.eval_episodes,
             float,
             seed: spec.seed,
-            max_steps: args.max_steps,
+            max_steps: args.base.max_steps,
             trajectory: None,
             bus_codec: false,
         })
-        .map_err(failed())
+        .map_err(run_err(&spec.dir))
     };
     let int8 = eval(false)?;
     let f32 = eval(true)?;
-    let episodes = read_metrics(&spec.dir).map_err(failed())?;
+    let episodes = read_metrics(&spec.dir).map_err(run_err(&spec.dir))?;
     let result = RunResult {
         scenario: spec.scenario.clone(),
         algo: spec.algo.name().to_string(),
         seed: spec.seed,
-        episodes: args.episodes,
+        episodes: args.base.episodes,
         transfer_from: spec.transfer_from.as_ref().map(|(s, _)| s.clone()),
         train_wall_s: episodes.last().map_or(0.0, |e| e.wall_s),
         export_eval_wall_s: after_train.elapsed().as_secs_f64(),

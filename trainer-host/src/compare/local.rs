@@ -46,7 +46,7 @@ pub fn run_pool(args: &CompareArgs, specs: &[RunSpec], jobs: usize, progress: &m
 /// `--dry-run`: the runs this call would train, and how each would start.
 pub fn dry_run(args: &CompareArgs, matrix: &[RunSpec], transfer: &[RunSpec]) {
     for spec in matrix.iter().chain(transfer) {
-        let what = if finished_result(&spec.dir, args.episodes).is_some() {
+        let what = if finished_result(&spec.dir, args.base.episodes).is_some() {
             "finished, skipped"
         } else if spec.dir.join(CHECKPOINT_FILE).exists() {
             "resume from its checkpoint"

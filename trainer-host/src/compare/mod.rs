@@ -14,7 +14,7 @@
 //! | file | job |
 //! |---|---|
 //! | [`args`] | the arguments and errors |
-//! | [`paper`] | the paper's figures and issue 7's targets |
+//! | [`paper`] | the paper's figures and our targets (docs/SPEC.md section 20) |
 //! | [`stats`] | statistics: the paper's training figures, convergence, mean +- std |
 //! | [`runs`] | the runs: plan, directories, `compare.json`, finished runs loaded |
 //! | [`calls`] | `calls.csv`, the log of `compare` calls |
@@ -94,7 +94,7 @@ pub fn compare(args: &CompareArgs, command: &str) -> Result<CompareSummary, Comp
             "--algos, --scenarios and --seeds each need at least one value".into(),
         ));
     }
-    if args.episodes == 0 || args.eval_episodes == 0 {
+    if args.base.episodes == 0 || args.eval_episodes == 0 {
         return Err(CompareError::Args(
             "--episodes and --eval-episodes must be >= 1".into(),
         ));
@@ -119,7 +119,7 @@ pub fn compare(args: &CompareArgs, command: &str) -> Result<CompareSummary, Comp
         matrix
             .iter()
             .chain(&transfer)
-            .filter(|s| finished_result(&s.dir, args.episodes).is_some())
+            .filter(|s| finished_result(&s.dir, args.base.episodes).is_some())
             .count()
     };
     let before = count_finished();

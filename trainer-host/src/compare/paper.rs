@@ -1,10 +1,11 @@
-//! The paper's figures (SPEC section 7), the one place they are written: Tables 3-5
+//! The paper's figures (docs/SPEC.md section 7), the one place they are written: Tables 3-5
 //! ([`PAPER`]), PER-D2MQN's reward after convergence ([`PAPER_REWARD`]), the transfer result
-//! ([`PAPER_TRANSFER`]), and issue 7's targets for our greedy int8 policies ([`TARGETS`]).
+//! ([`PAPER_TRANSFER`]), and our targets for the greedy int8 policies (docs/SPEC.md section 20)
+//! ([`TARGETS`]).
 
 use crate::config::Algo;
 
-/// One cell of the paper's Tables 3, 4 and 5 (SPEC section 7): success rate over the 500
+/// One cell of the paper's Tables 3, 4 and 5 (docs/SPEC.md section 7): success rate over the 500
 /// training episodes (%), mean steps and mean seconds per goal reached (None: the paper gives
 /// "-").
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -37,7 +38,7 @@ const fn row(
     }
 }
 
-/// The paper's Tables 3 (a), 4 (b) and 5 (c), as SPEC section 7 copies them.
+/// The paper's Tables 3 (a), 4 (b) and 5 (c), as docs/SPEC.md section 7 copies them.
 pub const PAPER: [PaperRow; 12] = [
     row("static", Algo::Dqn, 13.6, Some(161.0), Some(78.0)),
     row("static", Algo::DuelDqn, 36.2, Some(94.0), Some(45.0)),
@@ -53,21 +54,22 @@ pub const PAPER: [PaperRow; 12] = [
     row("complex", Algo::PerD2mqn, 44.6, Some(91.0), Some(44.0)),
 ];
 
-/// The paper's average episode reward of PER-D2MQN after convergence (SPEC section 7).
+/// The paper's average episode reward of PER-D2MQN after convergence (docs/SPEC.md section 7).
 pub const PAPER_REWARD: [(&str, &str); 3] = [
     ("static", "~7500"),
     ("dynamic", "~6200"),
     ("complex", "4800-6000"),
 ];
 
-/// The paper's transfer result (a) -> (b) (SPEC section 7, Fig. 12).
+/// The paper's transfer result (a) -> (b) (docs/SPEC.md section 7, Fig. 12).
 pub const PAPER_TRANSFER: &str = "episode reward converges to ~8000 after ~130 episodes with \
 transfer, unstable between 4000 and 8000 without";
 
-/// Issue 7's targets for PER-D2MQN's greedy final policy through policy-core int8: share of
-/// collision-free evaluation episodes (%), per scenario; int8 within this many points of f32.
+/// Our targets (docs/SPEC.md section 20) for PER-D2MQN's greedy final policy through policy-core
+/// int8: share of collision-free evaluation episodes (%), per scenario; int8 within this many
+/// points of f32.
 pub const TARGETS: [(&str, f64); 3] = [("static", 90.0), ("dynamic", 85.0), ("complex", 75.0)];
-/// Issue 7: int8 success within this many percentage points of f32.
+/// Target (docs/SPEC.md section 20): int8 success within this many percentage points of f32.
 pub const TARGET_INT8_GAP: f64 = 2.0;
 
 /// The paper's label of a scenario.

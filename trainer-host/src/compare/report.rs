@@ -66,7 +66,7 @@ pub fn git_commit() -> String {
 }
 
 /// The section of one scenario: training table next to the paper's, greedy evaluations,
-/// ranking, issue 7's target, figures.
+/// ranking, our target (docs/SPEC.md section 20), figures.
 fn scenario_section(
     out: &mut String,
     args: &CompareArgs,
@@ -78,8 +78,8 @@ fn scenario_section(
     let _ = writeln!(
         out,
         "Training, over the {} training episodes of each run (mean +- std over seeds; paper \
-         figures from SPEC section 7):\n",
-        args.episodes
+         figures from docs/SPEC.md section 7):\n",
+        args.base.episodes
     );
     let period32 = sim_host::EnvParams::default().control_period;
     let _ = writeln!(
@@ -124,8 +124,8 @@ fn scenario_section(
          the robot's runtime) and f32:\n",
         args.eval_episodes
     );
-    // The scenario's `completion_goals`, as its runs recorded it (runs from before issue 12 have
-    // none: their column shows "-").
+    // The scenario's `completion_goals`, as its runs recorded it (runs from before
+    // `completion_goals` existed have none: their column shows "-").
     let completion = runs
         .iter()
         .find_map(|r| r.result.eval_int8.completion_goals)
@@ -245,7 +245,7 @@ fn scenario_section(
             let worst_gap = gap.iter().fold(0.0f64, |a, g| a.max(g.abs()));
             let _ = writeln!(
                 out,
-                "\nIssue 7 target, PER-D2MQN greedy int8 success >= {target:.0}%: {m:.1}% \
+                "\nTarget (docs/SPEC.md section 20), PER-D2MQN greedy int8 success >= {target:.0}%: {m:.1}% \
                  (mean over {} seed(s)) - {}; int8 within {TARGET_INT8_GAP} points of f32 in every \
                  run: largest gap {worst_gap:.1} points - {}.",
                 v.len(),

@@ -11,7 +11,8 @@ use super::stats::{TrainStats, train_stats};
 use crate::checkpoint::write_atomically;
 use crate::config::Algo;
 use crate::eval::EvalReport;
-use crate::train::{EpisodeMetrics, read_metrics};
+use crate::metrics::EpisodeMetrics;
+use crate::run::read_metrics;
 
 /// File a finished run's figures are written to, last: its presence marks the run finished.
 pub const RESULT_FILE: &str = "compare.json";
@@ -143,7 +144,8 @@ pub struct EvalFigures {
     pub seconds_per_goal: Option<f64>,
     /// Mean episode reward.
     pub mean_reward: f64,
-    /// The scenario's goals for a completed episode (null in runs finished before issue 12).
+    /// The scenario's goals for a completed episode (null in runs finished before
+    /// `completion_goals` existed).
     #[serde(default)]
     pub completion_goals: Option<u32>,
     /// Share of episodes collision-free with at least `completion_goals` goals (null: as above).
@@ -156,13 +158,12 @@ pub struct EvalFigures {
 
 impl From<&EvalReport> for EvalFigures {
     fn from(r: &EvalReport) -> Self {
-        let finite = |x: f64| x.is_finite().then_some(x);
         Self {
             episodes: r.episodes,
             success_rate: r.success_rate,
             goals_per_episode: r.goals_per_episode,
-            steps_per_goal: finite(r.steps_per_goal),
-            seconds_per_goal: finite(r.seconds_per_goal),
+            steps_per_goal: r.steps_per_goal,
+            seconds_per_goal: r.seconds_per_goal,
             mean_reward: r.mean_reward,
             completion_goals: Some(r.completion_goals),
             completion_rate: Some(r.completion_rate),
@@ -242,7 +243,7 @@ pub fn load_finished(
     let mut done = Vec::new();
     let mut missing = Vec::new();
     for spec in specs {
-        match finished_result(&spec.dir, args.episodes) {
+        match finished_result(&spec.dir, args.base.episodes) {
             Some(result) => {
                 let episodes = read_metrics(&spec.dir).map_err(run_err(&spec.dir))?;
                 let stats = train_stats(&episodes, args.window);

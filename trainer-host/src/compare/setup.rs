@@ -39,7 +39,7 @@ fn motion_notes(scenario: &str, robot_speed: f32) -> String {
                 turn_interval,
             } => format!(
                 "cylinder r {:.2} m on a random walk at {speed} m/s, new heading every {}-{} s \
-                 (our choice: the paper and SPEC give no speed)",
+                 (our choice: the paper and docs/SPEC.md give no speed)",
                 o.radius, turn_interval[0], turn_interval[1]
             ),
         };
@@ -66,10 +66,23 @@ fn motion_notes(scenario: &str, robot_speed: f32) -> String {
 /// The report's "Differences in set-up from the paper" list, one Markdown item per line.
 pub fn setup_differences(args: &CompareArgs, scenarios: &[String]) -> String {
     let env = sim_host::EnvParams::default();
-    let c = TrainConfig::default();
+    let c = &args.base;
     let period = env.control_period;
     let paper_period = paper_seconds_per_step();
     let mut s = String::new();
+    let changed = crate::run::changed_fields(&TrainConfig::default(), c);
+    if !changed.is_empty() {
+        let _ = writeln!(
+            s,
+            "- **Base configuration.** Every run differs from `TrainConfig`'s defaults (the \
+             paper's) in: {}.",
+            changed
+                .iter()
+                .map(|c| format!("`{} = {}` (default {})", c.field, c.to, c.from))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     let _ = writeln!(
         s,
         "- **Simulator.** Ours is `sim-host`: a 2D world on Rapier/parry (24-ray LIDAR by ray \
@@ -91,8 +104,8 @@ pub fn setup_differences(args: &CompareArgs, scenarios: &[String]) -> String {
          epsilon {} x {}^episode, floor {}) that end without a collision. An episode ends at a \
          collision (terminal) or after {} steps (time limit, truncated; ROBOTIS); reaching a goal \
          does not end it (the goal respawns, ROBOTIS), so a successful episode may hold any \
-         number of goals, none included. The paper does not state its step limit.",
-        args.episodes, c.epsilon_start, c.epsilon_decay, c.epsilon_min, args.max_steps
+         number of goals, none included. The paper's step limit is 500 (Sec. 5.3).",
+        args.base.episodes, c.epsilon_start, c.epsilon_decay, c.epsilon_min, args.base.max_steps
     );
     let _ = writeln!(
         s,

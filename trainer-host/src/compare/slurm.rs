@@ -369,7 +369,7 @@ fn arrays(
     let unfinished = |specs: &[RunSpec]| -> Vec<RunSpec> {
         specs
             .iter()
-            .filter(|s| finished_result(&s.dir, args.episodes).is_none())
+            .filter(|s| finished_result(&s.dir, args.base.episodes).is_none())
             .cloned()
             .collect()
     };
@@ -457,7 +457,7 @@ pub fn run(
     wait_for_earlier_jobs(args, &jobs_file)?;
     // Runs finished before (or by the earlier jobs just waited for) are skipped.
     for spec in matrix.iter().chain(transfer) {
-        if let Some(result) = finished_result(&spec.dir, args.episodes) {
+        if let Some(result) = finished_result(&spec.dir, args.base.episodes) {
             progress.record(spec, Ok((result, RunStart::Skipped)), 0.0);
         }
     }
@@ -577,7 +577,7 @@ fn task_outcome(
     state: &str,
 ) -> (Result<(RunResult, RunStart), CompareError>, f64) {
     let task = format!("{job}_{index}");
-    match finished_result(&spec.dir, args.episodes) {
+    match finished_result(&spec.dir, args.base.episodes) {
         Some(result) => {
             let wall = result.train_wall_s + result.export_eval_wall_s;
             (Ok((result, RunStart::OnSlurm(task))), wall)

@@ -2,8 +2,8 @@
 //! ([`train_stats`]), the convergence episode ([`convergence_episode`]), mean and sample
 //! standard deviation over seeds ([`mean_std`]) and the seed-mean curve ([`mean_curve`]).
 
+use crate::metrics::EpisodeMetrics;
 use crate::plot::moving_average;
-use crate::train::EpisodeMetrics;
 
 /// The first episode (1-based) from which the `window`-episode trailing moving average of the
 /// reward stays within 10% (of its magnitude) of the final level, the mean of the moving

@@ -11,7 +11,7 @@ use super::args::{CompareError, file_err};
 use super::runs::{FinishedRun, scenario_stem};
 use crate::checkpoint::write_atomically;
 use crate::csvio::{self, fixed, fixed_opt};
-use crate::train::EpisodeMetrics;
+use crate::metrics::EpisodeMetrics;
 
 /// Name of the episodes table in `--out`.
 pub const EPISODES_FILE: &str = "episodes.csv";
@@ -124,7 +124,7 @@ pub struct RunRecord {
     #[serde(rename = "eval_f32/mean_reward", serialize_with = "fixed::<4, _>")]
     pub f32_mean_reward: f64,
     /// Goals a completed episode needs (the scenario's `completion_goals`; empty in runs
-    /// finished before issue 12).
+    /// finished before `completion_goals` existed).
     #[serde(rename = "eval_int8/completion_goals")]
     pub int8_completion_goals: Option<u32>,
     /// Greedy int8 share of episodes collision-free with at least that many goals.

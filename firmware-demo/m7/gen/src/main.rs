@@ -1,9 +1,10 @@
 //! Writes what the Cortex-M7 firmware embeds (see ../README.md):
 //! - `model.tb3q`: the model, copied from `--model PATH` (an exported policy) or, without it,
 //!   written by policy-core's writer from fixed seeded weights;
-//! - `frames.tb3v`: a bus session (goals, odometry, LIDAR segments, with incomplete and mixed scans,
-//!   a pose from another scan, a malformed frame and a gap long enough for the safety stop) and
-//!   every frame the host controller sent in answer, from the same replay code the firmware runs;
+//! - `frames.tb3v`: a bus session (goals, odometry, LIDAR segments, with incomplete and mixed
+//!   scans, a pose from another scan, a malformed frame and a gap long enough for the safety stop)
+//!   and every frame the host controller sent in answer, from the same replay code the firmware
+//!   runs;
 //! - `states.tb3s`: the raw inputs of each scan the controller used, where its state history
 //!   starts over, and the action policy-core chose for it.
 //!
@@ -33,7 +34,7 @@ use policy_core::{
 const SCANS: u32 = 96;
 /// Seed of the weights and of the session.
 const SEED: u64 = 0x7B3_0006;
-/// Control period (s), SPEC section 1.
+/// Control period (s), docs/SPEC.md section 1.
 const PERIOD_US: u32 = 200_000;
 
 /// SplitMix64 (policy-core's, fixed by its golden test: the vectors must not change with a crate).
