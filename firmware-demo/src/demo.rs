@@ -4,8 +4,8 @@
 //! The network is a real 28-64-128 dueling model, int8-quantised like a trained one; its weights
 //! encode a plain rule instead of a learned one:
 //! - steer to the goal: the advantage of action i is `-|theta_g/pi - phi_i/pi|`, with
-//!   `phi_i = (i - 2) pi/8` the heading change of action i (docs/SPEC.md section 3), written with
-//! ReLU pairs;
+//!   `phi_i = (i - 2) pi/8` the heading change of action i (docs/SPEC.md section 3), written
+//!   with ReLU pairs;
 //! - avoid what is close ahead: a ray 0..2 (ahead, left) nearer than 0.5 m pushes to the hardest
 //!   right turn, a ray 22..23 (right) to the hardest left turn.
 //!

@@ -8,17 +8,11 @@
 //!
 //! | id | frame | from | signals (bit start, length, scale) |
 //! |---|---|---|---|
-//! | `0x080` | `WheelCommand` | controller | left, right wheel (0, 16 / 16, 16, signed, 0.25
-//! mrad/s), action (32, 8; 255 = none), scan seq (40, 8), timeout stop (48, 1), saturated (49, 1),
-//! counter (56, 8) |
-//! | `0x081` | `ControllerStatus` | controller | counter (0, 8), mode (8, 4), scans used (16, 16),
-//! scans dropped (32, 16), frames malformed (48, 16) |
-//! | `0x082` | `ControllerFaults` | controller | scans mixed (0, 16), incomplete (16, 16), out of
-//! order (32, 16), timeout stops (48, 16) |
-//! | `0x200` | `LidarSegment` | robot | scan seq (0, 8), segment (8, 4), segment count = 8 (12, 4),
-//! 3 ranges (16/32/48, 16, 1 mm; 0 = no return) |
-//! | `0x210` | `Odometry` | robot | x, y (0/20, 20, signed, 0.1 mm), yaw (40, 16, signed, 0.1
-//! mrad), scan seq (56, 8) |
+//! | `0x080` | `WheelCommand` | controller | left, right wheel (0, 16 / 16, 16, signed, 0.25 mrad/s), action (32, 8; 255 = none), scan seq (40, 8), timeout stop (48, 1), saturated (49, 1), counter (56, 8) |
+//! | `0x081` | `ControllerStatus` | controller | counter (0, 8), mode (8, 4), scans used (16, 16), scans dropped (32, 16), frames malformed (48, 16) |
+//! | `0x082` | `ControllerFaults` | controller | scans mixed (0, 16), incomplete (16, 16), out of order (32, 16), timeout stops (48, 16) |
+//! | `0x200` | `LidarSegment` | robot | scan seq (0, 8), segment (8, 4), segment count = 8 (12, 4), 3 ranges (16/32/48, 16, 1 mm; 0 = no return) |
+//! | `0x210` | `Odometry` | robot | x, y (0/20, 20, signed, 0.1 mm), yaw (40, 16, signed, 0.1 mrad), scan seq (56, 8) |
 //! | `0x220` | `Goal` | robot | x, y (0/20, 20, signed, 0.1 mm), goal id (40, 8) |
 //!
 //! Bits the table does not name are reserved and must be zero. Decoding never panics: a frame

@@ -21,8 +21,8 @@
 //! let norm = Normalisation::default_for_lds01();
 //! let mut state = [3.5f32; 28];
 //! state[25] = 1.0;
-//! let meta = ModelMeta { actions: ActionTable::PAPER, control_period: 0.2, provenance: "doctest"
-//! }; let bytes = write_model(&net, &norm, &[state], &meta).unwrap();
+//! let meta = ModelMeta { actions: ActionTable::PAPER, control_period: 0.2, provenance: "doctest" };
+//! let bytes = write_model(&net, &norm, &[state], &meta).unwrap();
 //! let model = Model::from_bytes(&bytes).unwrap();
 //! assert_eq!(model.infer(&state).unwrap().action, 4);
 //! assert_eq!(model.provenance(), "doctest");

@@ -46,9 +46,10 @@ pub enum Command {
     /// Run the paper's matrix (algorithms x scenarios x seeds: train, export, eval), resumably,
     /// and write report.md with the paper's tables and figures.
     ///
-    /// Example: trainer-host compare --algos dqn,per-d2mqn --scenarios static --seeds 1,2
-    /// --out runs/compare
-    Compare(trainer_host::compare::CompareArgs),
+    /// Example: trainer-host compare --algos dqn,per-d2mqn --scenarios static --seeds 1,2 --out
+    /// runs/compare
+    // Boxed: the base configuration makes it the largest variant by far.
+    Compare(Box<trainer_host::compare::CompareArgs>),
     /// One run of a `compare --executor slurm` plan (what each Slurm array task runs).
     #[command(hide = true)]
     CompareTask(CompareTaskArgs),
@@ -315,7 +316,7 @@ fn dispatch(cli: Cli, sub: Option<clap::ArgMatches>) -> anyhow::Result<()> {
             );
         }
         Command::Compare(args) => {
-            let args = args.resolve_base(&sub.expect("compare has matches"))?;
+            let args = (*args).resolve_base(&sub.expect("compare has matches"))?;
             let command = std::env::args().collect::<Vec<_>>().join(" ");
             let s = trainer_host::compare::compare(&args, &command)?;
             if args.dry_run {

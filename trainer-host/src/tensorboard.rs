@@ -11,16 +11,12 @@
 //! | `charts/episodic_return` | `train/reward` |
 //! | `charts/episodic_length` | `train/steps` |
 //! | `charts/goals` | `train/goals` |
-//! | `charts/success` | 1 when the episode did not end in a collision (`train/collision` 0), else
-//! 0: docs/SPEC.md section 7's success |
+//! | `charts/success` | 1 when the episode did not end in a collision (`train/collision` 0), else 0: docs/SPEC.md section 7's success |
 //! | `charts/epsilon` | `train/epsilon` |
 //! | `charts/beta` | `train/beta` |
-//! | `losses/td_loss` | `loss/mean`; no point for an episode without updates (NaN in the CSV:
-//! before the buffer holds a batch) |
+//! | `losses/td_loss` | `loss/mean`; no point for an episode without updates (NaN in the CSV: before the buffer holds a batch) |
 //! | `losses/abs_td` | `loss/abs_td`; idem |
-//! | `charts/SPS` | environment steps per second over the episode: `train/steps / (time/wall_s -
-//! previous row's time/wall_s)` (0 for the first row); no point when the difference is 0 at the
-//! CSV's millisecond resolution |
+//! | `charts/SPS` | environment steps per second over the episode: `train/steps / (time/wall_s - previous row's time/wall_s)` (0 for the first row); no point when the difference is 0 at the CSV's millisecond resolution |
 //!
 //! Values are stored as TensorBoard's `simple_value` (f32). Each event's wall time is the run's
 //! start plus `time/wall_s`, so TensorBoard's "relative" axis is the training time of the CSV,
@@ -157,8 +153,7 @@ pub fn encode_event(wall_time: f64, step: i64, what: EventWhat<'_>) -> Vec<u8> {
     match what {
         EventWhat::FileVersion(version) => put_bytes(&mut out, 3, version.as_bytes()),
         EventWhat::Scalars(scalars) => {
-            // Summary { repeated Value value = 1 }, Value { string tag = 1; float simple_value = 2
-            // }.
+            // Summary { repeated Value value = 1 }, Value { string tag = 1; float simple_value = 2 }.
             let mut summary = Vec::new();
             for (tag, value) in scalars {
                 let mut v = Vec::new();
