@@ -5,7 +5,21 @@ set -euo pipefail
 . "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 cd "$TURTLENAV_ROOT"
 
-step() { printf '\n==> %s   (%d s into the suite)\n' "$*" "$SECONDS" >&2; }
+# Each step's start, also as CSV (target/test-steps.csv: step,start_s,seconds; the last row is the
+# whole suite), the form that docs/PERFORMANCE.md's suite table is made from.
+steps_csv=target/test-steps.csv
+mkdir -p target
+printf 'step,start_s,seconds\n' >"$steps_csv.partial"
+step_name="" step_start=0
+end_step() {
+  [[ -z $step_name ]] || printf '"%s",%d,%d\n' "${step_name//\"/\'}" "$step_start" \
+    "$((SECONDS - step_start))" >>"$steps_csv.partial"
+}
+step() {
+  end_step
+  step_name=$* step_start=$SECONDS
+  printf '\n==> %s   (%d s into the suite)\n' "$*" "$SECONDS" >&2
+}
 
 step "set-up"
 tools/setup.sh
@@ -53,8 +67,10 @@ tools/py/test.sh
 step "Slurm executor: compare --executor slurm on a single-node Slurm (Debian packages)"
 tools/slurm/test.sh
 
-step "fuzzing: ${FUZZ_SECONDS:-60} s per target (policy-core/fuzz)"
-tools/fuzz.sh "${FUZZ_SECONDS:-60}"
+# 30 s per target from the committed seeds reach about 97% of the edges that 60 s reach
+# (docs/PERFORMANCE.md, "Fuzzing"); longer runs are `tools/fuzz.sh SECONDS`.
+step "fuzzing: ${FUZZ_SECONDS:-30} s per target (policy-core/fuzz)"
+tools/fuzz.sh "${FUZZ_SECONDS:-30}"
 
 step "Cortex-M7 firmware under QEMU: the default model, then one on the state with motion"
 tools/qemu/run-m7.sh "$(default_model)" models/per-d2mqn-dynamic-robotis-history.postcard
@@ -62,4 +78,8 @@ tools/qemu/run-m7.sh "$(default_model)" models/per-d2mqn-dynamic-robotis-history
 step "CAN bus tests (vcan0, in a qemu guest where the kernel has no SocketCAN)"
 tools/vcan/run-bus-tests.sh
 
-printf '\nall checks passed\n' >&2
+end_step
+step_name="the whole suite" step_start=0
+end_step
+mv "$steps_csv.partial" "$steps_csv"
+printf '\nall checks passed (step times: %s)\n' "$steps_csv" >&2
