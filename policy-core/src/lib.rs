@@ -13,6 +13,7 @@ pub mod can;
 pub mod model;
 pub mod net;
 pub mod quant;
+pub mod scan;
 pub mod splitmix;
 pub mod state;
 #[cfg(feature = "writer")]
@@ -21,6 +22,7 @@ pub mod writer;
 pub use action::{ActionTable, N_ACTIONS, RobotLimits, WheelCommand};
 pub use model::{Model, ModelError};
 pub use net::{FloatHead, FloatNetwork, HeadKind, Inference, Normalisation};
+pub use scan::{ScanError, ScanGeometry, pool_sectors};
 pub use state::{
     HISTORY_STATE_LEN, LidarLimits, MAX_STATE_LEN, N_RAYS, Pose, STATE_LEN, StateHistory,
     StateLayout, assemble_state,
