@@ -77,11 +77,13 @@ same_results() {
   log "$a and $b agree: report tables, $runs runs' metrics and models"
 }
 
-# Fails unless no task of the jobs in FILE (compare's stdout) is still queued or running.
+# Fails unless no task of the jobs submitted for OUT (OUT/slurm/submitted.csv, header
+# id,name,tasks) is still queued or running.
 no_live_jobs() {
   local ids
-  ids=$(grep -oE 'as Slurm job [0-9]+' "$1" | awk '{print $4}' | paste -sd, -)
-  [[ -n $ids ]] || die "no job submitted in $1"
+  [[ $(head -n 1 "$1/slurm/submitted.csv") == id,name,tasks ]] || die "$1/slurm/submitted.csv: bad header"
+  ids=$(tail -n +2 "$1/slurm/submitted.csv" | cut -d, -f1 | paste -sd, -)
+  [[ -n $ids ]] || die "no job recorded in $1/slurm/submitted.csv"
   [[ -z $(squeue -h -j "$ids" -t PENDING,RUNNING,COMPLETING -o %i 2>/dev/null) ]] ||
     die "jobs $ids still have live tasks: $(squeue -h -r -j "$ids" -o '%i %T' | paste -sd' ' -)"
 }
@@ -132,7 +134,7 @@ rc=0
 stop_process "$pid" INT 30 || rc=$?
 ((rc != 0)) || die "an interrupted compare exited 0"
 expect_line int-1.err 'interrupted; cancelled Slurm job\(s\) [0-9]+'
-no_live_jobs int-1.log
+no_live_jobs slurm-int
 mapfile -t finished < <(find slurm-int/runs -name compare.json | sort)
 stamps=$(stat -c '%n %Y.%y' "${finished[@]}")
 "$bin" compare "${matrix[@]}" "${slurm[@]}" --out slurm-int >int-2.log

@@ -1,6 +1,6 @@
 //! CSV files as rows of one serde struct each, read and written with the `csv` crate: the one
 //! schema of `metrics.csv` ([`crate::metrics::EpisodeMetrics`]), `calls.csv`, `episodes.csv` and
-//! `runs.csv` ([`crate::compare`]).
+//! `runs.csv` and `slurm/submitted.csv` ([`crate::compare`]).
 //!
 //! A struct's field names (serde `rename`s: `train/reward`) are its file's header, its field
 //! order the column order. Floats keep the fixed decimals the files have always had through

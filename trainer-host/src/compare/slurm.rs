@@ -12,7 +12,8 @@
 //!
 //! Files, in `--out/slurm/`: `matrix.sbatch` / `transfer.sbatch` (the batch scripts),
 //! `matrix.plan.json` / `transfer.plan.json` (the tasks' plans), `logs/NAME-JOB_INDEX.log` (each
-//! task's output) and `jobs.json` (the jobs submitted and not yet seen to end). Resuming: a call
+//! task's output), `jobs.json` (the jobs submitted and not yet seen to end) and `submitted.csv`
+//! (every job ever submitted for this `--out`, one row per array, never rewritten). Resuming: a call
 //! that finds jobs of an earlier call still queued or running (that call was killed) waits for
 //! them first, then submits only what is still unfinished. Ctrl-C or SIGTERM cancels the jobs
 //! this call is waiting for (`scancel`).
@@ -30,11 +31,15 @@ use super::args::{CompareArgs, CompareError, file_err};
 use super::job::{Progress, RunStart, run_one};
 use super::runs::{RunResult, RunSpec, finished_result};
 use crate::checkpoint::write_atomically;
+use crate::csvio;
 
 /// Directory in `--out` with the batch scripts, the tasks' plans, their logs and `jobs.json`.
 pub const SLURM_DIR: &str = "slurm";
 /// File in [`SLURM_DIR`] with the jobs submitted and not yet seen to end.
 pub const JOBS_FILE: &str = "jobs.json";
+/// File in [`SLURM_DIR`] with every job submitted for this `--out` ([`SubmittedJob`] rows, header
+/// `id,name,tasks`), appended as each array is submitted: what scripts read job ids from.
+pub const SUBMITTED_FILE: &str = "submitted.csv";
 /// `squeue` failures in a row before `compare` gives up on the cluster.
 const SQUEUE_TRIES: u32 = 5;
 
@@ -47,8 +52,8 @@ pub struct TaskPlan {
     pub runs: Vec<RunSpec>,
 }
 
-/// A submitted job array, as `jobs.json` records it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// A submitted job array, as `jobs.json` and `submitted.csv` record it.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SubmittedJob {
     /// Slurm's job id.
     pub id: String,
@@ -307,6 +312,23 @@ fn write_jobs(path: &Path, jobs: &[SubmittedJob]) -> Result<(), CompareError> {
     write_atomically(path, json.as_bytes()).map_err(|e| file_err(path, e))
 }
 
+/// Appends `job` to `submitted.csv` at `path`, with the header first when the file is new.
+fn record_submitted(path: &Path, job: &SubmittedJob) -> Result<(), CompareError> {
+    use std::io::Write as _;
+    let mut bytes = if path.exists() {
+        Vec::new()
+    } else {
+        csvio::header::<SubmittedJob>()
+    };
+    bytes.extend(csvio::rows([job]));
+    std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .and_then(|mut f| f.write_all(&bytes))
+        .map_err(|e| file_err(path, e))
+}
+
 /// `squeue` of `id`, retried: one failure (a controller restarting) is not the end.
 fn query_patiently(id: &str, poll_s: f64) -> Result<HashMap<usize, String>, CompareError> {
     let mut tries = 0;
@@ -503,6 +525,10 @@ pub fn run(
             tasks: array.runs.len(),
         });
         write_jobs(&jobs_file, &submitted)?;
+        record_submitted(
+            &dir.join(SUBMITTED_FILE),
+            submitted.last().expect("just pushed"),
+        )?;
     }
     wait_for(args, &arrays, &submitted, progress)?;
     let _ = std::fs::remove_file(&jobs_file);
