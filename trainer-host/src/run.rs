@@ -163,7 +163,6 @@ pub type Checkpoint = (CheckpointState, CheckpointTensors);
 #[derive(Debug)]
 pub struct RunDir {
     path: PathBuf,
-    config: TrainConfig,
     resumed: Option<u32>,
     _lock: fs::File,
 }
@@ -202,7 +201,7 @@ impl RunDir {
                 write_config(path, config)?;
             }
             metrics::repair(&path.join(METRICS_FILE), episodes_done)?;
-            let run = Self::opened(path, config, Some(episodes_done), lock)?;
+            let run = Self::opened(path, Some(episodes_done), lock)?;
             return Ok((run, Some(checkpoint)));
         }
         if holds_run(path) {
@@ -213,20 +212,14 @@ impl RunDir {
         let metrics_path = path.join(METRICS_FILE);
         checkpoint::write_atomically(&metrics_path, &csvio::header::<EpisodeMetrics>())
             .map_err(io_err(&metrics_path))?;
-        Ok((Self::opened(path, config, None, lock)?, None))
+        Ok((Self::opened(path, None, lock)?, None))
     }
 
-    fn opened(
-        path: &Path,
-        config: &TrainConfig,
-        resumed: Option<u32>,
-        lock: fs::File,
-    ) -> Result<Self, RunError> {
+    fn opened(path: &Path, resumed: Option<u32>, lock: fs::File) -> Result<Self, RunError> {
         let machines = path.join(MACHINES_FILE);
         crate::machine::record(path, resumed.unwrap_or(0)).map_err(io_err(&machines))?;
         Ok(Self {
             path: path.to_path_buf(),
-            config: config.clone(),
             resumed,
             _lock: lock,
         })
@@ -235,11 +228,6 @@ impl RunDir {
     /// The folder.
     pub fn path(&self) -> &Path {
         &self.path
-    }
-
-    /// The run's configuration (as `config.toml` now holds it).
-    pub fn config(&self) -> &TrainConfig {
-        &self.config
     }
 
     /// The checkpoint's episode when the run was resumed; `None` for a run that starts.
@@ -285,18 +273,14 @@ pub struct MetricsLog {
 }
 
 impl MetricsLog {
-    /// One episode: one whole-row write to `metrics.csv` (a kill leaves at most one torn last
-    /// line, which resume drops), then its event.
+    /// One episode: one whole-row write to `metrics.csv`, unbuffered, so a checkpoint written
+    /// after it is never ahead of its rows (a kill leaves at most one torn last line, which
+    /// resume drops), then its event.
     pub fn append(&mut self, m: &EpisodeMetrics) -> Result<(), RunError> {
         self.file
             .write_all(&csvio::rows([m]))
             .map_err(io_err(&self.path))?;
         Ok(self.events.append(m)?)
-    }
-
-    /// Flushes `metrics.csv` (before a checkpoint, so no checkpoint is ahead of its rows).
-    pub fn flush(&mut self) -> Result<(), RunError> {
-        self.file.flush().map_err(io_err(&self.path))
     }
 }
 

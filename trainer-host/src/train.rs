@@ -173,7 +173,6 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
         let last = done == config.episodes;
         progress.episode(&m, config.episodes, last);
         if last || done.is_multiple_of(config.checkpoint_every) {
-            log.flush()?;
             let (state, tensors) =
                 checkpoint_of(config, &learner, &rng, done, m.total_steps, m.wall_s);
             run.save_checkpoint(&state, &tensors)?;
