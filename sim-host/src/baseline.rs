@@ -22,21 +22,32 @@
 //!   With [`Futures::Simulated`] it also knows the random walkers' future turns and bounces (it
 //!   steps a copy of the environment): the bound of a world whose walkers cannot be predicted.
 //!
-//! Both scripted controllers are deterministic per seed (tested).
-
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
+//! - [`Controller::Dwb`]: a dynamic window controller in the manner of Nav2's DWB, the local
+//!   controller of ROBOTIS's `turtlebot3_navigation2` ([`DwbParams`]: its `burger.yaml`), on the
+//!   learner's 28 values alone: the 24 ranges are its obstacle points, the straight line to the
+//!   goal its path (replanned each period, as a straight-line planner would). Each period it
+//!   samples the velocities reachable within one period under the acceleration limits, rolls
+//!   each out for the simulation time, drops the rollouts that come within the lethal distance of
+//!   a scan point, and takes the one with the lowest sum of DWB's critics (BaseObstacle,
+//!   GoalDist, GoalAlign, PathDist, PathAlign, with `burger.yaml`'s scales); with every rollout
+//!   lethal, the one whose nearest point stays farthest. Two envelopes ([`Envelope`]): the
+//!   learner's speeds, and the Burger's full ones (reported, not a target).
+//!
+//! Every scripted controller is deterministic per seed, and none panics on any builtin (tested).
 
 use policy_core::state::{IDX_GOAL_BEARING, IDX_GOAL_DISTANCE, N_RAYS, Pose};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+pub use crate::dwb::{DWB_MARGIN, Dwb, DwbParams, Envelope};
+use crate::grid::Grid;
 use crate::rollout::{
-    Command, EpisodeStats, Event, RolloutStats, eval_episode_seed, run_episode_seeing_world,
+    Command, EpisodeStats, Event, Figures, RolloutStats, eval_episode_seed,
+    run_episode_seeing_world,
 };
 use crate::scenario::{Motion, Scenario, Wall};
 use crate::world::{World, gaussian_pair};
-use crate::{Env, EnvParams, Observation, integrate_unicycle};
+use crate::{DriveModel, Env, EnvParams, Observation, ScanModel, integrate_unicycle};
 
 /// Periods the reactive controller follows each action's arc (1 s).
 pub const REACTIVE_LOOKAHEAD: u32 = 5;
@@ -67,8 +78,9 @@ const CLEARANCE_WEIGHT: f32 = 4.0;
 /// Seed offset of the oracle's own generator (position error), apart from the world's.
 const ORACLE_SEED: u64 = 0x0_0AC1E;
 
-/// A scripted controller.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// A scripted controller (serialised as `{"kind": "reactive", "margin": 0.15}`, ...).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum Controller {
     /// Action 4 (full left turn) every period.
     Circle,
@@ -86,10 +98,18 @@ pub enum Controller {
         /// How it predicts the random walkers.
         futures: Futures,
     },
+    /// The dynamic window controller on the scan.
+    Dwb {
+        /// The speeds it may command.
+        envelope: Envelope,
+        /// Clearance beyond the collision distance it keeps from scan points (m).
+        margin: f32,
+    },
 }
 
 /// How the oracle predicts the obstacles over its plan horizon.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Futures {
     /// [`World::predict_obstacle`]: orbits exactly, random walkers straight on at their current
     /// velocity (what their state tells).
@@ -123,6 +143,14 @@ impl Controller {
                 }
                 label + ")"
             }
+            Controller::Dwb { envelope, margin } => format!(
+                "dwb ({}, margin {:.0} cm)",
+                match envelope {
+                    Envelope::Learner => "learner's envelope, 0.15 m/s, 1.5 rad/s",
+                    Envelope::Burger => "Burger's envelope, 0.22 m/s, 2.84 rad/s",
+                },
+                100.0 * margin
+            ),
         }
     }
 }
@@ -134,6 +162,53 @@ pub struct BaselineRun {
     pub episodes: Vec<EpisodeStats>,
     /// Their figures.
     pub stats: RolloutStats,
+    /// What the environment ran with (the scenario's sensor and drive where the caller left the
+    /// defaults).
+    pub params: EnvParams,
+}
+
+/// One row of `sim-host baseline --json`: the controller, the episodes and their [`Figures`]
+/// under the names `trainer-host eval --json` gives them.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct BaselineReport {
+    /// The scenario, as given.
+    pub scenario: String,
+    /// The controller and its settings.
+    pub controller: Controller,
+    /// Its name for tables ([`Controller::label`]).
+    pub label: String,
+    /// Seed of the evaluation episodes (`trainer-host eval --seed`'s).
+    pub seed: u64,
+    /// The episodes' figures.
+    #[serde(flatten)]
+    pub figures: Figures,
+    /// The LIDAR the episodes were sensed with.
+    pub scan: ScanModel,
+    /// The drive and odometry they ran with.
+    pub drive: DriveModel,
+}
+
+impl BaselineRun {
+    /// The run's row for `scenario` (as given), `controller` and run seed `seed`.
+    pub fn report(
+        &self,
+        scenario: &str,
+        completion_goals: u32,
+        controller: Controller,
+        seed: u64,
+    ) -> BaselineReport {
+        BaselineReport {
+            scenario: scenario.to_owned(),
+            controller,
+            label: controller.label(),
+            seed,
+            figures: self
+                .stats
+                .figures(completion_goals, self.params.control_period),
+            scan: self.params.scan,
+            drive: self.params.drive,
+        }
+    }
 }
 
 /// Runs `controller` through evaluation episodes `0..episodes` of run seed `seed` (the episodes
@@ -148,35 +223,22 @@ pub fn run_baseline<E>(
     mut observe: impl FnMut(u32, Event<'_>) -> Result<(), E>,
 ) -> Result<BaselineRun, E> {
     let mut env = Env::new(scenario.clone(), params.clone());
-    let mut planner = match controller {
-        Controller::Oracle { margin, .. } => Some(Oracle::new(scenario, params, margin)),
-        _ => None,
-    };
+    let mut driver = Driver::new(controller, env.params());
     let mut out = Vec::with_capacity(episodes as usize);
     for e in 0..episodes {
         let episode_seed = eval_episode_seed(seed, e);
-        if let Some(p) = planner.as_mut() {
-            p.reset(episode_seed);
-        }
+        let mut started = false;
         let stats = run_episode_seeing_world(
             &mut env,
             e,
             episode_seed,
             |env, obs| {
-                Ok(Command::Action(match controller {
-                    Controller::Circle => 4,
-                    Controller::Reactive { margin } => reactive_action(params, obs, margin),
-                    Controller::Oracle {
-                        position_error,
-                        futures,
-                        ..
-                    } => planner.as_mut().expect("built for the oracle").action(
-                        env,
-                        obs,
-                        position_error,
-                        futures,
-                    ),
-                }))
+                // After the reset: a drawn scenario's world is the episode's own.
+                if !started {
+                    driver.start(env, episode_seed);
+                    started = true;
+                }
+                Ok(driver.command(env, obs))
             },
             |event| observe(e, event),
         )?;
@@ -186,7 +248,85 @@ pub fn run_baseline<E>(
     Ok(BaselineRun {
         episodes: out,
         stats,
+        params: env.params().clone(),
     })
+}
+
+/// A controller with what it keeps between periods.
+enum Driver {
+    Circle,
+    Reactive {
+        margin: f32,
+    },
+    Oracle {
+        margin: f32,
+        position_error: f32,
+        futures: Futures,
+        /// Built for the episode's world at its first period (once for a fixed world).
+        planner: Option<Oracle>,
+    },
+    Dwb(Dwb),
+}
+
+impl Driver {
+    fn new(controller: Controller, params: &EnvParams) -> Self {
+        match controller {
+            Controller::Circle => Driver::Circle,
+            Controller::Reactive { margin } => Driver::Reactive { margin },
+            Controller::Oracle {
+                margin,
+                position_error,
+                futures,
+            } => Driver::Oracle {
+                margin,
+                position_error,
+                futures,
+                planner: None,
+            },
+            Controller::Dwb { envelope, margin } => {
+                Driver::Dwb(Dwb::new(DwbParams::burger(envelope, params, margin)))
+            }
+        }
+    }
+
+    /// An episode starts in `env` (reset with `episode_seed`).
+    fn start(&mut self, env: &Env, episode_seed: u64) {
+        match self {
+            Driver::Circle | Driver::Reactive { .. } => {}
+            Driver::Oracle {
+                margin, planner, ..
+            } => {
+                // The oracle's map is the world's: a drawn scenario draws a new one each episode.
+                if planner.is_none() || env.scenario().drawn.is_some() {
+                    *planner = Some(Oracle::new(env.world_scenario(), env.params(), *margin));
+                }
+                if let Some(p) = planner {
+                    p.reset(episode_seed);
+                }
+            }
+            Driver::Dwb(dwb) => dwb.reset(),
+        }
+    }
+
+    fn command(&mut self, env: &Env, obs: &Observation) -> Command {
+        let params = env.params();
+        match self {
+            Driver::Circle => Command::Action(4),
+            Driver::Reactive { margin } => Command::Action(reactive_action(params, obs, *margin)),
+            Driver::Oracle {
+                position_error,
+                futures,
+                planner,
+                ..
+            } => Command::Action(
+                planner
+                    .as_mut()
+                    .expect("built at the episode's start")
+                    .action(env, obs, *position_error, *futures),
+            ),
+            Driver::Dwb(dwb) => Command::Wheels(dwb.command(params, obs)),
+        }
+    }
 }
 
 /// The (v, omega) of every action, as the simulator applies them.
@@ -254,11 +394,8 @@ fn wall_distance(w: &Wall, p: [f32; 2]) -> f32 {
 /// Distances (m) to the goal around the walls and fixed cylinders, on a grid over the scenario.
 #[derive(Clone, Debug)]
 struct DistanceField {
-    origin: [f32; 2],
-    nx: usize,
-    ny: usize,
-    /// Whether a robot centre in the cell comes too close to a wall or a fixed cylinder.
-    blocked: Vec<bool>,
+    /// Blocked: a robot centre in the cell comes too close to a wall or a fixed cylinder.
+    grid: Grid,
     dist: Vec<f32>,
     goal: [f32; 2],
 }
@@ -266,107 +403,44 @@ struct DistanceField {
 impl DistanceField {
     fn new(scenario: &Scenario, keep: f32) -> Self {
         let (x0, y0, x1, y1) = scenario.bounds();
-        let nx = ((x1 - x0) / FIELD_CELL).ceil() as usize + 1;
-        let ny = ((y1 - y0) / FIELD_CELL).ceil() as usize + 1;
-        let mut blocked = vec![false; nx * ny];
-        for j in 0..ny {
-            for i in 0..nx {
-                let p = [x0 + i as f32 * FIELD_CELL, y0 + j as f32 * FIELD_CELL];
-                let walls = scenario.walls.iter().map(|w| wall_distance(w, p));
-                let fixed = scenario
-                    .obstacles
-                    .iter()
-                    .filter(|o| o.motion == Motion::Static)
-                    .map(|o| (p[0] - o.center[0]).hypot(p[1] - o.center[1]) - o.radius);
-                blocked[j * nx + i] = walls.chain(fixed).any(|d| d < keep);
-            }
+        let mut grid = Grid::covering([x0, y0], [x1, y1], FIELD_CELL);
+        for k in 0..grid.blocked.len() {
+            let p = grid.centre(k);
+            let walls = scenario.walls.iter().map(|w| wall_distance(w, p));
+            let fixed = scenario
+                .obstacles
+                .iter()
+                .filter(|o| o.motion == Motion::Static)
+                .map(|o| (p[0] - o.center[0]).hypot(p[1] - o.center[1]) - o.radius);
+            grid.blocked[k] = walls.chain(fixed).any(|d| d < keep);
         }
         Self {
-            origin: [x0, y0],
-            nx,
-            ny,
-            blocked,
-            dist: vec![f32::INFINITY; nx * ny],
+            dist: vec![f32::INFINITY; grid.blocked.len()],
+            grid,
             goal: [f32::NAN; 2],
         }
     }
 
-    fn cell(&self, p: [f32; 2]) -> usize {
-        let i = ((p[0] - self.origin[0]) / FIELD_CELL).round();
-        let j = ((p[1] - self.origin[1]) / FIELD_CELL).round();
-        let i = (i.max(0.0) as usize).min(self.nx - 1);
-        let j = (j.max(0.0) as usize).min(self.ny - 1);
-        j * self.nx + i
+    fn blocked(&self, p: [f32; 2]) -> bool {
+        self.grid.blocked[self.grid.cell_of(p)]
     }
 
-    /// Dijkstra from the goal's cell over the free cells (8-connected), when the goal changed.
+    /// The wavefront from the goal's cell over the free cells, when the goal changed.
     fn set_goal(&mut self, goal: [f32; 2]) {
         if goal == self.goal {
             return;
         }
         self.goal = goal;
-        self.dist.fill(f32::INFINITY);
-        let start = self.cell(goal);
-        self.dist[start] = 0.0;
-        let mut heap = BinaryHeap::new();
-        heap.push(Reverse(0.0, start));
-        let diag = FIELD_CELL * core::f32::consts::SQRT_2;
-        while let Some(Reverse(d, k)) = heap.pop() {
-            if d > self.dist[k] {
-                continue;
-            }
-            let (i, j) = ((k % self.nx) as i64, (k / self.nx) as i64);
-            for (di, dj) in [
-                (1, 0),
-                (-1, 0),
-                (0, 1),
-                (0, -1),
-                (1, 1),
-                (1, -1),
-                (-1, 1),
-                (-1, -1),
-            ] {
-                let (a, b) = (i + di, j + dj);
-                if a < 0 || b < 0 || a >= self.nx as i64 || b >= self.ny as i64 {
-                    continue;
-                }
-                let n = b as usize * self.nx + a as usize;
-                if self.blocked[n] {
-                    continue;
-                }
-                let nd = d + if di != 0 && dj != 0 { diag } else { FIELD_CELL };
-                if nd < self.dist[n] {
-                    self.dist[n] = nd;
-                    heap.push(Reverse(nd, n));
-                }
-            }
-        }
+        self.grid
+            .wavefront([self.grid.cell_of(goal)], &mut self.dist);
     }
 
     /// Distance to the goal from `p` (m): the field's value plus the step to the cell's centre;
     /// off the free cells, a large value growing with the straight-line distance.
     fn at(&self, p: [f32; 2]) -> f32 {
-        let d = self.dist[self.cell(p)];
+        let d = self.dist[self.grid.cell_of(p)];
         let straight = (p[0] - self.goal[0]).hypot(p[1] - self.goal[1]);
         if d.is_finite() { d } else { 100.0 + straight }
-    }
-}
-
-/// A min-heap entry (distance, cell).
-#[derive(PartialEq)]
-struct Reverse(f32, usize);
-
-impl Eq for Reverse {}
-
-impl PartialOrd for Reverse {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
-}
-
-impl Ord for Reverse {
-    fn cmp(&self, other: &Self) -> Ordering {
-        other.0.total_cmp(&self.0).then(other.1.cmp(&self.1))
     }
 }
 
@@ -478,7 +552,7 @@ impl Oracle {
             for (o, &i) in self.predicted[k].iter().zip(&self.movers) {
                 nearest = nearest.min((p[0] - o[0]).hypot(p[1] - o[1]) - world.obstacle_radius(i));
             }
-            if self.field.blocked[self.field.cell(p)] || nearest < keep {
+            if self.field.blocked(p) || nearest < keep {
                 break;
             }
             clearance = clearance.min(nearest);

@@ -5,8 +5,10 @@
 pub mod baseline;
 pub mod bench;
 pub mod drawn;
+pub mod dwb;
 pub mod env;
 pub mod goals;
+pub mod grid;
 pub mod pedestrians;
 pub mod render;
 pub mod reward;

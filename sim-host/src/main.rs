@@ -106,6 +106,10 @@ enum ControllerName {
     Oracle,
     /// The oracle that also knows the random walkers' future turns and bounces (a bound only).
     OracleFutures,
+    /// Nav2's DWB on the scan, in the learner's envelope (0.15 m/s, +-1.5 rad/s).
+    Dwb,
+    /// Nav2's DWB on the scan, in the Burger's full envelope (0.22 m/s, +-2.84 rad/s).
+    DwbBurger,
 }
 
 /// Arguments of `sim-host baseline`.
@@ -127,6 +131,10 @@ struct BaselineArgs {
     /// Default: 0.15 (`sim_host::baseline::REACTIVE_MARGIN`).
     #[arg(long, value_delimiter = ',', default_values_t = [sim_host::baseline::REACTIVE_MARGIN])]
     reactive_margins: Vec<f32>,
+    /// DWB's clearances beyond the collision distance (m), one row each. Default: 0.05
+    /// (`sim_host::dwb::DWB_MARGIN`).
+    #[arg(long, value_delimiter = ',', default_values_t = [sim_host::dwb::DWB_MARGIN])]
+    dwb_margins: Vec<f32>,
     /// The oracle's clearances beyond the collision distance (m), one row each. Default: 0.02.
     #[arg(long, value_delimiter = ',', default_values_t = [0.02])]
     margins: Vec<f32>,
@@ -140,6 +148,14 @@ struct BaselineArgs {
     /// Trajectory CSV of the last row run (for `sim-host render --trajectory`). Default: none.
     #[arg(long)]
     trajectory: Option<PathBuf>,
+    /// The LIDAR: a preset (`paper`, `lds01`, `lds02`) or a TOML inline table (docs/SPEC.md
+    /// section 22). Default: the scenario file's, else `paper` (the paper's 24 exact rays).
+    #[arg(long, default_value = "paper", value_parser = ScanModel::parse_arg)]
+    scan: ScanModel,
+    /// Also write every row as JSON to this file: an array of `sim_host::baseline::BaselineReport`
+    /// (the figures under `trainer-host eval --json`'s names). Default: none.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
 }
 
 fn main() -> ExitCode {
@@ -260,23 +276,9 @@ fn bench(a: BenchArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn baseline(a: BaselineArgs) -> anyhow::Result<ExitCode> {
-    use sim_host::baseline::{Controller, Futures, run_baseline};
-    let params = EnvParams {
-        max_steps: a.max_steps,
-        ..EnvParams::default()
-    };
-    for &m in a
-        .margins
-        .iter()
-        .chain(&a.position_errors)
-        .chain(&a.reactive_margins)
-    {
-        anyhow::ensure!(
-            m.is_finite() && m >= 0.0,
-            "--margins, --reactive-margins and --position-errors must be >= 0 (m), got {m}"
-        );
-    }
+/// The controllers `a` names, one per margin and position error.
+fn baseline_controllers(a: &BaselineArgs) -> Vec<sim_host::baseline::Controller> {
+    use sim_host::baseline::{Controller, Envelope, Futures};
     let mut controllers = Vec::new();
     for c in &a.controllers {
         match c {
@@ -301,21 +303,56 @@ fn baseline(a: BaselineArgs) -> anyhow::Result<ExitCode> {
                     }
                 }
             }
+            ControllerName::Dwb | ControllerName::DwbBurger => {
+                let envelope = match c {
+                    ControllerName::Dwb => Envelope::Learner,
+                    _ => Envelope::Burger,
+                };
+                controllers.extend(
+                    a.dwb_margins
+                        .iter()
+                        .map(|&margin| Controller::Dwb { envelope, margin }),
+                );
+            }
         }
     }
+    controllers
+}
+
+fn baseline(a: BaselineArgs) -> anyhow::Result<ExitCode> {
+    use sim_host::baseline::run_baseline;
+    let params = EnvParams {
+        max_steps: a.max_steps,
+        scan: a.scan,
+        ..EnvParams::default()
+    };
+    params.validate().map_err(anyhow::Error::msg)?;
+    for &m in a
+        .margins
+        .iter()
+        .chain(&a.position_errors)
+        .chain(&a.reactive_margins)
+        .chain(&a.dwb_margins)
+    {
+        anyhow::ensure!(
+            m.is_finite() && m >= 0.0,
+            "--margins, --reactive-margins, --dwb-margins and --position-errors must be >= 0 (m), \
+             got {m}"
+        );
+    }
+    let controllers = baseline_controllers(&a);
     println!(
         "| scenario | controller | episodes | collision-free % | goals/episode | completed % (>= N goals) | stalled % | flag |"
     );
     println!("|---|---|---|---|---|---|---|---|");
     let rows = a.scenarios.len() * controllers.len();
-    let mut row = 0;
+    let mut reports = Vec::with_capacity(rows);
     for name in &a.scenarios {
         let scenario = load_scenario(name)?;
         let n = scenario.completion_goals;
         for &c in &controllers {
-            row += 1;
             let mut writer = match &a.trajectory {
-                Some(p) if row == rows => Some(
+                Some(p) if reports.len() + 1 == rows => Some(
                     sim_host::trajectory::TrajectoryWriter::create(p)
                         .with_context(|| format!("creating {}", p.display()))?,
                 ),
@@ -336,22 +373,29 @@ fn baseline(a: BaselineArgs) -> anyhow::Result<ExitCode> {
             if let Some(w) = writer {
                 w.finish()?;
             }
-            let s = &run.stats;
+            let report = run.report(name, n, c, a.seed);
+            let f = &report.figures;
             println!(
                 "| {} | {} | {} | {:.1} | {:.2} | {:.1} (N = {n}) | {:.1} | {} |",
                 scenario.name,
-                c.label(),
-                s.episodes,
-                100.0 * s.success_rate(),
-                s.goals_per_episode(),
-                100.0 * s.completion_rate(n),
-                100.0 * s.stall_rate(n),
-                if s.mostly_stalls(n) { "stalls" } else { "" },
+                report.label,
+                f.episodes,
+                100.0 * f.success_rate,
+                f.goals_per_episode,
+                100.0 * f.completion_rate,
+                100.0 * f.stall_rate,
+                if f.mostly_stalls { "stalls" } else { "" },
             );
+            reports.push(report);
         }
     }
     if let Some(p) = &a.trajectory {
         eprintln!("wrote {} (the last row's episodes)", p.display());
+    }
+    if let Some(p) = &a.json {
+        std::fs::write(p, serde_json::to_string_pretty(&reports)? + "\n")
+            .with_context(|| format!("writing {}", p.display()))?;
+        eprintln!("wrote {} ({} rows)", p.display(), reports.len());
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -206,6 +206,7 @@ pub fn run(config: &RobotConfig, out: &mut impl Write) -> Result<RobotReport, Ro
     let period = Duration::from_secs_f32(params.control_period);
     let mut report = RobotReport {
         control_period: params.control_period,
+        completion_goals: scenario.completion_goals,
         ..RobotReport::default()
     };
     let mut env = Env::new(scenario, params);

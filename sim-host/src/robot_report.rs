@@ -1,11 +1,12 @@
 //! The figures of a run of the simulated robot driven from outside (`sim-host robot` on the CAN
 //! bus, `sim-host ros2-robot` over ROS 2): per episode, latency, and [`BusFigures`], the JSON of
-//! `--report FILE`, whose fields shared with `trainer-host eval --json` keep their names.
+//! `--report FILE`, whose episode figures are [`Figures`], flattened as in `trainer-host eval
+//! --json`.
 
 use std::io::Write;
 
 use crate::Step;
-use crate::rollout::{EpisodeStats, RolloutStats};
+use crate::rollout::{EpisodeStats, Figures, RolloutStats};
 
 /// Prints a step's goal or collision, as both robots log them (`robot/goal: ...`,
 /// `robot/collision: ...`); `goals` counts the episode's goals so far. Whether it reached a goal.
@@ -52,6 +53,8 @@ pub struct RobotReport {
     pub latency_us: Vec<u64>,
     /// Control period (s).
     pub control_period: f32,
+    /// The scenario's goals for a completed episode (`Scenario::completion_goals`).
+    pub completion_goals: u32,
 }
 
 /// The figures of a run, as `--report FILE` writes them (JSON). The fields
@@ -63,16 +66,9 @@ pub struct BusFigures {
     pub scenario: String,
     /// Seed of the episodes (`trainer-host eval --seed`'s episodes).
     pub seed: u64,
-    /// Episodes run.
-    pub episodes: u32,
-    /// Share of episodes without a collision.
-    pub success_rate: f64,
-    /// Goals per episode.
-    pub goals_per_episode: f64,
-    /// Mean steps per goal reached (none with no goal).
-    pub steps_per_goal: Option<f64>,
-    /// Mean simulated seconds per goal reached (none with no goal).
-    pub seconds_per_goal: Option<f64>,
+    /// The episodes' figures, as `trainer-host eval --json` names them.
+    #[serde(flatten)]
+    pub figures: Figures,
     /// Periods without an answer, over all episodes.
     pub missed_commands: u32,
     /// Safety stops the controller sent, over all episodes.
@@ -120,15 +116,10 @@ impl RobotReport {
     /// The run's figures, for episodes of `scenario` and run seed `seed`.
     pub fn figures(&self, scenario: &str, seed: u64) -> BusFigures {
         let stats: RolloutStats = self.episodes.iter().map(|e| &e.stats).collect();
-        let steps_per_goal = Some(stats.steps_per_goal()).filter(|s| s.is_finite());
         BusFigures {
             scenario: scenario.to_owned(),
             seed,
-            episodes: self.episodes.len() as u32,
-            success_rate: stats.success_rate(),
-            goals_per_episode: stats.goals_per_episode(),
-            steps_per_goal,
-            seconds_per_goal: steps_per_goal.map(|s| s * f64::from(self.control_period)),
+            figures: stats.figures(self.completion_goals, self.control_period),
             missed_commands: self.episodes.iter().map(|e| e.missed_commands).sum(),
             safety_stops: self.episodes.iter().map(|e| e.safety_stops).sum(),
             per_episode: self
@@ -173,11 +164,11 @@ impl BusFigures {
         format!(
             "robot/{link}: episodes {} success_rate {:.1}% goals/episode {:.2} steps/goal {:.1} \
              s/goal {:.1} missed_commands {}",
-            self.episodes,
-            100.0 * self.success_rate,
-            self.goals_per_episode,
-            self.steps_per_goal.unwrap_or(f64::NAN),
-            self.seconds_per_goal.unwrap_or(f64::NAN),
+            self.figures.episodes,
+            100.0 * self.figures.success_rate,
+            self.figures.goals_per_episode,
+            self.figures.steps_per_goal.unwrap_or(f64::NAN),
+            self.figures.seconds_per_goal.unwrap_or(f64::NAN),
             self.missed_commands,
         )
     }
@@ -238,6 +229,7 @@ mod tests {
             episodes: vec![episode(3, 150, false), episode(1, 70, true)],
             latency_us: vec![300, 100, 200],
             control_period: 0.2,
+            completion_goals: 3,
         };
         struct Config {
             scenario: String,
@@ -249,12 +241,14 @@ mod tests {
         };
         let figures = report.figures(&config.scenario, config.seed);
         assert_eq!((figures.scenario.as_str(), figures.seed), ("static", 4));
-        assert_eq!(figures.episodes, 2);
-        assert_eq!(figures.success_rate, 0.5);
-        assert_eq!(figures.goals_per_episode, 2.0);
+        let f = &figures.figures;
+        assert_eq!(f.episodes, 2);
+        assert_eq!(f.success_rate, 0.5);
+        assert_eq!(f.goals_per_episode, 2.0);
         // (150 + 70) steps / 4 goals; 0.2 s per step.
-        assert_eq!(figures.steps_per_goal, Some(55.0));
-        assert!((figures.seconds_per_goal.unwrap() - 11.0).abs() < 1e-6);
+        assert_eq!(f.steps_per_goal, Some(55.0));
+        assert!((f.seconds_per_goal.unwrap() - 11.0).abs() < 1e-6);
+        assert_eq!((f.completion_goals, f.completion_rate), (3, 0.5));
         assert_eq!(figures.per_episode[1].goals, 1);
         assert!(figures.per_episode[1].collision);
         let latency = figures.latency_us.unwrap();
@@ -271,6 +265,9 @@ mod tests {
         assert_eq!(serde_json::from_str::<BusFigures>(&json).unwrap(), figures);
         assert!(json.contains("\"steps_per_goal\":55.0"), "{json}");
         let empty = RobotReport::default().figures(&config.scenario, config.seed);
-        assert_eq!((empty.steps_per_goal, empty.latency_us), (None, None));
+        assert_eq!(
+            (empty.figures.steps_per_goal, empty.latency_us),
+            (None, None)
+        );
     }
 }

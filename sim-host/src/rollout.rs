@@ -218,6 +218,56 @@ impl RolloutStats {
     }
 }
 
+/// The figures of a set of episodes as every report prints them (`trainer-host eval --json`,
+/// `sim-host baseline --json`, the robots' `--report`), flattened into each report by serde so
+/// that one figure has one name everywhere: rates are shares in 0..=1, a per-goal figure without
+/// goals is `null`. Made by [`RolloutStats::figures`] alone, so the steps-per-goal rule and its
+/// seconds are written once.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Figures {
+    /// Episodes run.
+    pub episodes: u32,
+    /// Share of episodes without a collision.
+    pub success_rate: f64,
+    /// Goals per episode.
+    pub goals_per_episode: f64,
+    /// Mean steps per goal reached (none with no goal).
+    pub steps_per_goal: Option<f64>,
+    /// Mean simulated seconds per goal reached: steps per goal x the control period (none with
+    /// no goal).
+    pub seconds_per_goal: Option<f64>,
+    /// Mean episode reward.
+    pub mean_reward: f64,
+    /// The scenario's goals for a completed episode (`Scenario::completion_goals`).
+    pub completion_goals: u32,
+    /// Share of episodes collision-free with at least `completion_goals` goals.
+    pub completion_rate: f64,
+    /// Share of episodes collision-free with fewer (circling, wandering).
+    pub stall_rate: f64,
+    /// Whether that share is the flag's ([`RolloutStats::mostly_stalls`]).
+    pub mostly_stalls: bool,
+}
+
+impl RolloutStats {
+    /// The figures of these episodes, for a scenario whose completed episode has
+    /// `completion_goals` goals, run at `control_period` seconds a step.
+    pub fn figures(&self, completion_goals: u32, control_period: f32) -> Figures {
+        let steps_per_goal = Some(self.steps_per_goal()).filter(|s| s.is_finite());
+        Figures {
+            episodes: self.episodes,
+            success_rate: self.success_rate(),
+            goals_per_episode: self.goals_per_episode(),
+            steps_per_goal,
+            seconds_per_goal: steps_per_goal.map(|s| s * f64::from(control_period)),
+            mean_reward: self.mean_reward(),
+            completion_goals,
+            completion_rate: self.completion_rate(completion_goals),
+            stall_rate: self.stall_rate(completion_goals),
+            mostly_stalls: self.mostly_stalls(completion_goals),
+        }
+    }
+}
+
 impl<'a> FromIterator<&'a EpisodeStats> for RolloutStats {
     fn from_iter<I: IntoIterator<Item = &'a EpisodeStats>>(iter: I) -> Self {
         let mut s = Self::default();
@@ -263,6 +313,19 @@ mod tests {
         assert_eq!(circling.completion_rate(1), 0.0);
         assert!(circling.mostly_stalls(1));
         assert!(RolloutStats::default().steps_per_goal().is_nan());
+        let f = s.figures(3, 0.2);
+        assert_eq!(
+            (f.episodes, f.success_rate, f.goals_per_episode),
+            (2, 0.5, 2.0)
+        );
+        assert_eq!(f.steps_per_goal, Some(55.0));
+        assert!((f.seconds_per_goal.unwrap() - 11.0).abs() < 1e-9);
+        assert_eq!(
+            (f.completion_goals, f.completion_rate, f.stall_rate),
+            (3, 0.5, 0.0)
+        );
+        let none = RolloutStats::default().figures(3, 0.2);
+        assert_eq!((none.steps_per_goal, none.seconds_per_goal), (None, None));
         assert_eq!(RolloutStats::default().success_rate(), 0.0);
     }
 }

@@ -319,6 +319,7 @@ pub fn run(config: &Ros2RobotConfig, out: &mut impl Write) -> Result<RobotReport
     let period = params.control_period;
     let mut report = RobotReport {
         control_period: period,
+        completion_goals: scenario.completion_goals,
         ..RobotReport::default()
     };
     let domain = match config.domain_id {

@@ -14,7 +14,7 @@ use policy_core::{
 };
 use sim_host::Observation;
 use sim_host::robot_frames::period_frames;
-use sim_host::rollout::{Command, Event, RolloutStats, eval_episode_seed, run_episode};
+use sim_host::rollout::{Command, Event, Figures, RolloutStats, eval_episode_seed, run_episode};
 use sim_host::trajectory::{TrajectoryError, TrajectoryWriter};
 
 use crate::export::{read_float_safetensors, safetensors_path};
@@ -111,9 +111,8 @@ impl EvalPath {
     }
 }
 
-/// The paper's figures for one evaluation; `eval --json` prints it (the one schema of an
-/// evaluation's figures: field names as here, rates as shares in 0..=1, `null` for a per-goal
-/// figure without goals).
+/// The paper's figures for one evaluation; `eval --json` prints it (the figures flattened from
+/// [`Figures`], the schema every report shares, beside what was evaluated).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EvalReport {
     /// The model file evaluated.
@@ -122,26 +121,9 @@ pub struct EvalReport {
     pub scenario: String,
     /// Seed of the evaluation episodes.
     pub seed: u64,
-    /// Episodes run.
-    pub episodes: u32,
-    /// Share of episodes without a collision.
-    pub success_rate: f64,
-    /// Goals per episode.
-    pub goals_per_episode: f64,
-    /// Mean steps per goal reached (none with no goal).
-    pub steps_per_goal: Option<f64>,
-    /// Mean simulated seconds per goal reached (none with no goal).
-    pub seconds_per_goal: Option<f64>,
-    /// Mean episode reward.
-    pub mean_reward: f64,
-    /// The scenario's goals for a completed episode (`Scenario::completion_goals`).
-    pub completion_goals: u32,
-    /// Share of episodes collision-free with at least `completion_goals` goals.
-    pub completion_rate: f64,
-    /// Share of episodes collision-free with fewer (circling, wandering).
-    pub stall_rate: f64,
-    /// Whether that share is the flag's ([`sim_host::rollout::RolloutStats::mostly_stalls`]).
-    pub mostly_stalls: bool,
+    /// The episodes' figures (success rate, goals, steps per goal, completion, stalls).
+    #[serde(flatten)]
+    pub figures: Figures,
     /// Int8, f32 or int8 through the bus codec.
     pub path: EvalPath,
     /// The LIDAR the episodes were sensed with.
@@ -151,22 +133,23 @@ pub struct EvalReport {
 }
 
 impl std::fmt::Display for EvalReport {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+    fn fmt(&self, out: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let f = &self.figures;
         write!(
-            f,
+            out,
             "eval/{}: episodes {} success_rate {:.1}% goals/episode {:.2} steps/goal {:.1} \
              s/goal {:.1} reward/episode {:.1} completed(>={}) {:.1}% stalled {:.1}%{}",
             self.path.name(),
-            self.episodes,
-            100.0 * self.success_rate,
-            self.goals_per_episode,
-            self.steps_per_goal.unwrap_or(f64::NAN),
-            self.seconds_per_goal.unwrap_or(f64::NAN),
-            self.mean_reward,
-            self.completion_goals,
-            100.0 * self.completion_rate,
-            100.0 * self.stall_rate,
-            if self.mostly_stalls {
+            f.episodes,
+            100.0 * f.success_rate,
+            f.goals_per_episode,
+            f.steps_per_goal.unwrap_or(f64::NAN),
+            f.seconds_per_goal.unwrap_or(f64::NAN),
+            f.mean_reward,
+            f.completion_goals,
+            100.0 * f.completion_rate,
+            100.0 * f.stall_rate,
+            if f.mostly_stalls {
                 " (mostly stalls: collision-free without its goals)"
             } else {
                 ""
@@ -304,7 +287,7 @@ pub fn eval(options: &EvalOptions) -> Result<EvalReport, EvalError> {
         ..sim_host::EnvParams::default()
     };
     params.validate().map_err(EvalError::Options)?;
-    let period = f64::from(params.control_period);
+    let period = params.control_period;
     let completion_goals = scenario.completion_goals;
     let mut env = sim_host::Env::new(scenario, params);
     let mut trajectory = match &options.trajectory {
@@ -350,21 +333,11 @@ pub fn eval(options: &EvalOptions) -> Result<EvalReport, EvalError> {
             .into_inner()
             .map_err(|e| trajectory_err(path)(e.into_error().into()))?;
     }
-    let steps_per_goal = Some(stats.steps_per_goal()).filter(|s| s.is_finite());
     Ok(EvalReport {
         model: options.model.display().to_string(),
         scenario: options.scenario.clone(),
         seed: options.seed,
-        episodes: options.episodes,
-        success_rate: stats.success_rate(),
-        goals_per_episode: stats.goals_per_episode(),
-        steps_per_goal,
-        seconds_per_goal: steps_per_goal.map(|s| s * period),
-        mean_reward: stats.mean_reward(),
-        completion_goals,
-        completion_rate: stats.completion_rate(completion_goals),
-        stall_rate: stats.stall_rate(completion_goals),
-        mostly_stalls: stats.mostly_stalls(completion_goals),
+        figures: stats.figures(completion_goals, period),
         path: match (options.float, options.bus_codec) {
             (true, _) => EvalPath::F32,
             (false, true) => EvalPath::Int8BusCodec,

@@ -102,7 +102,7 @@ fn every_algorithm_trains_exports_evaluates_and_plots() {
             args.extend_from_slice(extra);
             let report = eval_json(&args);
             assert_eq!(report.path, path);
-            assert_eq!((report.episodes, report.seed), (2, 4));
+            assert_eq!((report.figures.episodes, report.seed), (2, 4));
             assert_eq!(report.scenario, "dynamic");
             assert_eq!(report.model, model);
             // The figures are those of the trajectory it wrote: 2 episodes of at most 40 steps.
@@ -113,7 +113,10 @@ fn every_algorithm_trains_exports_evaluates_and_plots() {
                 .map(|l| l.split(',').next().unwrap())
                 .collect();
             assert_eq!(episodes.len(), 2, "{rows:.200}");
-            assert!((0.0..=1.0).contains(&report.success_rate), "{report:?}");
+            assert!(
+                (0.0..=1.0).contains(&report.figures.success_rate),
+                "{report:?}"
+            );
             assert!(rows.lines().count() - 1 <= 2 * 41, "{rows:.200}");
         }
         // Nothing is written beside the model: only what --trajectory asked for.
@@ -336,7 +339,7 @@ fn short_per_d2mqn_runs_of_every_seed_learn_to_reach_goals() {
     let random = random_policy_goals();
     let learned: Vec<f64> = learned_models()
         .iter()
-        .map(|(_, report)| report.goals_per_episode)
+        .map(|(_, report)| report.figures.goals_per_episode)
         .collect();
     eprintln!(
         "goals/episode after 100 episodes, seeds {LEARN_SEEDS:?}: {learned:?}; random {random:.2}"
@@ -759,7 +762,11 @@ fn a_layout_with_motion_end_to_end(layout: policy_core::StateLayout) {
             ["--float"] => EvalPath::F32,
             _ => EvalPath::Int8BusCodec,
         };
-        assert_eq!((report.path, report.episodes), (path, 2), "{report:?}");
+        assert_eq!(
+            (report.path, report.figures.episodes),
+            (path, 2),
+            "{report:?}"
+        );
     }
     let paper = dir.join("paper");
     ok(&[

@@ -429,22 +429,22 @@ fn compare_takes_training_options_and_its_figures_are_evals() {
         assert_eq!(got["episodes"], 3);
         assert_eq!(
             got["success_rate"].as_f64().unwrap(),
-            report.success_rate,
+            report.figures.success_rate,
             "{key}"
         );
         assert_eq!(
             got["goals_per_episode"].as_f64().unwrap(),
-            report.goals_per_episode,
+            report.figures.goals_per_episode,
             "{key}"
         );
         assert_eq!(
             got["mean_reward"].as_f64().unwrap(),
-            report.mean_reward,
+            report.figures.mean_reward,
             "{key}"
         );
         assert_eq!(
             got["stall_rate"].as_f64().unwrap(),
-            report.stall_rate,
+            report.figures.stall_rate,
             "{key}"
         );
     }

@@ -159,15 +159,15 @@ pub struct EvalFigures {
 impl From<&EvalReport> for EvalFigures {
     fn from(r: &EvalReport) -> Self {
         Self {
-            episodes: r.episodes,
-            success_rate: r.success_rate,
-            goals_per_episode: r.goals_per_episode,
-            steps_per_goal: r.steps_per_goal,
-            seconds_per_goal: r.seconds_per_goal,
-            mean_reward: r.mean_reward,
-            completion_goals: Some(r.completion_goals),
-            completion_rate: Some(r.completion_rate),
-            stall_rate: Some(r.stall_rate),
+            episodes: r.figures.episodes,
+            success_rate: r.figures.success_rate,
+            goals_per_episode: r.figures.goals_per_episode,
+            steps_per_goal: r.figures.steps_per_goal,
+            seconds_per_goal: r.figures.seconds_per_goal,
+            mean_reward: r.figures.mean_reward,
+            completion_goals: Some(r.figures.completion_goals),
+            completion_rate: Some(r.figures.completion_rate),
+            stall_rate: Some(r.figures.stall_rate),
         }
     }
 }
@@ -204,7 +204,7 @@ pub fn read_result(dir: &Path) -> Option<RunResult> {
 /// [`read_result`] of a run finished with `episodes` training episodes (None: not finished, or
 /// finished with another budget).
 pub fn finished_result(dir: &Path, episodes: u32) -> Option<RunResult> {
-    read_result(dir).filter(|r| r.episodes == episodes)
+    read_result(dir).filter(|r| r.figures.episodes == episodes)
 }
 
 /// Writes a run's `compare.json` (atomically: a run that has it is finished).
