@@ -263,7 +263,7 @@ enum Driver {
         position_error: f32,
         futures: Futures,
         /// Built for the episode's world at its first period (once for a fixed world).
-        planner: Option<Oracle>,
+        planner: Option<Box<Oracle>>,
     },
     Dwb(Dwb),
 }
@@ -298,7 +298,11 @@ impl Driver {
             } => {
                 // The oracle's map is the world's: a drawn scenario draws a new one each episode.
                 if planner.is_none() || env.scenario().drawn.is_some() {
-                    *planner = Some(Oracle::new(env.world_scenario(), env.params(), *margin));
+                    *planner = Some(Box::new(Oracle::new(
+                        env.world_scenario(),
+                        env.params(),
+                        *margin,
+                    )));
                 }
                 if let Some(p) = planner {
                     p.reset(episode_seed);

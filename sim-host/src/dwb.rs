@@ -200,10 +200,14 @@ fn samples(lo: f32, hi: f32, n: u32) -> impl Iterator<Item = f32> {
     })
 }
 
+/// A surface the scan saw: the segment between two neighbouring returns, or one return twice
+/// (robot frame, m).
+type Surface = ((f32, f32), (f32, f32));
+
 /// One period's costmap (robot frame): the surfaces, the grid and the two distance fields.
 struct Costmap {
     /// The scan's surfaces: segments between neighbouring returns, or single returns.
-    surfaces: Vec<((f32, f32), (f32, f32))>,
+    surfaces: Vec<Surface>,
     grid: Grid,
     /// Distance to the goal over the free cells (m; empty: no free way, straight lines instead).
     goal_field: Vec<f32>,
@@ -339,13 +343,7 @@ impl Dwb {
 
     /// Rolls `(v, w)` out from the robot's pose: the nearest surface over its steps (stopping
     /// at the first lethal one: `short_circuit_trajectory_evaluation`) and its critics' sum.
-    fn roll_out(
-        &self,
-        v: f32,
-        w: f32,
-        map: &Costmap,
-        near: &[((f32, f32), (f32, f32))],
-    ) -> (f32, f32) {
+    fn roll_out(&self, v: f32, w: f32, map: &Costmap, near: &[Surface]) -> (f32, f32) {
         let p = &self.params;
         let steps = ((v.abs() * p.sim_time / p.linear_granularity).ceil())
             .max((w.abs() * p.sim_time / p.angular_granularity).ceil())

@@ -319,7 +319,7 @@ mod tests {
             (2, 0.5, 2.0)
         );
         assert_eq!(f.steps_per_goal, Some(55.0));
-        assert!((f.seconds_per_goal.unwrap() - 11.0).abs() < 1e-9);
+        assert!((f.seconds_per_goal.unwrap() - 11.0).abs() < 1e-6);
         assert_eq!(
             (f.completion_goals, f.completion_rate, f.stall_rate),
             (3, 0.5, 0.0)

@@ -1,10 +1,11 @@
 //! The scripted controllers of `sim-host baseline` (the bound a learner is measured against): the
-//! oracle never collides in the static world, every controller is deterministic per seed, and the
-//! table reports the figures that circling cannot win.
+//! oracle never collides in the static world, every controller runs on every builtin and is
+//! deterministic per seed, DWB goes around what it sees, and the table and its JSON report the
+//! figures that circling cannot win under `trainer-host eval --json`'s names.
 
 use std::process::Command;
 
-use sim_host::baseline::{Controller, Futures, run_baseline};
+use sim_host::baseline::{BaselineReport, Controller, DWB_MARGIN, Envelope, Futures, run_baseline};
 use sim_host::rollout::Event;
 use sim_host::{EnvParams, Scenario};
 
@@ -37,26 +38,82 @@ fn oracle_never_collides_in_the_static_world_and_reaches_goals() {
     );
 }
 
+/// Every kind of scripted controller, once each.
+const EVERY_CONTROLLER: [Controller; 7] = [
+    Controller::Circle,
+    Controller::Reactive { margin: 0.15 },
+    ORACLE,
+    Controller::Oracle {
+        margin: 0.02,
+        position_error: 0.01,
+        futures: Futures::Extrapolated,
+    },
+    Controller::Oracle {
+        margin: 0.02,
+        position_error: 0.0,
+        futures: Futures::Simulated,
+    },
+    Controller::Dwb {
+        envelope: Envelope::Learner,
+        margin: DWB_MARGIN,
+    },
+    Controller::Dwb {
+        envelope: Envelope::Burger,
+        margin: DWB_MARGIN,
+    },
+];
+
+#[test]
+fn every_controller_runs_on_every_builtin() {
+    // Two episodes each, so that a drawn scenario's second world (another map, other movers)
+    // is driven too; every step's command is one the environment applied.
+    let mut steps = 0;
+    for (name, _) in sim_host::scenario::BUILTIN {
+        let s = Scenario::builtin(name).unwrap();
+        for c in EVERY_CONTROLLER {
+            let run = run_baseline(&s, &params(40), c, 2, 1, |_, e| {
+                if let Event::Step(step) = e {
+                    assert!(step.info.pose.x.is_finite() && step.info.pose.y.is_finite());
+                    steps += 1;
+                }
+                Ok::<(), ()>(())
+            })
+            .unwrap();
+            assert_eq!(run.episodes.len(), 2, "{name}: {}", c.label());
+            assert!(
+                run.episodes.iter().all(|e| e.steps > 0),
+                "{name}: {}",
+                c.label()
+            );
+        }
+    }
+    assert!(steps >= sim_host::scenario::BUILTIN.len() * EVERY_CONTROLLER.len() * 2);
+}
+
+#[test]
+fn dwb_reaches_goals_in_the_static_world_in_both_envelopes() {
+    let s = Scenario::builtin("static").unwrap();
+    for envelope in [Envelope::Learner, Envelope::Burger] {
+        let c = Controller::Dwb {
+            envelope,
+            margin: DWB_MARGIN,
+        };
+        let run = run_baseline(&s, &params(500), c, 4, 1, no_observer).unwrap();
+        assert_eq!(run.stats.collisions, 0, "{}: {:?}", c.label(), run.episodes);
+        assert!(
+            run.episodes.iter().all(|e| e.goals >= 4),
+            "{}: {:?}",
+            c.label(),
+            run.episodes
+        );
+    }
+}
+
 #[test]
 fn every_controller_is_deterministic_per_seed() {
-    let controllers = [
-        Controller::Circle,
-        Controller::Reactive { margin: 0.15 },
-        ORACLE,
-        Controller::Oracle {
-            margin: 0.02,
-            position_error: 0.01,
-            futures: Futures::Extrapolated,
-        },
-        Controller::Oracle {
-            margin: 0.02,
-            position_error: 0.0,
-            futures: Futures::Simulated,
-        },
-    ];
     for name in ["dynamic", "crowd"] {
         let s = Scenario::builtin(name).unwrap();
-        for c in controllers {
+        for c in EVERY_CONTROLLER {
             // Every pose of every step, twice, then with another seed.
             let poses = |seed| {
                 let mut out = Vec::new();
@@ -132,6 +189,80 @@ fn the_table_flags_circling_and_counts_completed_episodes() {
     );
     let oracle = text.lines().find(|l| l.contains("| oracle")).unwrap();
     assert!(!oracle.contains("stalls"), "{oracle}");
+}
+
+#[test]
+fn the_json_rows_hold_the_tables_figures_under_evals_names() {
+    let dir = std::env::temp_dir().join(format!("baseline-json-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let json = dir.join("rows.json");
+    let out = Command::new(env!("CARGO_BIN_EXE_sim-host"))
+        .args([
+            "baseline",
+            "--scenarios",
+            "static,general",
+            "--controllers",
+            "circle,dwb",
+        ])
+        .args([
+            "--episodes",
+            "2",
+            "--max-steps",
+            "200",
+            "--scan",
+            "lds02",
+            "--json",
+        ])
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&json).unwrap();
+    let rows: Vec<BaselineReport> = serde_json::from_str(&text).unwrap();
+    assert_eq!(rows.len(), 4);
+    let names: Vec<&str> = rows.iter().map(|r| r.scenario.as_str()).collect();
+    assert_eq!(names, ["static", "static", "general", "general"]);
+    assert_eq!(rows[0].controller, Controller::Circle);
+    assert_eq!(rows[0].figures.goals_per_episode, 0.0);
+    assert_eq!(
+        (rows[0].figures.success_rate, rows[0].figures.stall_rate),
+        (1.0, 1.0)
+    );
+    assert_eq!(
+        rows[1].scan,
+        sim_host::ScanModel::LDS02,
+        "the sensor asked for"
+    );
+    // eval --json's names, at the top level (flattened), as shares.
+    let raw: serde_json::Value = serde_json::from_str(&text).unwrap();
+    for key in [
+        "episodes",
+        "success_rate",
+        "goals_per_episode",
+        "steps_per_goal",
+        "seconds_per_goal",
+        "completion_rate",
+        "stall_rate",
+        "mostly_stalls",
+        "seed",
+    ] {
+        assert!(raw[1].get(key).is_some(), "{key} in {}", raw[1]);
+    }
+    // The Markdown row of DWB in static shows the same goals per episode.
+    let table = String::from_utf8_lossy(&out.stdout);
+    let row = table
+        .lines()
+        .find(|l| l.starts_with("| static | dwb"))
+        .unwrap();
+    assert!(
+        row.contains(&format!("| {:.2} |", rows[1].figures.goals_per_episode)),
+        "{row}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]

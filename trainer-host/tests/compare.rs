@@ -458,15 +458,15 @@ fn compare_takes_training_options_and_its_figures_are_evals() {
     };
     assert_eq!(
         cell("eval_int8/success_rate"),
-        (int8.success_rate * 1e4).round() / 1e4
+        (int8.figures.success_rate * 1e4).round() / 1e4
     );
     assert_eq!(
         cell("eval_int8/goals_per_episode"),
-        (int8.goals_per_episode * 1e4).round() / 1e4
+        (int8.figures.goals_per_episode * 1e4).round() / 1e4
     );
     assert_eq!(
         cell("eval_f32/success_rate"),
-        (f32.success_rate * 1e4).round() / 1e4
+        (f32.figures.success_rate * 1e4).round() / 1e4
     );
 
     // The matrix sets the seed, scenario and algorithm itself.

@@ -204,7 +204,7 @@ pub fn read_result(dir: &Path) -> Option<RunResult> {
 /// [`read_result`] of a run finished with `episodes` training episodes (None: not finished, or
 /// finished with another budget).
 pub fn finished_result(dir: &Path, episodes: u32) -> Option<RunResult> {
-    read_result(dir).filter(|r| r.figures.episodes == episodes)
+    read_result(dir).filter(|r| r.episodes == episodes)
 }
 
 /// Writes a run's `compare.json` (atomically: a run that has it is finished).
