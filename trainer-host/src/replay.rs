@@ -141,6 +141,16 @@ pub struct Replay {
     next: usize,
     per: Option<(PerParams, SumTree)>,
     max_priority: f64,
+    /// Transitions stored since the buffer was made or restored (not saved: what a checkpoint
+    /// needs to know of it is [`Replay::written_since`]).
+    pushed: u64,
+}
+
+/// Where the buffer's writing stood at one moment ([`Replay::mark`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ReplayMark {
+    next: usize,
+    pushed: u64,
 }
 
 /// What a checkpoint keeps of a buffer.
@@ -168,6 +178,50 @@ impl Replay {
             next: 0,
             per: per.map(|p| (p, SumTree::new(capacity))),
             max_priority: 1.0,
+            pushed: 0,
+        }
+    }
+
+    /// Where the writing stands now.
+    pub fn mark(&self) -> ReplayMark {
+        ReplayMark {
+            next: self.next,
+            pushed: self.pushed,
+        }
+    }
+
+    /// Whether any slot of `slots` was written since `mark`: the ring's slots from the mark's
+    /// `next` on, one per transition stored since.
+    pub fn written_since(&self, mark: ReplayMark, slots: std::ops::Range<usize>) -> bool {
+        let n = self.pushed - mark.pushed;
+        if n == 0 || slots.is_empty() {
+            return false;
+        }
+        if n >= self.capacity as u64 {
+            return true;
+        }
+        let (start, end) = (mark.next, mark.next + n as usize);
+        let overlaps = |a: usize, b: usize| a < slots.end && slots.start < b;
+        overlaps(start, end.min(self.capacity))
+            || (end > self.capacity && overlaps(0, end - self.capacity))
+    }
+
+    /// The filled rows, `len * RowLayout::len` floats, slot order (what a checkpoint saves).
+    pub fn rows(&self) -> &[f32] {
+        &self.data[..self.len * self.row.len()]
+    }
+
+    /// A copy of everything a checkpoint keeps but the rows ([`Replay::rows`]): `rows` is empty.
+    pub fn state_without_rows(&self) -> ReplayState {
+        let priorities = match &self.per {
+            Some((_, tree)) => (0..self.len).map(|i| tree.get(i)).collect(),
+            None => Vec::new(),
+        };
+        ReplayState {
+            rows: Vec::new(),
+            next: self.next,
+            priorities,
+            max_priority: self.max_priority,
         }
     }
 
@@ -211,6 +265,7 @@ impl Replay {
         }
         self.next = (slot + 1) % self.capacity;
         self.len = (self.len + 1).min(self.capacity);
+        self.pushed += 1;
     }
 
     /// Draws `batch` slots with replacement into `out`: uniformly, or with probability
@@ -267,17 +322,11 @@ impl Replay {
         }
     }
 
-    /// A copy of the buffer for a checkpoint.
+    /// A copy of the whole buffer.
     pub fn state(&self) -> ReplayState {
-        let priorities = match &self.per {
-            Some((_, tree)) => (0..self.len).map(|i| tree.get(i)).collect(),
-            None => Vec::new(),
-        };
         ReplayState {
-            rows: self.data[..self.len * self.row.len()].to_vec(),
-            next: self.next,
-            priorities,
-            max_priority: self.max_priority,
+            rows: self.rows().to_vec(),
+            ..self.state_without_rows()
         }
     }
 
@@ -503,5 +552,30 @@ mod tests {
                 .restore(&state)
                 .is_err()
         );
+    }
+
+    #[test]
+    fn written_since_names_the_ring_slots_stored_after_the_mark() {
+        let mut replay = Replay::new(8, 2, None);
+        let push = |r: &mut Replay, k: usize| {
+            for _ in 0..k {
+                r.push(&[0.0, 0.0], &[0.0, 0.0], 1, 0.0, 0.9);
+            }
+        };
+        push(&mut replay, 3);
+        let mark = replay.mark();
+        assert!(!replay.written_since(mark, 0..8), "nothing since");
+        push(&mut replay, 6); // slots 3..8, then 0 (wrapped)
+        assert!(replay.written_since(mark, 0..1));
+        assert!(!replay.written_since(mark, 1..3));
+        assert!(replay.written_since(mark, 2..4));
+        assert!(replay.written_since(mark, 7..8));
+        assert!(!replay.written_since(mark, 2..2));
+        // A whole ring since: every slot.
+        let mark = replay.mark();
+        push(&mut replay, 8);
+        assert!(replay.written_since(mark, 5..6));
+        assert_eq!(replay.rows().len(), 8 * replay.row_layout().len());
+        assert!(replay.state_without_rows().rows.is_empty());
     }
 }

@@ -8,8 +8,10 @@
 //! ├── metrics.csv              one EpisodeMetrics row per finished episode (crate::metrics)
 //! ├── events.out.tfevents.*    the same rows as TensorBoard scalars, rebuilt from metrics.csv
 //! │                            at every start (crate::tensorboard)
-//! ├── checkpoint.safetensors   the latest checkpoint: networks, Adam, replay, generator,
-//! │                            counters (crate::checkpoint); its presence means "a run is here"
+//! ├── checkpoint.safetensors   the latest checkpoint: networks, Adam, replay priorities,
+//! │                            generator, counters (crate::checkpoint); its presence means "a
+//! │                            run is here"
+//! ├── replay/rows-*.f32        the checkpoint's replay rows, in segments it names
 //! ├── machines.csv             one row per start or resume: CPU, ISA, libtorch, kernel settings
 //! │                            (crate::machine)
 //! │   written by other commands, never read here:
@@ -46,7 +48,9 @@ use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use crate::checkpoint::{self, CheckpointError, CheckpointState, CheckpointTensors};
+use crate::checkpoint::{
+    self, CheckpointError, CheckpointState, CheckpointTensors, REPLAY_DIR, RowsToSave, SegmentRef,
+};
 use crate::config::{ConfigError, TrainConfig};
 use crate::csvio;
 use crate::metrics::{self, EpisodeMetrics, MetricsError};
@@ -251,16 +255,22 @@ impl RunDir {
         Ok(MetricsLog { path, file, events })
     }
 
-    /// Writes the checkpoint (atomically).
+    /// Writes the checkpoint (a kill leaves the old one or the new one), the replay's rows in
+    /// segments beside it: only those written since the last save, whose segments are
+    /// `previous`. Returns the segments it names, the next save's `previous`.
     pub fn save_checkpoint(
         &self,
         state: &CheckpointState,
         tensors: &CheckpointTensors,
-    ) -> Result<(), RunError> {
+        rows: &RowsToSave<'_>,
+        previous: &[SegmentRef],
+    ) -> Result<Vec<SegmentRef>, RunError> {
         Ok(checkpoint::save(
             &self.path.join(CHECKPOINT_FILE),
             state,
             tensors,
+            rows,
+            previous,
         )?)
     }
 }
@@ -375,6 +385,9 @@ fn remove_run_files(path: &Path) -> Result<(), RunError> {
             || name.starts_with(EVENT_FILE_PREFIX);
         if ours {
             fs::remove_file(entry.path()).map_err(io_err(&entry.path()))?;
+        } else if name == REPLAY_DIR {
+            // Segments of a first save killed before it committed.
+            fs::remove_dir_all(entry.path()).map_err(io_err(&entry.path()))?;
         }
     }
     Ok(())

@@ -13,7 +13,9 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::adam::Adam;
-use crate::checkpoint::{self, CHECKPOINT_VERSION, CheckpointState, CheckpointTensors};
+use crate::checkpoint::{
+    self, CHECKPOINT_VERSION, CheckpointState, CheckpointTensors, RowsToSave, SEGMENT_ROWS,
+};
 use crate::config::{ConfigError, TrainConfig};
 use crate::input::NetInput;
 use crate::learner::{Learner, adam_params};
@@ -145,20 +147,23 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
         total_steps: 0,
     };
     let (run, checkpoint) = RunDir::open(&options.out, config, options.mode)?;
-    let (start, wall_before) = match checkpoint {
+    // The replay segments of the last checkpoint: a save rewrites only the segments written
+    // since (crate::checkpoint), `mark` on.
+    let (start, wall_before, mut segments) = match checkpoint {
         Some((state, tensors)) => {
             restore(&run, &mut learner, &mut rng, config, &state, &tensors)?;
             episodes.total_steps = state.total_steps;
-            (state.episodes_done, state.wall_s)
+            (state.episodes_done, state.wall_s, state.replay_segments)
         }
         None => {
             if let Some(online) = transfer {
                 learner.online = online;
                 learner.sync_target();
             }
-            (0, 0.0)
+            (0, 0.0, Vec::new())
         }
     };
+    let mut mark = learner.replay.mark();
     let mut log = run.metrics_log(wall_before)?;
     let total_steps = episodes.total_steps;
     let mut progress = Progress::new(options.progress, start, config.episodes, total_steps);
@@ -174,7 +179,16 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
         if last || done.is_multiple_of(config.checkpoint_every) {
             let (state, tensors) =
                 checkpoint_of(config, &learner, &rng, done, m.total_steps, m.wall_s);
-            run.save_checkpoint(&state, &tensors)?;
+            let replay = &learner.replay;
+            let written = |slots| replay.written_since(mark, slots);
+            let rows = RowsToSave {
+                rows: replay.rows(),
+                row_len: replay.row_layout().len(),
+                segment_rows: SEGMENT_ROWS,
+                written: &written,
+            };
+            segments = run.save_checkpoint(&state, &tensors, &rows, &segments)?;
+            mark = replay.mark();
         }
         laps.lap(&mut learner.timing.checkpoint_s);
     }
@@ -336,7 +350,7 @@ fn checkpoint_of(
     wall_s: f64,
 ) -> Checkpoint {
     let (adam_m, adam_v, updates) = learner.adam.state();
-    let replay: ReplayState = learner.replay.state();
+    let replay: ReplayState = learner.replay.state_without_rows();
     let state = CheckpointState {
         version: CHECKPOINT_VERSION,
         algo: config.algo.name().into(),
@@ -351,13 +365,16 @@ fn checkpoint_of(
         replay_max_priority: replay.max_priority,
         wall_s,
         crc: Default::default(),
+        replay_segments: Vec::new(),
+        segment_rows: 0,
     };
     let tensors = CheckpointTensors {
         online: learner.online.to_vec(),
         target: learner.target.to_vec(),
         adam_m,
         adam_v,
-        replay_rows: replay.rows,
+        // Saved from the buffer itself (`RowsToSave`), not copied.
+        replay_rows: Vec::new(),
         replay_priorities: replay.priorities,
     };
     (state, tensors)

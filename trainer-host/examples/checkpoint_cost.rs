@@ -1,0 +1,186 @@
+//! What a checkpoint costs with a full replay buffer: every segment written (a run's first save,
+//! and what every save cost before the rows were kept in segments) against a save after one
+//! checkpoint interval of new transitions (what a save costs now).
+//!
+//! ```sh
+//! cargo run --release -p trainer-host --example checkpoint_cost -- --json FILE
+//! ```
+//! Prints a Markdown table; `--json FILE` also writes the rows as JSON (`Row` below).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use clap::Parser;
+use rand::{RngExt, SeedableRng};
+use trainer_host::checkpoint::{
+    self, CHECKPOINT_VERSION, CheckpointState, CheckpointTensors, RowsToSave, SEGMENT_ROWS,
+};
+use trainer_host::replay::{PerParams, Replay};
+
+/// Measures checkpoint saves over a filled replay buffer.
+#[derive(Parser)]
+struct Args {
+    /// Transitions in the buffer (all filled). Default: 1,000,000 (`buffer_size`).
+    #[arg(long, default_value_t = 1_000_000)]
+    rows: usize,
+    /// State values per transition. Default 52 (the state with others' motion).
+    #[arg(long, default_value_t = 52)]
+    state_len: usize,
+    /// Transitions stored between two saves. Default 10,000 (25 episodes of about 400 steps, the
+    /// generalist's `checkpoint_every`).
+    #[arg(long, default_value_t = 10_000)]
+    interval: usize,
+    /// Saves measured of each kind. Default 3.
+    #[arg(long, default_value_t = 3)]
+    repeats: u32,
+    /// Folder to write the checkpoints into. Default: a folder under the system's temporary one.
+    #[arg(long)]
+    dir: Option<PathBuf>,
+    /// Also write the rows as JSON to this file. Default: none.
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
+/// One kind of save, measured.
+#[derive(serde::Serialize)]
+struct Row {
+    save: &'static str,
+    rows_in_buffer: usize,
+    state_len: usize,
+    segments_written: usize,
+    bytes_written: u64,
+    seconds_median: f64,
+}
+
+fn main() -> anyhow::Result<()> {
+    let a = Args::parse();
+    let dir = a
+        .dir
+        .clone()
+        .unwrap_or_else(|| std::env::temp_dir().join("checkpoint-cost"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir)?;
+    let path = dir.join(checkpoint::CHECKPOINT_FILE);
+    let per = PerParams {
+        alpha: 0.6,
+        eps: 1e-6,
+    };
+    let mut replay = Replay::new(a.rows, a.state_len, Some(per));
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let mut push = |replay: &mut Replay, n: usize| {
+        let mut s = vec![0.0f32; a.state_len];
+        for _ in 0..n {
+            s.iter_mut().for_each(|x| *x = rng.random());
+            replay.push(&s, &s, rng.random_range(0..5), rng.random(), 0.99);
+        }
+    };
+    push(&mut replay, a.rows);
+    let state = CheckpointState {
+        version: CHECKPOINT_VERSION,
+        algo: "per-d2mqn".into(),
+        net: "dueling".into(),
+        episodes_done: 0,
+        total_steps: 0,
+        updates: 0,
+        rng_seed: "00".repeat(32),
+        rng_stream: 0,
+        rng_word_pos: "0".into(),
+        replay_next: 0,
+        replay_max_priority: 1.0,
+        wall_s: 0.0,
+        crc: Default::default(),
+        replay_segments: Vec::new(),
+        segment_rows: 0,
+    };
+    let save = |replay: &Replay,
+                step: u64,
+                written: &dyn Fn(std::ops::Range<usize>) -> bool,
+                previous: &[checkpoint::SegmentRef]| {
+        let mut st = state.clone();
+        st.total_steps = step;
+        let tensors = CheckpointTensors {
+            replay_priorities: replay.state_without_rows().priorities,
+            ..CheckpointTensors::default()
+        };
+        let rows = RowsToSave {
+            rows: replay.rows(),
+            row_len: replay.row_layout().len(),
+            segment_rows: SEGMENT_ROWS,
+            written,
+        };
+        let started = Instant::now();
+        let segments = checkpoint::save(&path, &st, &tensors, &rows, previous);
+        (started.elapsed().as_secs_f64(), segments)
+    };
+    let row_bytes = 4 * replay.row_layout().len() as u64;
+    let mut rows_out = Vec::new();
+    let mut step = 1;
+    // Every segment, as every save was before.
+    let mut full = Vec::new();
+    let mut segments = Vec::new();
+    for _ in 0..a.repeats {
+        let (s, segs) = save(&replay, step, &|_| true, &[]);
+        step += 1;
+        full.push(s);
+        segments = segs?;
+    }
+    rows_out.push(Row {
+        save: "every segment (the first save; every save before)",
+        rows_in_buffer: a.rows,
+        state_len: a.state_len,
+        segments_written: segments.len(),
+        bytes_written: a.rows as u64 * row_bytes,
+        seconds_median: median(&mut full),
+    });
+    // One interval of new transitions, then a save.
+    let mut incremental = Vec::new();
+    let mut written = 0;
+    for _ in 0..a.repeats {
+        let mark = replay.mark();
+        push(&mut replay, a.interval);
+        let before: Vec<String> = segments.iter().map(|s| s.file.clone()).collect();
+        let since = |r| replay.written_since(mark, r);
+        let (s, segs) = save(&replay, step, &since, &segments);
+        step += 1;
+        incremental.push(s);
+        segments = segs?;
+        written = segments
+            .iter()
+            .filter(|s| !before.contains(&s.file))
+            .count();
+    }
+    rows_out.push(Row {
+        save: "after one interval (what a save costs now)",
+        rows_in_buffer: a.rows,
+        state_len: a.state_len,
+        segments_written: written,
+        bytes_written: (written * SEGMENT_ROWS) as u64 * row_bytes,
+        seconds_median: median(&mut incremental),
+    });
+    println!(
+        "| save | rows | state values | segments written | MB written | s (median of {}) |",
+        a.repeats
+    );
+    println!("|---|---|---|---|---|---|");
+    for r in &rows_out {
+        println!(
+            "| {} | {} | {} | {} | {:.0} | {:.3} |",
+            r.save,
+            r.rows_in_buffer,
+            r.state_len,
+            r.segments_written,
+            r.bytes_written as f64 / 1e6,
+            r.seconds_median
+        );
+    }
+    if let Some(p) = &a.json {
+        std::fs::write(p, serde_json::to_string_pretty(&rows_out)? + "\n")?;
+    }
+    std::fs::remove_dir_all(&dir)?;
+    Ok(())
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
