@@ -15,6 +15,7 @@ pub mod reward;
 #[cfg(feature = "bus")]
 pub mod robot;
 pub mod robot_frames;
+pub mod robot_loop;
 pub mod robot_report;
 pub mod rollout;
 #[cfg(feature = "ros2")]

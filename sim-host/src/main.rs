@@ -403,21 +403,25 @@ fn baseline(a: BaselineArgs) -> anyhow::Result<ExitCode> {
 fn robot(config: sim_host::robot::RobotConfig) -> anyhow::Result<ExitCode> {
     let report = sim_host::robot::run(&config, &mut std::io::stdout().lock())
         .with_context(|| format!("robot on {}", config.iface))?;
-    report.figures(&config.scenario, config.seed).publish(
-        "bus",
-        &mut std::io::stdout().lock(),
-        config.report.as_deref(),
-    )?;
+    report
+        .figures(&config.run.scenario, config.run.seed)
+        .publish(
+            "bus",
+            &mut std::io::stdout().lock(),
+            config.run.report.as_deref(),
+        )?;
     Ok(ExitCode::SUCCESS)
 }
 
 fn ros2_robot(config: sim_host::ros2_robot::Ros2RobotConfig) -> anyhow::Result<ExitCode> {
     let report = sim_host::ros2_robot::run(&config, &mut std::io::stdout().lock())
         .context("robot over ROS 2")?;
-    report.figures(&config.scenario, config.seed).publish(
-        "ros2",
-        &mut std::io::stdout().lock(),
-        config.report.as_deref(),
-    )?;
+    report
+        .figures(&config.run.scenario, config.run.seed)
+        .publish(
+            "ros2",
+            &mut std::io::stdout().lock(),
+            config.run.report.as_deref(),
+        )?;
     Ok(ExitCode::SUCCESS)
 }

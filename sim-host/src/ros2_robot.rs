@@ -9,21 +9,16 @@
 //! twist steps the world with that action (so a policy node on the same episodes moves the robot
 //! bit for bit as `trainer-host eval` does); any other twist becomes wheel speeds.
 //!
-//! - [`RobotClock::LockStep`]: the next period starts when the answer arrives (tests). With
-//!   `--twist-stamped` the answer is the `TwistStamped` stamped with the scan's stamp; with
-//!   `Twist` it is the first twist after the scan (older ones are dropped first). No answer within
-//!   `command_timeout_s` is a stop, counted as a missed command.
-//! - [`RobotClock::RealTime`]: one period every control period of wall time (5 Hz); the last
-//!   answer received is applied, else a stop.
+//! With `--twist-stamped` the answer is the `TwistStamped` stamped with the scan's stamp; with
+//! `Twist` it is the first twist after the scan (older ones are dropped first). Clocks, episodes
+//! and figures: [`crate::robot_loop`], whose [`Transport`] this module's link is.
 //!
 //! Before the first period the robot waits for a controller: it publishes the first period's
 //! goal, odometry and scan (stamp 0) every 0.1 s until a twist that moves the robot comes back,
 //! so that discovery is over and the controller holds the goal. Episode `e` of `--seed S` is
 //! `trainer-host eval --seed S`'s episode `e`.
 
-use std::cell::Cell;
 use std::io::Write;
-use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use policy_core::{N_ACTIONS, WheelCommand};
@@ -36,11 +31,11 @@ use turtlenav_ros2::msgs::{
     Twist, TwistStamped,
 };
 
-use crate::robot::RobotClock;
-use crate::robot_report::{EpisodeReport, RobotReport, log_step};
-use crate::rollout::{Command, Event, eval_episode_seed, run_episode_seeing_world};
+use crate::robot_loop::{RobotLoopConfig, Transport};
+use crate::robot_report::RobotReport;
+use crate::rollout::{Command, eval_episode_seed};
 use crate::sensor::{DriveModel, ScanModel};
-use crate::trajectory::{TrajectoryError, TrajectoryWriter};
+use crate::trajectory::TrajectoryError;
 use crate::{Env, EnvParams, Observation, ScenarioError, load_scenario};
 
 /// Why a ROS 2 robot run stopped.
@@ -84,18 +79,6 @@ pub enum Ros2RobotError {
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "cli", derive(clap::Args))]
 pub struct Ros2RobotConfig {
-    /// Builtin scenario or path to a .toml scenario file. Default: static.
-    #[cfg_attr(feature = "cli", arg(long, default_value = "static"))]
-    pub scenario: String,
-    /// Run seed; episode e resets the world as `trainer-host eval --seed` does. Default 1.
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = 1))]
-    pub seed: u64,
-    /// Episodes to run. Default 1.
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = 1))]
-    pub episodes: u32,
-    /// Steps per episode. Default 500: docs/SPEC.md section 4.
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = 500))]
-    pub max_steps: u32,
     /// The LIDAR published on `/scan`: a preset (`paper`, `lds01`, `lds02`) or a TOML inline
     /// table (docs/SPEC.md section 22). Default `lds01`: 360 beams, invalid returns as 0.0.
     #[cfg_attr(feature = "cli", arg(long, default_value = "lds01", value_parser = ScanModel::parse_arg))]
@@ -103,16 +86,6 @@ pub struct Ros2RobotConfig {
     /// Command latency, wheel noise, odometry drift (docs/SPEC.md section 22). Default none.
     #[cfg_attr(feature = "cli", arg(long, default_value = "none", value_parser = DriveModel::parse_arg))]
     pub drive: DriveModel,
-    /// Pacing: real-time (5 Hz, a demo) or lock-step (as fast as the controller answers,
-    /// tests). Default real-time.
-    #[cfg_attr(feature = "cli", arg(long, value_enum, default_value_t = RobotClock::RealTime))]
-    pub clock: RobotClock,
-    /// Lock-step: longest wait for the command answering a scan (s). Default 2.
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = 2.0))]
-    pub command_timeout_s: f32,
-    /// Lock-step: give up after this many scans in a row without an answer. Default 10.
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = 10))]
-    pub give_up_after: u32,
     /// Longest wait for a controller before the first period (s). Default 30.
     #[cfg_attr(feature = "cli", arg(long, default_value_t = 30.0))]
     pub wait_for_controller_s: f32,
@@ -138,12 +111,10 @@ pub struct Ros2RobotConfig {
     /// The command's topic.
     #[cfg_attr(feature = "cli", arg(long, default_value = "/cmd_vel"))]
     pub cmd_vel_topic: String,
-    /// Trajectory CSV to write (with this config beside it, `NAME.config.toml`). Default: none.
-    #[cfg_attr(feature = "cli", arg(long))]
-    pub trajectory: Option<PathBuf>,
-    /// JSON file for the run's figures (`BusFigures`). Default: none.
-    #[cfg_attr(feature = "cli", arg(long, value_name = "JSON"))]
-    pub report: Option<PathBuf>,
+    /// Scenario, seed, episodes, clock, trajectory, report.
+    #[cfg_attr(feature = "cli", command(flatten))]
+    #[serde(flatten)]
+    pub run: RobotLoopConfig,
 }
 
 /// The command reader of either type.
@@ -197,6 +168,11 @@ struct Ros2Link {
     odometry: Publisher<Odometry>,
     goals: Publisher<PoseStamped>,
     commands: CommandReader,
+    /// Periods published so far: the next stamp is this many control periods (the wait for a
+    /// controller is stamp 0), simulated time over the whole run, so stamps only grow.
+    periods: u64,
+    /// The stamp of the last period sent, which a stamped answer must carry.
+    stamp: Time,
     /// Kept alive for the readers and writers.
     _node: ros2_client::Node,
 }
@@ -216,6 +192,8 @@ impl Ros2Link {
             odometry: dds::publisher(&mut node, &config.odom_topic, qos())?,
             goals: dds::publisher(&mut node, &config.goal_topic, qos())?,
             commands,
+            periods: 1,
+            stamp: Time::default(),
             _node: node,
         })
     }
@@ -306,38 +284,50 @@ fn command_of(env: &Env, twist: &Twist) -> Command {
     }
 }
 
+impl Transport for Ros2Link {
+    type Error = Ros2RobotError;
+
+    fn send(&mut self, env: &Env, obs: &Observation, _: u8) -> Result<(), Ros2RobotError> {
+        self.stamp =
+            Time::from_seconds(self.periods as f64 * f64::from(env.params().control_period));
+        self.periods += 1;
+        self.commands.drain();
+        self.publish(env, obs, self.stamp);
+        Ok(())
+    }
+
+    fn answer(&mut self, env: &Env, deadline: Instant) -> Result<Option<Command>, Ros2RobotError> {
+        while let Some((twist, answered)) = self.commands.next(deadline) {
+            if answered.is_none_or(|s| s == self.stamp) {
+                return Ok(Some(command_of(env, &twist)));
+            }
+        }
+        Ok(None)
+    }
+
+    fn lost(&self, scans: u32) -> Ros2RobotError {
+        Ros2RobotError::Lost(scans)
+    }
+}
+
 /// Runs the robot over ROS 2; prints goals and collisions as they happen.
 pub fn run(config: &Ros2RobotConfig, out: &mut impl Write) -> Result<RobotReport, Ros2RobotError> {
-    let scenario = load_scenario(&config.scenario)?;
+    let scenario = load_scenario(&config.run.scenario)?;
     let params = EnvParams {
-        max_steps: config.max_steps,
+        max_steps: config.run.max_steps,
         scan: config.scan,
         drive: config.drive,
         ..EnvParams::default()
     };
     params.validate().map_err(Ros2RobotError::Params)?;
-    let period = params.control_period;
-    let mut report = RobotReport {
-        control_period: period,
-        completion_goals: scenario.completion_goals,
-        ..RobotReport::default()
-    };
     let domain = match config.domain_id {
         Some(d) => dds::parse_domain_id(&d.to_string())?,
         None => dds::domain_id_from_env()?,
     };
     let mut env = Env::new(scenario, params);
-    let link = Ros2Link::open(config, domain)?;
-    let mut trajectory = match &config.trajectory {
-        Some(path) => {
-            std::fs::write(path.with_extension("config.toml"), toml::to_string(config)?)?;
-            Some(TrajectoryWriter::create(path)?)
-        }
-        None => None,
-    };
-
+    let mut link = Ros2Link::open(config, domain)?;
     // Wait for a controller that drives: the first episode's first period, stamp 0.
-    let first = env.reset(eval_episode_seed(config.seed, 0));
+    let first = env.reset(eval_episode_seed(config.run.seed, 0));
     let waited = Instant::now();
     loop {
         link.publish(&env, &first, Time::default());
@@ -360,88 +350,5 @@ pub fn run(config: &Ros2RobotConfig, out: &mut impl Write) -> Result<RobotReport
         "robot/ros2: controller answering after {:.1} s; domain {domain}",
         waited.elapsed().as_secs_f32()
     )?;
-
-    // Every period's stamp: simulated time over the whole run, so stamps only grow.
-    let periods = Cell::new(1u64);
-    let mut tick = Instant::now();
-    let mut missed_in_a_row = 0u32;
-    let tick_period = Duration::from_secs_f32(period);
-    for episode in 0..config.episodes {
-        let (mut missed_commands, mut goals) = (0u32, 0u32);
-        let controller = |env: &Env, obs: &Observation| -> Result<Command, Ros2RobotError> {
-            let stamp = Time::from_seconds(periods.get() as f64 * f64::from(period));
-            periods.set(periods.get() + 1);
-            link.commands.drain();
-            link.publish(env, obs, stamp);
-            let sent = Instant::now();
-            let deadline = match config.clock {
-                RobotClock::LockStep => sent + Duration::from_secs_f32(config.command_timeout_s),
-                RobotClock::RealTime => {
-                    tick += tick_period;
-                    tick
-                }
-            };
-            let mut answer = None;
-            while let Some((twist, answered)) = link.commands.next(deadline) {
-                if answered.is_some_and(|s| s != stamp) {
-                    continue;
-                }
-                if answer.is_none() {
-                    report.latency_us.push(sent.elapsed().as_micros() as u64);
-                }
-                answer = Some(twist);
-                if config.clock == RobotClock::LockStep {
-                    break;
-                }
-            }
-            let command = match answer {
-                Some(twist) => {
-                    missed_in_a_row = 0;
-                    command_of(env, &twist)
-                }
-                None => {
-                    missed_commands += 1;
-                    missed_in_a_row += 1;
-                    if config.clock == RobotClock::LockStep
-                        && missed_in_a_row >= config.give_up_after
-                    {
-                        return Err(Ros2RobotError::Lost(missed_in_a_row));
-                    }
-                    Command::Wheels(WheelCommand::STOP)
-                }
-            };
-            Ok(command)
-        };
-        let observer = |event: Event<'_>| -> Result<(), Ros2RobotError> {
-            if let Some(w) = &mut trajectory {
-                w.record(episode, event)?;
-            }
-            let Event::Step(step) = event else {
-                return Ok(());
-            };
-            log_step(out, episode, step, &mut goals)?;
-            Ok(())
-        };
-        let stats = run_episode_seeing_world(
-            &mut env,
-            episode,
-            eval_episode_seed(config.seed, episode),
-            controller,
-            observer,
-        )?;
-        writeln!(
-            out,
-            "robot/episode: {episode} steps {} goals {} collision {} missed_commands {missed_commands}",
-            stats.steps, stats.goals, stats.collision
-        )?;
-        report.episodes.push(EpisodeReport {
-            stats,
-            missed_commands,
-            safety_stops: 0,
-        });
-    }
-    if let Some(w) = trajectory {
-        w.finish()?.flush()?;
-    }
-    Ok(report)
+    crate::robot_loop::run(&config.run, config, &mut env, &mut link, out)
 }

@@ -482,18 +482,22 @@ fn bad_input_gets_a_one_line_error_and_loses_nothing() {
     assert!(e.contains("not a policy-core model"), "{e}");
 }
 
-/// Every file of a run folder, name -> bytes.
+/// Every file of a run folder and its subfolders (the checkpoint's replay segments), path
+/// inside it -> bytes.
 fn folder_bytes(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
-    std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| {
-            let e = e.unwrap();
-            (
-                e.file_name().to_string_lossy().into_owned(),
-                std::fs::read(e.path()).unwrap(),
-            )
-        })
-        .collect()
+    let mut out = std::collections::BTreeMap::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let e = e.unwrap();
+        let name = e.file_name().to_string_lossy().into_owned();
+        if e.file_type().unwrap().is_dir() {
+            for (inner, bytes) in folder_bytes(&e.path()) {
+                out.insert(format!("{name}/{inner}"), bytes);
+            }
+        } else {
+            out.insert(name, std::fs::read(e.path()).unwrap());
+        }
+    }
+    out
 }
 
 /// The run folder's resume rules from the command line: a resume that changes the seed (or any
