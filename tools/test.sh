@@ -55,8 +55,10 @@ cargo clippy --workspace --all-targets -- -D warnings
 step "no_std checks"
 tools/check-nostd.sh
 
-step "sim-host's library without its CLI and SocketCAN robot (what trainer-host and Python use)"
+step "sim-host's library without its CLI and SocketCAN robot (what trainer-host and Python use), and with each robot alone"
 cargo clippy -p sim-host --no-default-features --lib -- -D warnings
+cargo clippy -p sim-host --no-default-features --features bus --lib -- -D warnings
+cargo clippy -p sim-host --no-default-features --features ros2 --lib -- -D warnings
 if cargo tree -p sim-host --no-default-features -e normal --prefix none |
   grep -E '^(socketcan|clap|anyhow|ros2-client|turtlenav-ros2) '; then
   die "sim-host's library pulls the CLI, bus or ROS 2 dependencies above"
