@@ -223,7 +223,7 @@ pub fn run_baseline<E>(
     mut observe: impl FnMut(u32, Event<'_>) -> Result<(), E>,
 ) -> Result<BaselineRun, E> {
     let mut env = Env::new(scenario.clone(), params.clone());
-    let mut driver = Driver::new(controller, env.params());
+    let mut driver = Scripted::new(controller, env.params());
     let mut out = Vec::with_capacity(episodes as usize);
     for e in 0..episodes {
         let episode_seed = eval_episode_seed(seed, e);
@@ -250,6 +250,41 @@ pub fn run_baseline<E>(
         stats,
         params: env.params().clone(),
     })
+}
+
+/// A scripted controller running: what it keeps between periods. For a caller that drives its
+/// own episodes (a learner taught by the oracle, `trainer-host imitate`): [`Scripted::start`]
+/// after each reset, then [`Scripted::command`] each period.
+pub struct Scripted(Driver);
+
+impl Scripted {
+    /// `controller` for an environment with `params`.
+    pub fn new(controller: Controller, params: &EnvParams) -> Self {
+        Self(Driver::new(controller, params))
+    }
+
+    /// An episode starts in `env` (reset with `episode_seed`): the oracle maps a drawn world.
+    pub fn start(&mut self, env: &Env, episode_seed: u64) {
+        self.0.start(env, episode_seed);
+    }
+
+    /// The command for this period's observation (an action index for circle, reactive and the
+    /// oracle; wheel speeds for DWB).
+    pub fn command(&mut self, env: &Env, obs: &Observation) -> Command {
+        self.0.command(env, obs)
+    }
+
+    /// The oracle's actions at the last [`Scripted::command`] whose best plan reaches the goal
+    /// within 2 periods of its best plan's (bit a: action a); `None` for the other controllers.
+    /// Where several first moves are as good, a learner taught any one of them is right.
+    pub fn good_actions(&self) -> Option<u8> {
+        match &self.0 {
+            Driver::Oracle {
+                planner: Some(p), ..
+            } => Some(p.good),
+            _ => None,
+        }
+    }
 }
 
 /// A controller with what it keeps between periods.
@@ -462,7 +497,14 @@ struct Oracle {
     /// plan found safe stays available while it is followed).
     plan: Vec<usize>,
     candidate: Vec<usize>,
+    /// The actions whose best plan is within [`GOOD_PLAN_SLACK`] of the best plan's, as bits
+    /// (bit a: action a), at the last [`Oracle::action`].
+    good: u8,
 }
+
+/// Plans within this many periods to the goal of the best one are as good (a teacher's set of
+/// right answers, `Scripted::good_actions`): 2 periods, 0.4 s.
+const GOOD_PLAN_SLACK: f32 = 2.0;
 
 /// Plan `code` (its segments' actions as base-`n` digits) as one action per period, into `out`.
 fn expand_plan(code: usize, n: usize, out: &mut Vec<usize>) {
@@ -484,6 +526,20 @@ struct PlanScore {
 }
 
 impl PlanScore {
+    /// The plan as one number, lower better, in the order of [`PlanScore::better_than`] up to
+    /// ties: a plan safe for the whole horizon takes the periods to its goal (or the horizon and
+    /// its cost, metres to go, as periods at `per_period` metres each); an unsafe one is worse
+    /// than any safe one, the sooner unsafe the worse.
+    fn periods_to_goal(&self, horizon: u32, per_period: f32) -> f32 {
+        if self.safe < horizon {
+            1.0e6 - self.safe as f32
+        } else if self.reached != u32::MAX {
+            self.reached as f32 + self.cost / per_period
+        } else {
+            horizon as f32 + self.cost / per_period
+        }
+    }
+
     /// Safe for the whole horizon first, then the sooner goal, then the lower cost; among unsafe
     /// plans, the one safe longer.
     fn better_than(&self, other: &PlanScore, horizon: u32) -> bool {
@@ -521,6 +577,7 @@ impl Oracle {
                 .collect(),
             plan: Vec::new(),
             candidate: Vec::new(),
+            good: 0,
         }
     }
 
@@ -631,15 +688,24 @@ impl Oracle {
         // The best plan's score and its code (`None`: the carried-over plan, in `self.plan`).
         let mut best: Option<(PlanScore, Option<usize>)> = None;
         // Last period's plan, one period on, held one period longer at its end.
+        // The best plan that starts with each action, as periods to the goal.
+        let mut by_first = vec![f32::INFINITY; n];
+        let per_period = params.actions.linear * dt;
+        let mut note = |first: usize, score: &PlanScore| {
+            let periods = score.periods_to_goal(horizon, per_period);
+            by_first[first] = by_first[first].min(periods);
+        };
         if let Some(&last) = self.plan.last() {
             self.plan.remove(0);
             self.plan.push(last);
             let score = self.score(world, params, obs.pose, obs.goal, keep, &self.plan);
+            note(self.plan[0], &score);
             best = Some((score, None));
         }
         for code in 0..n.pow(PLAN_SEGMENTS.len() as u32) {
             expand_plan(code, n, &mut self.candidate);
             let score = self.score(world, params, obs.pose, obs.goal, keep, &self.candidate);
+            note(code % n, &score);
             if best
                 .as_ref()
                 .is_none_or(|(b, _)| score.better_than(b, horizon))
@@ -650,6 +716,12 @@ impl Oracle {
         if let Some((_, Some(code))) = best {
             expand_plan(code, n, &mut self.plan);
         }
+        let fastest = by_first.iter().copied().fold(f32::INFINITY, f32::min);
+        self.good = by_first
+            .iter()
+            .enumerate()
+            .filter(|&(_, &p)| p <= fastest + GOOD_PLAN_SLACK)
+            .fold(0u8, |m, (a, _)| m | (1 << a));
         self.plan[0]
     }
 }

@@ -109,6 +109,52 @@ fn dwb_reaches_goals_in_the_static_world_in_both_envelopes() {
     }
 }
 
+/// The oracle's set of right answers (`Scripted::good_actions`) always holds the action it
+/// takes, and sometimes more than one (where first moves tie, one label would be noise).
+#[test]
+fn the_oracles_right_answers_hold_its_action() {
+    use sim_host::baseline::Scripted;
+    use sim_host::rollout::{Command, eval_episode_seed, run_episode_seeing_world};
+    let s = Scenario::builtin("complex").unwrap();
+    let mut env = sim_host::Env::new(s, params(120));
+    let mut oracle = Scripted::new(ORACLE, env.params());
+    let (mut periods, mut several) = (0, 0);
+    for e in 0..2 {
+        let seed = eval_episode_seed(1, e);
+        let mut started = false;
+        run_episode_seeing_world(
+            &mut env,
+            e,
+            seed,
+            |env, obs| {
+                if !started {
+                    oracle.start(env, seed);
+                    started = true;
+                }
+                let command = oracle.command(env, obs);
+                let Command::Action(a) = command else {
+                    panic!("the oracle answers with actions")
+                };
+                let good = oracle.good_actions().unwrap();
+                assert!(good & (1 << a) != 0, "action {a} not in {good:05b}");
+                periods += 1;
+                several += usize::from(good.count_ones() > 1);
+                Ok::<_, ()>(command)
+            },
+            |_| Ok(()),
+        )
+        .unwrap();
+    }
+    assert!(
+        periods > 100 && several > 0,
+        "{periods} periods, {several} with ties"
+    );
+    assert_eq!(
+        Scripted::new(Controller::Circle, env.params()).good_actions(),
+        None
+    );
+}
+
 #[test]
 fn every_controller_is_deterministic_per_seed() {
     for name in ["dynamic", "crowd"] {

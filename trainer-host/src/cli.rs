@@ -30,6 +30,13 @@ pub enum Command {
     /// --out runs/a
     // Boxed: the configuration it flattens makes it the largest variant.
     Train(Box<TrainArgs>),
+    /// Teach a network by DAgger with the oracle (it reads the world's true state) into a run
+    /// directory that export, eval and `train --resume` (PER-D2MQN fine-tuning) take.
+    ///
+    /// Example: trainer-host imitate --scenario general --scan lds02 --state motion --seed 1
+    /// --out runs/taught
+    // Boxed: the configuration it flattens makes it large.
+    Imitate(Box<ImitateArgs>),
     /// Export a run's latest checkpoint: int8 policy-core model plus float .safetensors beside it.
     ///
     /// Example: trainer-host export runs/a -o runs/a/policy.postcard
@@ -99,6 +106,52 @@ pub struct TrainArgs {
     #[arg(long, value_name = "FILE")]
     pub timing: Option<PathBuf>,
     /// Training configuration (defaults: docs/SPEC.md section 6, the paper's Table 2).
+    #[command(flatten)]
+    pub train: TrainConfig,
+}
+
+/// The scripted teachers of `imitate`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TeacherName {
+    /// The planner that reads the obstacles' true states (`sim-host baseline --controllers oracle`).
+    Oracle,
+    /// The scan-only reactive controller.
+    Reactive,
+}
+
+/// `imitate`.
+#[derive(clap::Args, Debug)]
+pub struct ImitateArgs {
+    /// Run directory to create.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The teacher. Default: oracle.
+    #[arg(long, value_enum, default_value_t = TeacherName::Oracle)]
+    pub teacher: TeacherName,
+    /// The teacher's clearance beyond the collision distance (m). Default 0.02 (the oracle's in
+    /// docs/results/baselines/).
+    #[arg(long, default_value_t = 0.02)]
+    pub teacher_margin: f32,
+    /// DAgger rounds; round 0 the teacher drives, then the student. Default 6.
+    #[arg(long, default_value_t = 6)]
+    pub rounds: u32,
+    /// Training episodes per round. Default 50.
+    #[arg(long, default_value_t = 50)]
+    pub round_episodes: u32,
+    /// Passes over every gathered state after each round. Default 4.
+    #[arg(long, default_value_t = 4)]
+    pub epochs: u32,
+    /// The large-margin loss's margin. Default 0.8 (DQfD, Hester et al. 2018).
+    #[arg(long, default_value_t = 0.8)]
+    pub margin: f32,
+    /// TOML file of configuration values (flags given here override it).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// No progress output.
+    #[arg(long, short)]
+    pub quiet: bool,
+    /// The world, sensor, state layout, seed and Adam of the student; `episodes` are those of a
+    /// later `train --resume` (defaults: docs/SPEC.md section 6).
     #[command(flatten)]
     pub train: TrainConfig,
 }
@@ -273,6 +326,49 @@ fn dispatch(cli: Cli, sub: Option<clap::ArgMatches>) -> anyhow::Result<()> {
                 summary.new_episodes,
                 summary.total_steps,
                 summary.wall_s,
+                args.out.display()
+            );
+        }
+        Command::Imitate(args) => {
+            let matches = sub.expect("imitate has matches");
+            let base = match &args.config {
+                Some(path) => {
+                    let text = std::fs::read_to_string(path)
+                        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+                    TrainConfig::from_toml_str(&text, &path.display().to_string())?
+                }
+                None => TrainConfig::default(),
+            };
+            let config = TrainConfig::merge_cli(&base, &args.train, &matches)?;
+            let teacher = match args.teacher {
+                TeacherName::Oracle => sim_host::baseline::Controller::Oracle {
+                    margin: args.teacher_margin,
+                    position_error: 0.0,
+                    futures: sim_host::baseline::Futures::Extrapolated,
+                },
+                TeacherName::Reactive => sim_host::baseline::Controller::Reactive {
+                    margin: args.teacher_margin,
+                },
+            };
+            let rounds = trainer_host::imitate::imitate(
+                &config,
+                &trainer_host::imitate::ImitateOptions {
+                    out: args.out.clone(),
+                    teacher,
+                    rounds: args.rounds,
+                    round_episodes: args.round_episodes,
+                    epochs: args.epochs,
+                    margin: args.margin,
+                    progress: !args.quiet,
+                },
+            )?;
+            let last = rounds.last().expect("at least one round");
+            println!(
+                "imitate: {} rounds, {} states; last round agreement {:.1}%; run in {} \
+                 (export it, or train --resume to fine-tune)",
+                rounds.len(),
+                last.states,
+                100.0 * last.agreement,
                 args.out.display()
             );
         }

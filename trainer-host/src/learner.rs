@@ -203,6 +203,51 @@ impl Learner {
     }
 }
 
+impl Learner {
+    /// One gradient step of supervised learning towards a teacher's actions, DQfD's large-margin
+    /// loss (Hester et al. 2018, Eq. 2) alone, for a teacher with a set of right answers `G_i`
+    /// (`good[i]`: bit a set for action a; one bit for a teacher with one answer):
+    /// `L = mean_i [max_a (q(s_i, a) + l_i(a)) - max_{a in G_i} q(s_i, a)]`, `l_i(a) = margin`
+    /// for `a` outside `G_i` and 0 inside; zero once a right answer leads every wrong one by the
+    /// margin. `states` are `good.len()` normalised states, back to back. Returns the batch's
+    /// loss.
+    pub fn imitation_step(&mut self, states: &[f32], good: &[u8], margin: f32) -> f64 {
+        let b = good.len();
+        let n = self.online.inputs();
+        let x = Tensor::from_slice(states).view([b as i64, n as i64]);
+        let (q, cache) = self.online.forward_cached(&x);
+        let mut qv = vec![0.0f32; b * N_ACTIONS];
+        q.copy_data(&mut qv, b * N_ACTIONS);
+        let mut dq = vec![0.0f32; b * N_ACTIONS];
+        let mut loss = 0.0;
+        let share = 1.0 / b as f32;
+        let argmax = |q: &[f32], keep: &dyn Fn(usize) -> bool, extra: &dyn Fn(usize) -> f32| {
+            (0..N_ACTIONS)
+                .filter(|&a| keep(a))
+                .map(|a| (a, q[a] + extra(a)))
+                .fold((usize::MAX, f32::NEG_INFINITY), |m, c| {
+                    if c.1 > m.1 { c } else { m }
+                })
+        };
+        for (i, &mask) in good.iter().enumerate() {
+            let q_i = &qv[i * N_ACTIONS..(i + 1) * N_ACTIONS];
+            let right = |a: usize| mask & (1 << a) != 0;
+            let (best_right, right_value) = argmax(q_i, &right, &|_| 0.0);
+            if best_right == usize::MAX {
+                continue; // no right answer given: nothing to learn here
+            }
+            let (best, value) = argmax(q_i, &|_| true, &|a| if right(a) { 0.0 } else { margin });
+            loss += f64::from(value - right_value);
+            dq[i * N_ACTIONS + best] += share;
+            dq[i * N_ACTIONS + best_right] -= share;
+        }
+        let dq = Tensor::from_slice(&dq).view([b as i64, N_ACTIONS as i64]);
+        self.online.backward(&x, &cache, &dq, &self.grad);
+        self.adam.step(self.online.flat_mut(), self.grad.flat());
+        loss / b as f64
+    }
+}
+
 /// The TD loss function l and its threshold.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TdLoss {
@@ -332,6 +377,43 @@ mod tests {
         let mut out = vec![0.0f32; rows * N_ACTIONS];
         tch::no_grad(|| net.forward(&x)).copy_data(&mut out, rows * N_ACTIONS);
         out
+    }
+
+    /// The large-margin loss: zero where a right answer already leads by the margin, the
+    /// gradient on the best wrong and best right answer otherwise; a few hundred steps teach
+    /// two states their right answers.
+    #[test]
+    fn imitation_steps_teach_the_right_answers() {
+        let config = TrainConfig {
+            lr: 0.001,
+            ..TrainConfig::default()
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut learner = Learner::new(&config, &mut rng);
+        let a: [f32; STATE_LEN] = core::array::from_fn(|i| (i as f32 * 0.37).sin());
+        let b: [f32; STATE_LEN] = core::array::from_fn(|i| (i as f32 * 0.91).cos());
+        let states: Vec<f32> = a.iter().chain(&b).copied().collect();
+        // State a: action 1 only; state b: 3 or 4 are as good.
+        let good = [1u8 << 1, (1 << 3) | (1 << 4)];
+        let first = learner.imitation_step(&states, &good, 0.8);
+        assert!(first > 0.0);
+        let mut last = first;
+        for _ in 0..400 {
+            last = learner.imitation_step(&states, &good, 0.8);
+        }
+        assert!(last < 1e-3, "loss {first} -> {last}");
+        assert_eq!(learner.online.greedy(&a), 1);
+        assert!([3, 4].contains(&learner.online.greedy(&b)));
+        // Zero loss, zero step: the network no longer moves.
+        let before = learner.online.to_vec();
+        assert_eq!(learner.imitation_step(&states, &good, 0.8), 0.0);
+        let after = learner.online.to_vec();
+        let moved = before
+            .iter()
+            .zip(&after)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f32::max);
+        assert!(moved < 1e-6, "moved by {moved}");
     }
 
     /// One PER-D2MQN update on a seeded buffer, recomputed by hand from the networks it started

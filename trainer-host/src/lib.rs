@@ -10,6 +10,7 @@ pub mod config;
 pub mod csvio;
 pub mod eval;
 pub mod export;
+pub mod imitate;
 pub mod input;
 pub mod learner;
 pub mod machine;

@@ -341,7 +341,7 @@ fn transfer_weights(
 }
 
 /// The checkpoint of the learner and generator after `episodes_done` episodes.
-fn checkpoint_of(
+pub(crate) fn checkpoint_of(
     config: &TrainConfig,
     learner: &Learner,
     rng: &ChaCha8Rng,

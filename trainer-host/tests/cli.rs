@@ -805,3 +805,89 @@ fn a_layout_with_motion_end_to_end(layout: policy_core::StateLayout) {
         "{err}"
     );
 }
+
+/// `imitate` end to end: DAgger rounds with the oracle write a run folder (config, a checkpoint
+/// at episode 0, `imitation.csv`) that `export` and `eval` take, and `train --resume`
+/// fine-tunes it with PER-D2MQN; bad rounds are refused on one line.
+#[test]
+fn a_taught_run_exports_evaluates_and_fine_tunes() {
+    let dir = scratch("imitate");
+    let run = dir.join("taught");
+    let run_s = run.display().to_string();
+    let stdout = ok(&[
+        "imitate",
+        "--scenario",
+        "static",
+        "--seed",
+        "2",
+        "--rounds",
+        "2",
+        "--round-episodes",
+        "2",
+        "--epochs",
+        "2",
+        "--max-steps",
+        "80",
+        "--episodes",
+        "3",
+        "--buffer-size",
+        "2000",
+        "-q",
+        "--out",
+        &run_s,
+    ]);
+    assert!(stdout.contains("imitate: 2 rounds"), "{stdout}");
+    let rounds = std::fs::read_to_string(run.join("imitation.csv")).unwrap();
+    let lines: Vec<&str> = rounds.lines().collect();
+    assert_eq!(
+        lines[0],
+        "round,driver,episodes,states,agreement,success_rate,goals_per_episode,loss"
+    );
+    assert!(
+        lines[1].starts_with("0,teacher,2,") && lines[2].starts_with("1,student,2,"),
+        "{rounds}"
+    );
+    // Round 0 is the oracle's driving: two collision-free static episodes with goals.
+    let fields: Vec<f64> = lines[1]
+        .split(',')
+        .skip(3)
+        .map(|x| x.parse().unwrap())
+        .collect();
+    assert_eq!(fields[2], 1.0, "{rounds}");
+    assert!(fields[3] > 0.0, "{rounds}");
+    let model = run.join("policy.postcard");
+    let model_s = model.display().to_string();
+    ok(&[
+        "export",
+        &run_s,
+        "-o",
+        &model_s,
+        "--calibration-episodes",
+        "1",
+    ]);
+    let report = eval_json(&[
+        "eval",
+        "--model",
+        &model_s,
+        "--scenario",
+        "static",
+        "--episodes",
+        "2",
+    ]);
+    assert_eq!(report.figures.episodes, 2);
+    // Fine-tuning resumes the taught network at episode 0.
+    let stdout = ok(&["train", "--out", &run_s, "--resume", "-q"]);
+    assert!(stdout.contains("3 episodes (3 new)"), "{stdout}");
+    assert_eq!(metrics_rows(&run).len(), 3);
+    let e = fails(&[
+        "imitate",
+        "--rounds",
+        "0",
+        "--out",
+        &dir.join("none").display().to_string(),
+    ]);
+    assert!(
+        e.contains("--rounds, --round-episodes and --epochs must be at least 1"),
+        "{e}"
+    );
+}

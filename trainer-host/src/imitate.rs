@@ -1,0 +1,251 @@
+//! A learner taught by the oracle: DAgger (Ross, Gordon and Bagnell 2011) with a scripted
+//! teacher that reads the world's true state (`sim_host::baseline`), into a run folder that
+//! `export`, `eval` and `train --resume` (PER-D2MQN fine-tuning from the taught network) take as
+//! they take any run.
+//!
+//! Round 0: the teacher drives `round_episodes` training episodes (`episode_seed(seed, k)`, the
+//! episodes `train` would play) and every state the student sees is kept with the teacher's
+//! action. Each later round the student drives (its greedy action on the network so far) and the
+//! teacher labels the states the student visits: the mistakes the student makes are where the
+//! data grows. After each round the network is trained for `epochs` passes over everything
+//! gathered with DQfD's large-margin loss ([`crate::learner::Learner::imitation_step`]), where the
+//! oracle's right answers are every first move whose best plan is within 2 periods of its best
+//! (`sim_host::baseline::Scripted::good_actions`): where several moves are as good, the label of
+//! one would be noise. The run
+//! folder holds the config (its `episodes` are the fine-tuning's), the checkpoint at episode 0
+//! (online = target = the taught network, Adam fresh, the replay empty) and `imitation.csv`, a
+//! row per round ([`RoundRecord`]).
+
+use std::path::PathBuf;
+
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use sim_host::baseline::{Controller, Scripted};
+use sim_host::rollout::{Command, RolloutStats, episode_seed, run_episode_seeing_world};
+
+use crate::checkpoint::{RowsToSave, SEGMENT_ROWS};
+use crate::config::TrainConfig;
+use crate::input::NetInput;
+use crate::learner::Learner;
+use crate::run::{OpenMode, RunDir, RunError};
+use crate::train::{TrainError, checkpoint_of, make_env};
+
+/// File of the rounds' records, in the run folder.
+pub const IMITATION_FILE: &str = "imitation.csv";
+
+/// An imitation that could not run.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ImitateError {
+    /// The options are out of range.
+    #[error("imitate: {0}")]
+    Options(String),
+    /// The world could not be made.
+    #[error(transparent)]
+    Train(#[from] TrainError),
+    /// The run folder could not be made or written.
+    #[error(transparent)]
+    Run(#[from] RunError),
+    /// The rounds' file could not be written.
+    #[error("{path}: {reason}")]
+    Records {
+        /// The file.
+        path: String,
+        /// What failed.
+        reason: String,
+    },
+}
+
+/// How to teach.
+#[derive(Clone, Debug)]
+pub struct ImitateOptions {
+    /// The run folder to create.
+    pub out: PathBuf,
+    /// The teacher: a controller that answers with actions (the oracle; or the reactive one).
+    pub teacher: Controller,
+    /// Rounds of DAgger (round 0: the teacher drives).
+    pub rounds: u32,
+    /// Episodes per round.
+    pub round_episodes: u32,
+    /// Passes over the gathered states after each round.
+    pub epochs: u32,
+    /// The large-margin loss's margin (DQfD's 0.8).
+    pub margin: f32,
+    /// Print a line per round on stderr.
+    pub progress: bool,
+}
+
+/// One round, as `imitation.csv` holds it.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RoundRecord {
+    /// Round (0: the teacher drove).
+    pub round: u32,
+    /// Who drove: `teacher` or `student`.
+    pub driver: String,
+    /// Episodes of the round.
+    pub episodes: u32,
+    /// States gathered so far (all rounds).
+    pub states: usize,
+    /// Share of this round's states where the student's greedy action (before this round's
+    /// training) was one of the teacher's right answers (the oracle's: its first moves within 2
+    /// periods of its best plan's).
+    #[serde(serialize_with = "crate::csvio::fixed::<4, _>")]
+    pub agreement: f64,
+    /// Collision-free share of the round's episodes (the driver's).
+    #[serde(serialize_with = "crate::csvio::fixed::<4, _>")]
+    pub success_rate: f64,
+    /// Goals per episode of the round's episodes.
+    #[serde(serialize_with = "crate::csvio::fixed::<4, _>")]
+    pub goals_per_episode: f64,
+    /// Mean loss of the last training pass.
+    #[serde(serialize_with = "crate::csvio::fixed::<6, _>")]
+    pub loss: f64,
+}
+
+/// Teaches a network for `config` (its scenario, sensor, state layout, seed, batch size and
+/// Adam) and writes the run folder (module docs). Returns the rounds.
+pub fn imitate(
+    config: &TrainConfig,
+    options: &ImitateOptions,
+) -> Result<Vec<RoundRecord>, ImitateError> {
+    if options.rounds == 0 || options.round_episodes == 0 || options.epochs == 0 {
+        return Err(ImitateError::Options(
+            "--rounds, --round-episodes and --epochs must be at least 1".into(),
+        ));
+    }
+    if !(options.margin.is_finite() && options.margin > 0.0) {
+        return Err(ImitateError::Options(format!(
+            "--margin must be > 0, got {}",
+            options.margin
+        )));
+    }
+    tch::set_num_threads(config.threads as i32);
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let mut learner = Learner::new(config, &mut rng);
+    let mut env = make_env(config)?;
+    let mut teacher = Scripted::new(options.teacher, env.params());
+    let mut input = NetInput::new(config.state);
+    let n = config.state.state_len();
+    let (mut states, mut labels) = (Vec::<f32>::new(), Vec::<u8>::new());
+    let mut records = Vec::new();
+    for round in 0..options.rounds {
+        let student_drives = round > 0;
+        let (mut agree, mut seen) = (0usize, 0usize);
+        let mut stats = RolloutStats::default();
+        for k in 0..options.round_episodes {
+            let episode = round * options.round_episodes + k;
+            let seed = episode_seed(config.seed, episode);
+            input.reset();
+            let mut started = false;
+            let controller = |env: &sim_host::Env, obs: &sim_host::Observation| {
+                if !started {
+                    teacher.start(env, seed);
+                    started = true;
+                }
+                let x = input.next(obs);
+                let label = match teacher.command(env, obs) {
+                    Command::Action(a) => a,
+                    Command::Wheels(_) => {
+                        return Err("the teacher must answer with actions".to_string());
+                    }
+                };
+                // The right answers: the oracle's as-good first moves, else its one action.
+                let good = teacher.good_actions().unwrap_or(1 << label);
+                let own = learner.online.greedy(&x);
+                agree += usize::from(good & (1 << own) != 0);
+                seen += 1;
+                states.extend_from_slice(&x);
+                labels.push(good);
+                Ok(Command::Action(if student_drives { own } else { label }))
+            };
+            let e = run_episode_seeing_world(&mut env, episode, seed, controller, |_| Ok(()))
+                .map_err(ImitateError::Options)?;
+            stats.add(&e);
+        }
+        let loss = train_epochs(&mut learner, &states, &labels, n, options, &mut rng);
+        let record = RoundRecord {
+            round,
+            driver: if student_drives { "student" } else { "teacher" }.into(),
+            episodes: options.round_episodes,
+            states: labels.len(),
+            agreement: agree as f64 / seen.max(1) as f64,
+            success_rate: stats.success_rate(),
+            goals_per_episode: stats.goals_per_episode(),
+            loss,
+        };
+        if options.progress {
+            eprintln!(
+                "imitate: round {round} ({}) {} states, agreement {:.1}%, collision-free {:.0}%, \
+                 goals/episode {:.2}, loss {loss:.4}",
+                record.driver,
+                record.states,
+                100.0 * record.agreement,
+                100.0 * record.success_rate,
+                record.goals_per_episode
+            );
+        }
+        records.push(record);
+    }
+    learner.sync_target();
+    write_run(config, options, &learner, &rng, &records)?;
+    Ok(records)
+}
+
+/// `epochs` shuffled passes of batches over the gathered states; the last pass's mean loss.
+fn train_epochs(
+    learner: &mut Learner,
+    states: &[f32],
+    labels: &[u8],
+    n: usize,
+    options: &ImitateOptions,
+    rng: &mut ChaCha8Rng,
+) -> f64 {
+    let batch = 64.min(labels.len()).max(1);
+    let mut order: Vec<usize> = (0..labels.len()).collect();
+    let (mut x, mut y) = (Vec::with_capacity(batch * n), Vec::with_capacity(batch));
+    let mut last = 0.0;
+    for _ in 0..options.epochs {
+        order.shuffle(rng);
+        let (mut sum, mut batches) = (0.0, 0u32);
+        for chunk in order.chunks(batch) {
+            x.clear();
+            y.clear();
+            for &i in chunk {
+                x.extend_from_slice(&states[i * n..(i + 1) * n]);
+                y.push(labels[i]);
+            }
+            sum += learner.imitation_step(&x, &y, options.margin);
+            batches += 1;
+        }
+        last = sum / f64::from(batches.max(1));
+    }
+    last
+}
+
+/// The run folder: config, the checkpoint at episode 0, the rounds.
+fn write_run(
+    config: &TrainConfig,
+    options: &ImitateOptions,
+    learner: &Learner,
+    rng: &ChaCha8Rng,
+    records: &[RoundRecord],
+) -> Result<(), ImitateError> {
+    let (run, _) = RunDir::open(&options.out, config, OpenMode::Create)?;
+    let (state, tensors) = checkpoint_of(config, learner, rng, 0, 0, 0.0);
+    let nothing_written = |_| false;
+    let rows = RowsToSave {
+        rows: learner.replay.rows(),
+        row_len: learner.replay.row_layout().len(),
+        segment_rows: SEGMENT_ROWS,
+        written: &nothing_written,
+    };
+    run.save_checkpoint(&state, &tensors, &rows, &[])?;
+    let path = options.out.join(IMITATION_FILE);
+    crate::checkpoint::write_atomically(&path, &crate::csvio::file(records)).map_err(|e| {
+        ImitateError::Records {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        }
+    })
+}
