@@ -278,92 +278,75 @@ impl Scripted {
     /// within 2 periods of its best plan's (bit a: action a); `None` for the other controllers.
     /// Where several first moves are as good, a learner taught any one of them is right.
     pub fn good_actions(&self) -> Option<u8> {
-        match &self.0 {
-            Driver::Oracle {
-                planner: Some(p), ..
-            } => Some(p.good),
-            _ => None,
-        }
+        self.0.planner.as_ref().map(|p| p.good)
     }
 }
 
 /// A controller with what it keeps between periods.
-enum Driver {
-    Circle,
-    Reactive {
-        margin: f32,
-    },
-    Oracle {
-        margin: f32,
-        position_error: f32,
-        futures: Futures,
-        /// Built for the episode's world at its first period (once for a fixed world).
-        planner: Option<Box<Oracle>>,
-    },
-    Dwb(Dwb),
+struct Driver {
+    controller: Controller,
+    /// The oracle's planner, built for the episode's world at its first period (once for a
+    /// fixed world).
+    planner: Option<Box<Oracle>>,
+    /// DWB's last command.
+    dwb: Option<Dwb>,
 }
 
 impl Driver {
     fn new(controller: Controller, params: &EnvParams) -> Self {
-        match controller {
-            Controller::Circle => Driver::Circle,
-            Controller::Reactive { margin } => Driver::Reactive { margin },
-            Controller::Oracle {
-                margin,
-                position_error,
-                futures,
-            } => Driver::Oracle {
-                margin,
-                position_error,
-                futures,
-                planner: None,
-            },
+        let dwb = match controller {
             Controller::Dwb { envelope, margin } => {
-                Driver::Dwb(Dwb::new(DwbParams::burger(envelope, params, margin)))
+                Some(Dwb::new(DwbParams::burger(envelope, params, margin)))
             }
+            _ => None,
+        };
+        Self {
+            controller,
+            planner: None,
+            dwb,
         }
     }
 
     /// An episode starts in `env` (reset with `episode_seed`).
     fn start(&mut self, env: &Env, episode_seed: u64) {
-        match self {
-            Driver::Circle | Driver::Reactive { .. } => {}
-            Driver::Oracle {
-                margin, planner, ..
-            } => {
-                // The oracle's map is the world's: a drawn scenario draws a new one each episode.
-                if planner.is_none() || env.scenario().drawn.is_some() {
-                    *planner = Some(Box::new(Oracle::new(
-                        env.world_scenario(),
-                        env.params(),
-                        *margin,
-                    )));
-                }
-                if let Some(p) = planner {
-                    p.reset(episode_seed);
-                }
+        if let Controller::Oracle { margin, .. } = self.controller {
+            // The oracle's map is the world's: a drawn scenario draws a new one each episode.
+            if self.planner.is_none() || env.scenario().drawn.is_some() {
+                let oracle = Oracle::new(env.world_scenario(), env.params(), margin);
+                self.planner = Some(Box::new(oracle));
             }
-            Driver::Dwb(dwb) => dwb.reset(),
+        }
+        if let Some(p) = &mut self.planner {
+            p.reset(episode_seed);
+        }
+        if let Some(d) = &mut self.dwb {
+            d.reset();
         }
     }
 
     fn command(&mut self, env: &Env, obs: &Observation) -> Command {
         let params = env.params();
-        match self {
-            Driver::Circle => Command::Action(4),
-            Driver::Reactive { margin } => Command::Action(reactive_action(params, obs, *margin)),
-            Driver::Oracle {
+        match self.controller {
+            Controller::Circle => Command::Action(4),
+            Controller::Reactive { margin } => {
+                Command::Action(reactive_action(params, obs, margin))
+            }
+            Controller::Oracle {
                 position_error,
                 futures,
-                planner,
                 ..
             } => Command::Action(
-                planner
+                self.planner
                     .as_mut()
                     .expect("built at the episode's start")
-                    .action(env, obs, *position_error, *futures),
+                    .action(env, obs, position_error, futures),
             ),
-            Driver::Dwb(dwb) => Command::Wheels(dwb.command(params, obs)),
+            Controller::Dwb { .. } => Command::Wheels(
+                self.dwb
+                    .as_mut()
+                    .expect("made with the controller")
+                    .command(params, obs),
+            ),
         }
     }
 }
