@@ -66,9 +66,10 @@ pub enum Envelope {
 }
 
 /// Default clearance beyond the collision distance that DWB keeps from scan points (m): its
-/// lethal distance is `collision_distance + margin`. Of 0.02, 0.05, 0.10 and 0.15 (100
-/// `dynamic-robotis` and `crowd` episodes each, learner's envelope; docs/results/baselines/),
-/// the one that is collision-free most often in both without losing static's goals.
+/// lethal distance is `collision_distance + margin`. Of 0.02, 0.05, 0.10, 0.15 and 0.25 (20
+/// episodes each of static, complex, dynamic-robotis and crowd, learner's envelope;
+/// docs/results/baselines/dwb-margins.md), the one most often collision-free in complex and
+/// crowd; static keeps 8.0 goals (8.25 at 0.02); no margin helps in dynamic-robotis.
 pub const DWB_MARGIN: f32 = 0.10;
 
 /// DWB's parameters. Defaults from ROBOTIS's `turtlebot3_navigation2/param/jazzy/burger.yaml`
