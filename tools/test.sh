@@ -46,6 +46,12 @@ for report_dir in docs/results docs/results/ranking-10 docs/results/new-scenario
     die "check_report.py checked no cell of $report_dir"
 done
 
+step "docs: every docs/SPEC.md section and repository path the docs name exists (tools/check-docs.py)"
+doc_check=$(python3 tools/check-docs.py) || die "tools/check-docs.py: $doc_check"
+echo "$doc_check"
+grep -qE '^[1-9][0-9]* section references, [1-9][0-9]* paths checked, 0 wrong' <<<"$doc_check" ||
+  die "tools/check-docs.py checked nothing"
+
 step "cargo fmt --check"
 cargo fmt --all --check
 

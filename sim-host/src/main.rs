@@ -46,9 +46,8 @@ enum Command {
 /// Arguments of `sim-host render`.
 #[derive(Args, Debug)]
 struct RenderArgs {
-    /// Builtin scenario (static, dynamic, complex, dynamic-robotis, crowd) or path to a .toml
-    /// scenario file. Default: static.
-    #[arg(long, default_value = "static")]
+    /// Builtin scenario or path to a .toml scenario file. Default: static.
+    #[arg(long, default_value = "static", help = sim_host::scenario::scenario_help())]
     scenario: String,
     /// Output PNG. Default: world.png.
     #[arg(short, long, default_value = "world.png")]

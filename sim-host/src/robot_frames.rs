@@ -1,4 +1,4 @@
-//! What the robot puts on the bus each control period (docs/SPEC.md section 8,
+//! What the robot puts on the bus each control period (docs/SPEC.md section 17,
 //! `tools/can/turtlebot3.dbc`): the goal, the odometry of the current pose and the 8 LIDAR segments
 //! of the current scan, all of scan `seq`. Shared by `sim-host robot` (over SocketCAN) and by an
 //! in-process evaluation that runs the controller on the same frames (`trainer-host eval

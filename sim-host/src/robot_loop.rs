@@ -43,10 +43,12 @@ pub enum RobotClock {
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "cli", derive(clap::Args))]
 pub struct RobotLoopConfig {
-    /// Builtin scenario or path to a .toml scenario file (`sim_host::scenario::BUILTIN` lists the
-    /// builtins: static, dynamic, complex, dynamic-robotis, crowd, drawn, people,
-    /// people-invisible, general). Default: static.
-    #[cfg_attr(feature = "cli", arg(long, default_value = "static"))]
+    /// Builtin scenario (`sim_host::scenario::BUILTIN`) or path to a .toml scenario file.
+    /// Default: static.
+    #[cfg_attr(
+        feature = "cli",
+        arg(long, default_value = "static", help = crate::scenario::scenario_help())
+    )]
     pub scenario: String,
     /// Run seed; episode e resets the world as `trainer-host eval --seed` does. Default 1
     /// (trainer-host eval's default).

@@ -39,6 +39,15 @@ pub fn builtin_names() -> String {
     BUILTIN.map(|(name, _)| name).join(", ")
 }
 
+/// The command lines' help for a scenario argument, built from [`BUILTIN`] so that it names
+/// every builtin.
+pub fn scenario_help() -> String {
+    format!(
+        "Builtin scenario ({}) or path to a .toml scenario file. Default: static.",
+        builtin_names()
+    )
+}
+
 /// A wall: a box (`rapier2d` cuboid collider).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Wall {

@@ -260,3 +260,22 @@ fn render_draws_a_drawn_scenarios_episode() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--episode K"));
 }
+
+/// Every command that takes a scenario names every builtin in its help (the help is built from
+/// `sim_host::scenario::BUILTIN`, not kept by hand).
+#[test]
+fn every_scenario_help_names_every_builtin() {
+    for command in ["render", "robot", "ros2-robot"] {
+        let out = Command::new(env!("CARGO_BIN_EXE_sim-host"))
+            .args([command, "--help"])
+            .output()
+            .unwrap();
+        let help = String::from_utf8_lossy(&out.stdout);
+        for (name, _) in sim_host::scenario::BUILTIN {
+            assert!(
+                help.contains(name),
+                "`sim-host {command} --help` lacks {name}:\n{help}"
+            );
+        }
+    }
+}

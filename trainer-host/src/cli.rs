@@ -176,8 +176,8 @@ pub struct EvalArgs {
     /// The exported model (policy-core format).
     #[arg(long)]
     pub model: PathBuf,
-    /// Scenario: static, dynamic, complex, dynamic-robotis, crowd or a scenario TOML.
-    #[arg(long, default_value = "static")]
+    /// Builtin scenario or path to a .toml scenario file. Default: static.
+    #[arg(long, default_value = "static", help = sim_host::scenario::scenario_help())]
     pub scenario: String,
     /// Episodes to run.
     #[arg(long, default_value_t = 100)]

@@ -54,9 +54,9 @@ pub enum LossKind {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, clap::Args)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrainConfig {
-    /// Scenario: `static`, `dynamic`, `complex` or a path to a scenario TOML.
+    /// Scenario: a builtin (`sim_host::scenario::BUILTIN`) or a path to a scenario TOML.
     /// Default `static`: paper Fig. 7 (a).
-    #[arg(long, default_value = "static")]
+    #[arg(long, default_value = "static", help = sim_host::scenario::scenario_help())]
     pub scenario: String,
     /// Algorithm. Default `per-d2mqn`: the paper's method.
     #[arg(long, value_enum, default_value_t = Algo::PerD2mqn)]

@@ -891,3 +891,18 @@ fn a_taught_run_exports_evaluates_and_fine_tunes() {
         "{e}"
     );
 }
+
+/// Every command that takes a scenario names every builtin in its help (built from
+/// `sim_host::scenario::BUILTIN`).
+#[test]
+fn every_scenario_help_names_every_builtin() {
+    for command in ["train", "eval", "imitate"] {
+        let help = ok(&[command, "--help"]);
+        for (name, _) in sim_host::scenario::BUILTIN {
+            assert!(
+                help.contains(name),
+                "`trainer-host {command} --help` lacks {name}"
+            );
+        }
+    }
+}
