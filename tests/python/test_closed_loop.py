@@ -9,7 +9,9 @@ trained, else the committed trained model models/per-d2mqn-static.postcard. A se
 runs the committed model on the state with motion (`--state history`: firmware-demo builds the 8
 range changes from the scans it receives, no frame changes) in its own world, dynamic-robotis,
 and a third the generalist (`--state motion`: firmware-demo carries the scan of 4 periods ago into
-the present frame by the odometry it receives) among crowd's walkers.
+the present frame by the odometry it receives) among crowd's walkers, sensed by the LDS-02 the
+generalist was trained with (`--scan lds02` on both sides: the robot pools its 460 noisy beams,
+with their invalid returns, into the 24 ranges the bus carries).
 """
 import csv
 import io
@@ -63,7 +65,7 @@ def goals_per_episode(trajectory_csv):
     return [goals[e] for e in sorted(goals)]
 
 
-def non_bus_eval(model_path, tmp_path, scenario, episodes, env_prefix):
+def non_bus_eval(model_path, tmp_path, scenario, episodes, env_prefix, scan="paper"):
     """`trainer-host eval --bus-codec --json` report (a dict) and trajectory CSV: from the files
     run-bus-tests.sh wrote on the host ($<env_prefix>_REPORT and _TRAJECTORY: libtorch is slow to
     load in the emulated guest), else by running it here."""
@@ -77,11 +79,12 @@ def non_bus_eval(model_path, tmp_path, scenario, episodes, env_prefix):
             subprocess.run(
                 [str(TRAINER), "eval", "--model", str(model_path), "--scenario", scenario,
                  "--seed", str(SEED), "--episodes", str(episodes), "--bus-codec", "--json",
-                 "--trajectory", str(trajectory)],
+                 "--scan", scan, "--trajectory", str(trajectory)],
                 check=True, stdout=out)
     figures = json.loads(pathlib.Path(report).read_text())
     assert figures["path"] == "int8-bus-codec", figures
     assert (figures["episodes"], figures["scenario"]) == (episodes, scenario), figures
+    assert figures["scan"]["beams"] == {"paper": 0, "lds02": 460}[scan], figures
     return figures, pathlib.Path(trajectory).read_text()
 
 
@@ -97,15 +100,17 @@ def test_closed_loop_on_the_state_with_motion(tmp_path):
 
 
 def test_closed_loop_of_the_generalist(tmp_path):
-    """The same identity for the generalist, on the 52-value state with others' motion."""
+    """The same identity for the generalist, on the 52-value state with others' motion, with the
+    LDS-02's beams pooled on the robot's side."""
     closed_loop(GENERAL_MODEL, "trained (committed, the generalist, --state motion)", tmp_path,
-                "crowd", HISTORY_EPISODES, "TURTLENAV_GENERAL_EVAL")
+                "crowd", HISTORY_EPISODES, "TURTLENAV_GENERAL_EVAL", scan="lds02")
 
 
-def closed_loop(model_path, kind, tmp_path, scenario, episodes, env_prefix):
+def closed_loop(model_path, kind, tmp_path, scenario, episodes, env_prefix, scan="paper"):
     """`sim-host robot` against firmware-demo over vcan0 equals `trainer-host eval --bus-codec`:
     figures, goals of every episode, and the trajectory file byte for byte."""
-    expected, eval_trajectory = non_bus_eval(model_path, tmp_path, scenario, episodes, env_prefix)
+    expected, eval_trajectory = non_bus_eval(model_path, tmp_path, scenario, episodes, env_prefix,
+                                             scan)
     eval_goals = goals_per_episode(eval_trajectory)
     fw = Firmware(model_path, tmp_path)
     trajectory, report = tmp_path / "bus-trajectory.csv", tmp_path / "bus.json"
@@ -113,7 +118,7 @@ def closed_loop(model_path, kind, tmp_path, scenario, episodes, env_prefix):
         robot = subprocess.run(
             [str(SIM_HOST), "robot", "--iface", IFACE, "--scenario", scenario, "--seed", str(SEED),
              "--episodes", str(episodes), "--clock", "lock-step", "--trajectory", str(trajectory),
-             "--report", str(report)],
+             "--report", str(report), "--scan", scan],
             capture_output=True, text=True, timeout=600)
     finally:
         rc = fw.stop()

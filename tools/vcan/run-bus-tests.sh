@@ -38,11 +38,12 @@ target/debug/trainer-host eval --model models/per-d2mqn-dynamic-robotis-history.
   --scenario dynamic-robotis --seed 1 --bus-codec --episodes "$history_episodes" \
   --trajectory "$TURTLENAV_HISTORY_EVAL_TRAJECTORY" --json >"$TURTLENAV_HISTORY_EVAL_REPORT"
 log "history model: $(cat "$TURTLENAV_HISTORY_EVAL_REPORT")"
-# The third: the generalist (the state with others' motion) among crowd's walkers.
+# The third: the generalist (the state with others' motion) among crowd's walkers, with the
+# LDS-02 it was trained with (the robot pools its beams into the bus's 24 ranges).
 export TURTLENAV_GENERAL_EVAL_REPORT=$PWD/$out/eval-general.json \
   TURTLENAV_GENERAL_EVAL_TRAJECTORY=$PWD/$out/eval-general.csv
 target/debug/trainer-host eval --model models/turtlenav-general.postcard \
-  --scenario crowd --seed 1 --bus-codec --episodes "$history_episodes" \
+  --scenario crowd --scan lds02 --seed 1 --bus-codec --episodes "$history_episodes" \
   --trajectory "$TURTLENAV_GENERAL_EVAL_TRAJECTORY" --json >"$TURTLENAV_GENERAL_EVAL_REPORT"
 log "generalist: $(cat "$TURTLENAV_GENERAL_EVAL_REPORT")"
 
