@@ -449,8 +449,10 @@ fn vec_env_matches_single_envs_for_any_thread_count() {
 
 #[test]
 fn the_robot_never_overlaps_a_shape_without_a_collision() {
-    // At every scan, a disc that overlaps a wall or cylinder must have been seen (d_o < 0.15).
+    // At every scan, a disc that overlaps a wall or cylinder must have been seen (d_o < 0.15);
+    // the overlaps are counted, so that the check is known to have run.
     let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let mut overlaps = 0;
     for (name, _) in BUILTIN {
         let mut e = env(name, quiet());
         let mut seed = 0;
@@ -459,6 +461,7 @@ fn the_robot_never_overlaps_a_shape_without_a_collision() {
             let s = e.step(rng.random_range(0..5));
             let clearance = e.world().robot_clearance(s.obs.pose);
             if clearance <= 0.0 {
+                overlaps += 1;
                 assert!(
                     s.info.collision,
                     "{name}: overlap {clearance} at {:?} without a collision",
@@ -471,6 +474,11 @@ fn the_robot_never_overlaps_a_shape_without_a_collision() {
             }
         }
     }
+    eprintln!("{overlaps} overlapping steps checked");
+    assert!(
+        overlaps > 0,
+        "no step overlapped a shape: the check never ran"
+    );
 }
 
 #[test]

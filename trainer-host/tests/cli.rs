@@ -113,10 +113,22 @@ fn every_algorithm_trains_exports_evaluates_and_plots() {
                 .map(|l| l.split(',').next().unwrap())
                 .collect();
             assert_eq!(episodes.len(), 2, "{rows:.200}");
-            assert!(
-                (0.0..=1.0).contains(&report.figures.success_rate),
+            // Success rate and goals recounted from the file: an episode collided when its last
+            // row terminated (schema: sim_host::trajectory::TRAJECTORY_HEADER).
+            let mut last: std::collections::BTreeMap<&str, Vec<&str>> = Default::default();
+            let mut goals = 0u32;
+            for line in rows.lines().skip(1) {
+                let cells: Vec<&str> = line.split(',').collect();
+                goals += u32::from(cells[10] == "1");
+                last.insert(cells[0], cells);
+            }
+            let collided = last.values().filter(|c| c[8] == "1").count();
+            assert_eq!(
+                report.figures.success_rate,
+                (2 - collided) as f64 / 2.0,
                 "{report:?}"
             );
+            assert_eq!(report.figures.goals_per_episode, f64::from(goals) / 2.0);
             assert!(rows.lines().count() - 1 <= 2 * 41, "{rows:.200}");
         }
         // Nothing is written beside the model: only what --trajectory asked for.
