@@ -314,6 +314,26 @@ impl Simulator {
         Ok((state_array(py, &obs), InfoRow::of_reset(&obs).to_dict(py)?))
     }
 
+    /// The last scan as a `sensor_msgs/LaserScan` gives it, and the goal: a dict with `ranges`
+    /// (float32: the sensor's beams, faults encoded as its driver does; the paper's 24 rays for
+    /// the paper's sensor), `angle_min`, `angle_increment` (rad) and `goal` (x, y in the
+    /// odometry frame, m): what `Policy.act_scan` takes, with the pose `info` gives
+    /// (`odom_x`, `odom_y`, `odom_yaw`).
+    fn scan<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let obs = self.env.observation();
+        let (beams, geometry) = if self.env.params().scan.is_paper_rays() {
+            (obs.ranges.to_vec(), policy_core::ScanGeometry::full_turn(obs.ranges.len()))
+        } else {
+            (self.env.beams().to_vec(), self.env.scan_geometry())
+        };
+        let d = PyDict::new(py);
+        d.set_item("ranges", PyArray1::from_vec(py, beams))?;
+        d.set_item("angle_min", geometry.angle_min)?;
+        d.set_item("angle_increment", geometry.angle_increment)?;
+        d.set_item("goal", obs.goal)?;
+        Ok(d)
+    }
+
     /// One control period: `(state, reward, terminated, truncated, info)`.
     #[allow(clippy::type_complexity)]
     fn step<'py>(
@@ -639,6 +659,71 @@ impl Policy {
                 .collect()
         });
         Ok(PyArray1::from_vec(py, actions))
+    }
+
+    /// The greedy action for a raw LaserScan, as the ROS 2 node computes it: the beams (float32
+    /// `ranges`, beam k at `angle_min + k * angle_increment`, rad, counter-clockwise from the
+    /// heading; NaN, inf and 0 are no return) pooled into the 24 state ranges by policy-core's
+    /// `pool_sectors` under the LDS-01 limits, the robot's `pose` (x, y, yaw in the odometry
+    /// frame) and the `goal` (x, y, same frame) into the 28 values by `assemble_state`, and for a
+    /// model on a state with motion `history` (a `StateHistory` of the model's layout, fed every
+    /// scan in order) on top. Returns `(action, (v, omega), state)`: the twist is the action's,
+    /// saturated to the Burger's wheels as the robot drives it; `state` the model's input.
+    #[pyo3(signature = (ranges, angle_min, angle_increment, pose, goal, history = None))]
+    #[allow(clippy::too_many_arguments, clippy::type_complexity)]
+    fn act_scan<'py>(
+        &self,
+        py: Python<'py>,
+        ranges: PyReadonlyArray1<'py, f32>,
+        angle_min: f32,
+        angle_increment: f32,
+        pose: (f32, f32, f32),
+        goal: (f32, f32),
+        history: Option<PyRefMut<'py, StateHistory>>,
+    ) -> PyResult<(i64, (f32, f32), Bound<'py, PyArray1<f32>>)> {
+        let model = *self.model();
+        let limits = policy_core::LidarLimits::LDS01;
+        let beams = ranges.as_array();
+        let beams = beams
+            .as_slice()
+            .ok_or_else(|| PyValueError::new_err("ranges must be a contiguous float32 array"))?;
+        let geometry = policy_core::ScanGeometry {
+            angle_min,
+            angle_increment,
+        };
+        let pooled = policy_core::scan::pool_sectors(beams, geometry, &limits)
+            .map_err(|e| PyValueError::new_err(format!("this scan cannot be pooled: {e}")))?;
+        let pose = policy_core::Pose {
+            x: pose.0,
+            y: pose.1,
+            yaw: pose.2,
+        };
+        let state = policy_core::state::assemble_state(&pooled, pose, goal, &limits);
+        let layout = model.layout();
+        let input: Vec<f32> = match (layout, history) {
+            (policy_core::StateLayout::Paper, _) => state.to_vec(),
+            (_, Some(mut h)) if h.inner.layout() == layout => h.inner.push(&state, pose).to_vec(),
+            (_, Some(h)) => {
+                return Err(PyValueError::new_err(format!(
+                    "this model takes the {layout} state; the history builds the {}",
+                    h.inner.layout()
+                )));
+            }
+            (_, None) => {
+                return Err(PyValueError::new_err(format!(
+                    "this model takes the {layout} state: pass history=StateHistory(\"{}\")",
+                    layout.name()
+                )));
+            }
+        };
+        let inference = model.infer(&input).map_err(value_error)?;
+        let robot = policy_core::RobotLimits::BURGER;
+        let twist = robot.twist(robot.command(model.action_table(), inference.action));
+        Ok((
+            inference.action as i64,
+            twist,
+            PyArray1::from_vec(py, input),
+        ))
     }
 
     /// Q values (float32, `(n, 5)`) for raw states, dequantised from the integer network.

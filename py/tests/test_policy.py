@@ -137,3 +137,84 @@ def test_state_history_reproduces_trainer_host_eval_of_a_history_model(tmp_path:
         assert (np.float32(r["x"]), np.float32(r["y"])) == (x, y)
     with pytest.raises(ValueError, match="unknown state layout"):
         turtlenav.StateHistory("scans")
+
+
+@pytest.mark.parametrize("model_name,scan", [
+    ("per-d2mqn-static.postcard", "lds01"),
+    ("turtlenav-general.postcard", "lds02"),
+    ("turtlenav-general.postcard", "paper"),
+])
+def test_act_scan_gives_the_simulators_state_and_action_on_a_raw_scan(model_name: str, scan: str) -> None:
+    """A raw LaserScan (the simulator's beams: 360 of the LDS-01, 460 of the LDS-02 with its
+    invalid returns as NaN, or the paper's 24 rays), the odometry pose and the goal, through
+    `Policy.act_scan` (policy-core's pooling and state, as the ROS 2 node): the simulator's own
+    observation bit for bit, and the action `act` takes on it."""
+    model = Path(__file__).resolve().parents[2] / "models" / model_name
+    policy = turtlenav.Policy.load(model)
+    env = turtlenav.make("crowd", scan=scan, max_steps=120)
+    layout = policy.state_layout
+    ours = turtlenav.StateHistory(layout) if layout != "paper" else None
+    theirs = turtlenav.StateHistory(layout) if layout != "paper" else None
+    obs, info = env.reset(seed=3)
+    beams = {"paper": 24, "lds01": 360, "lds02": 460}[scan]
+    steps, no_return = 0, 0
+    done = False
+    while not done:
+        s = env.unwrapped.scan()
+        assert s["ranges"].shape == (beams,) and s["ranges"].dtype == np.float32
+        no_return += int(np.sum(~np.isfinite(s["ranges"])))
+        pose = (info["odom_x"], info["odom_y"], info["odom_yaw"])
+        action, (v, w), state = policy.act_scan(s["ranges"], s["angle_min"], s["angle_increment"],
+                                                pose, s["goal"], history=ours)
+        expected = theirs.push(obs, *pose) if theirs else obs
+        assert state.tobytes() == expected.tobytes(), f"step {steps}"
+        assert action == int(policy.act(expected)[0])
+        assert v == pytest.approx(0.15, abs=0.01) and abs(w) <= 1.5 + 1e-6
+        obs, _, terminated, truncated, info = env.step(action)
+        done = terminated or truncated
+        steps += 1
+    assert steps > 10
+    if scan == "lds02":
+        assert no_return > 0, "the LDS-02's invalid returns reached act_scan"
+
+
+def test_act_scan_refuses_what_it_cannot_use() -> None:
+    models = Path(__file__).resolve().parents[2] / "models"
+    general = turtlenav.Policy.load(models / "turtlenav-general.postcard")
+    ranges = np.full(360, 2.0, dtype=np.float32)
+    step = float(2 * np.pi / 360)
+    with pytest.raises(ValueError, match="takes the motion"):
+        general.act_scan(ranges, 0.0, step, (0.0, 0.0, 0.0), (1.0, 0.0))
+    with pytest.raises(ValueError, match="history builds the history"):
+        general.act_scan(ranges, 0.0, step, (0.0, 0.0, 0.0), (1.0, 0.0),
+                         history=turtlenav.StateHistory("history"))
+    with pytest.raises(ValueError, match="cannot be pooled"):
+        general.act_scan(ranges[:10], 0.0, step, (0.0, 0.0, 0.0), (1.0, 0.0),
+                         history=turtlenav.StateHistory("motion"))
+
+
+def test_the_env_gives_every_layouts_state_so_act_takes_every_model() -> None:
+    """`make(..., state=policy.state_layout)`: the generalist (52 values) acts on the env's
+    observations directly, the same states a StateHistory fed by hand builds, in the env's space."""
+    from gymnasium.utils.env_checker import check_env
+
+    models = Path(__file__).resolve().parents[2] / "models"
+    policy = turtlenav.Policy.load(models / "turtlenav-general.postcard")
+    env = turtlenav.make("crowd", state=policy.state_layout, max_steps=60)
+    raw = turtlenav.make("crowd", max_steps=60)
+    history = turtlenav.StateHistory(policy.state_layout)
+    assert env.observation_space.shape == (52,)
+    obs, _ = env.reset(seed=5)
+    base, info = raw.reset(seed=5)
+    done = False
+    while not done:
+        expected = history.push(base, info["odom_x"], info["odom_y"], info["odom_yaw"])
+        assert obs.tobytes() == expected.tobytes()
+        assert env.observation_space.contains(obs)
+        action = int(policy.act(obs)[0])
+        obs, _, terminated, truncated, _ = env.step(action)
+        base, _, _, _, info = raw.step(action)
+        done = terminated or truncated
+    check_env(turtlenav.make("static", state="history"), skip_render_check=True)
+    with pytest.raises(ValueError, match="state must be one of"):
+        turtlenav.make("static", state="scans")

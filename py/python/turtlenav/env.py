@@ -38,6 +38,19 @@ def state_space(sim: Any) -> spaces.Box:
     return spaces.Box(low=low, high=high, dtype=np.float32)
 
 
+# Values each state layout adds after the 28, all clamped to +-0.5 m (policy-core's
+# `StateHistory`: docs/SPEC.md sections 10 and 24).
+MOTION_VALUES = {"paper": 0, "history": 8, "motion": 24}
+
+
+def layout_space(base: spaces.Box, layout: str) -> spaces.Box:
+    """The Box of a state layout: the 28-value Box, then the layout's motion values."""
+    extra = MOTION_VALUES[layout]
+    low = np.concatenate([base.low, np.full(extra, -0.5, dtype=np.float32)])
+    high = np.concatenate([base.high, np.full(extra, 0.5, dtype=np.float32)])
+    return spaces.Box(low=low, high=high, dtype=np.float32)
+
+
 def params_json(env_params: dict[str, Any]) -> str | None:
     """sim-host's `EnvParams` fields as JSON (unknown names are refused by the simulator)."""
     return json.dumps(env_params) if env_params else None
@@ -50,6 +63,10 @@ class TurtleNavEnv(gym.Env):
         scenario: ``"static"``, ``"dynamic"``, ``"complex"`` or the path of a scenario TOML file.
         render_mode: ``None`` or ``"rgb_array"`` (``render()`` returns an ``(H, W, 3)`` uint8 array).
         render_size: side of the rendered picture in pixels (400).
+        state: the observation's layout, as a model takes it (``Policy.state_layout``):
+            ``"paper"`` (the 28 values, default), ``"history"`` (36: with the scan's motion) or
+            ``"motion"`` (52: with others' motion), built by policy-core's ``StateHistory`` from
+            the 28 values and the odometry pose, started over at every reset as the trainer does.
         **env_params: sim-host ``EnvParams`` fields, e.g. ``max_steps=300``,
             ``lidar_noise_sd=0.0``, ``goal_reward=1.0`` (defaults: docs/SPEC.md sections 1, 3, 4).
 
@@ -66,16 +83,21 @@ class TurtleNavEnv(gym.Env):
         scenario: str = "static",
         render_mode: str | None = None,
         render_size: int = 400,
+        state: str = "paper",
         **env_params: Any,
     ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if state not in MOTION_VALUES:
+            raise ValueError(f"state must be one of {sorted(MOTION_VALUES)}, got {state!r}")
+        self.state_layout = state
+        self._history = _turtlenav.StateHistory(state) if state != "paper" else None
         self._sim = _turtlenav.Simulator(str(scenario), params_json(env_params))
         self.render_mode = render_mode
         self.render_size = int(render_size)
         self.params = json.loads(self._sim.params_json)
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.params["control_period"]}
-        self.observation_space = state_space(self._sim)
+        self.observation_space = layout_space(state_space(self._sim), state)
         self.action_space = spaces.Discrete(_turtlenav.N_ACTIONS)
         self.scenario = self._sim.scenario_name
 
@@ -83,10 +105,27 @@ class TurtleNavEnv(gym.Env):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
-        return self._sim.reset(seed)
+        obs, info = self._sim.reset(seed)
+        if self._history is not None:
+            self._history.reset()
+        return self._observe(obs, info), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        return self._sim.step(action)
+        obs, reward, terminated, truncated, info = self._sim.step(action)
+        return self._observe(obs, info), reward, terminated, truncated, info
+
+    def _observe(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        """The observation in the env's layout: the 28 values, or the history's state for them
+        at the pose the robot senses (as the trainer's `NetInput`)."""
+        if self._history is None:
+            return obs
+        return self._history.push(obs, info["odom_x"], info["odom_y"], info["odom_yaw"])
+
+    def scan(self) -> dict[str, Any]:
+        """The last scan as a LaserScan gives it (``ranges``, ``angle_min``, ``angle_increment``)
+        and the ``goal`` (x, y, odometry frame): with ``info``'s ``odom_x``, ``odom_y``,
+        ``odom_yaw``, what ``Policy.act_scan`` takes."""
+        return self._sim.scan()
 
     def render(self, mode: str | None = None) -> np.ndarray | None:
         """The world now; ``mode`` overrides ``render_mode`` for one call (the old Gym API)."""
