@@ -322,7 +322,10 @@ impl Simulator {
     fn scan<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let obs = self.env.observation();
         let (beams, geometry) = if self.env.params().scan.is_paper_rays() {
-            (obs.ranges.to_vec(), policy_core::ScanGeometry::full_turn(obs.ranges.len()))
+            (
+                obs.ranges.to_vec(),
+                policy_core::ScanGeometry::full_turn(obs.ranges.len()),
+            )
         } else {
             (self.env.beams().to_vec(), self.env.scan_geometry())
         };
