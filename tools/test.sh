@@ -71,7 +71,17 @@ if cargo tree -p sim-host --no-default-features -e normal --prefix none |
 fi
 
 step "cargo test"
+# Tests that cannot run on this machine record themselves here (trainer-host/tests/common):
+# printed and counted below, not passed in silence.
+skipped_file=target/tmp/skipped-tests.txt
+rm -f "$skipped_file"
 cargo test --workspace
+if [[ -s $skipped_file ]]; then
+  log "$(wc -l <"$skipped_file") test(s) skipped on this machine:"
+  sed 's/^/  skipped: /' "$skipped_file" >&2
+else
+  log "0 tests skipped"
+fi
 
 step "ROS 2: turtlenav-ros2 against CycloneDDS, and driving sim-host ros2-robot = trainer-host eval"
 tools/ros2/run-tests.sh

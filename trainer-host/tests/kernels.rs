@@ -143,10 +143,13 @@ fn no_pin_on_a_cpu_without_avx2() {
 #[test]
 fn a_pinned_run_is_bit_identical_on_an_emulated_haswell() {
     if !pin_holds_here() {
-        eprintln!(
-            "skipped: MKL ignores the AVX2 pin on this CPU ({}), so runs differ from an Intel \
-             AVX2 CPU's by design (docs/REPRODUCIBILITY.md)",
-            MachineRecord::current(0).kind()
+        common::skip(
+            "kernels::a_pinned_run_is_bit_identical_on_an_emulated_haswell",
+            &format!(
+                "MKL ignores the AVX2 pin on this CPU ({}), so runs differ from an Intel AVX2 \
+                 CPU's by design (docs/REPRODUCIBILITY.md)",
+                MachineRecord::current(0).kind()
+            ),
         );
         return;
     }

@@ -41,3 +41,20 @@ pub fn ok(args: &[&str]) -> String {
     );
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
+
+/// File where a test that cannot run on this machine records itself (one line: name, reason),
+/// so that `tools/test.sh` reports the skips instead of counting them as passes.
+pub const SKIPPED_FILE: &str = "skipped-tests.txt";
+
+/// Records that `test` did not run here, and why (the caller then returns).
+pub fn skip(test: &str, reason: &str) {
+    use std::io::Write;
+    eprintln!("skipped: {test}: {reason}");
+    let path = Path::new(env!("CARGO_TARGET_TMPDIR")).join(SKIPPED_FILE);
+    let mut file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    writeln!(file, "{test}: {reason}").unwrap();
+}
