@@ -136,6 +136,12 @@ pub struct TrainConfig {
     /// scale 1, plus Adam's epsilon and the loss's scale.
     #[arg(long, default_value_t = 1.0)]
     pub reward_scale: f64,
+    /// Weight of DQfD's large-margin loss on the run's demonstrations (Hester et al. 2018: the
+    /// states `trainer-host imitate` gathered, labelled with the oracle's right answers), added
+    /// to every update's TD loss on a batch of them. Default 0: off, the paper's update. Needs a
+    /// run folder that `imitate` made (`train --resume` of it).
+    #[arg(long, default_value_t = 0.0)]
+    pub demo_weight: f64,
     /// Rewards summed before bootstrapping (n-step returns, `crate::nstep`). Default 1: the
     /// paper's one-step target (Algorithm 1, line 13).
     #[arg(long, default_value_t = 1)]
@@ -344,6 +350,12 @@ impl TrainConfig {
             "reward_scale",
             self.reward_scale,
             "0 < reward_scale <= 1000",
+        )?;
+        check(
+            self.demo_weight.is_finite() && self.demo_weight >= 0.0,
+            "demo_weight",
+            self.demo_weight,
+            ">= 0",
         )?;
         check(
             (1..=50).contains(&self.n_step),

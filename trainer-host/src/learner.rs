@@ -44,6 +44,8 @@ pub struct Learner {
     loss: LossKind,
     huber_delta: f64,
     grad: FlatGrad,
+    /// DQfD's demonstrations and their term's weight and gradient (`TrainConfig::demo_weight`).
+    demos: Option<Demos>,
     batch: Batch,
     q_target: Vec<f32>,
     q_online: Vec<f32>,
@@ -81,6 +83,7 @@ impl Learner {
             loss: config.loss,
             huber_delta: config.huber_delta,
             grad: FlatGrad::new(spec.net, inputs),
+            demos: None,
             batch: Batch::default(),
             q_target: vec![0.0; 2 * config.batch_size * N_ACTIONS],
             q_online: vec![0.0; config.batch_size * N_ACTIONS],
@@ -195,6 +198,7 @@ impl Learner {
         // Gradient step on theta (line 19).
         let dq = Tensor::from_slice(&self.dq).view([b, N_ACTIONS as i64]);
         self.online.backward(&s, &cache, &dq, &self.grad);
+        self.add_demonstration_term(rng);
         laps.lap(&mut self.timing.backward_s);
         self.adam.step(self.online.flat_mut(), self.grad.flat());
         laps.lap(&mut self.timing.adam_s);
@@ -219,33 +223,97 @@ impl Learner {
         let mut qv = vec![0.0f32; b * N_ACTIONS];
         q.copy_data(&mut qv, b * N_ACTIONS);
         let mut dq = vec![0.0f32; b * N_ACTIONS];
-        let mut loss = 0.0;
-        let share = 1.0 / b as f32;
-        let argmax = |q: &[f32], keep: &dyn Fn(usize) -> bool, extra: &dyn Fn(usize) -> f32| {
-            (0..N_ACTIONS)
-                .filter(|&a| keep(a))
-                .map(|a| (a, q[a] + extra(a)))
-                .fold((usize::MAX, f32::NEG_INFINITY), |m, c| {
-                    if c.1 > m.1 { c } else { m }
-                })
-        };
-        for (i, &mask) in good.iter().enumerate() {
-            let q_i = &qv[i * N_ACTIONS..(i + 1) * N_ACTIONS];
-            let right = |a: usize| mask & (1 << a) != 0;
-            let (best_right, right_value) = argmax(q_i, &right, &|_| 0.0);
-            if best_right == usize::MAX {
-                continue; // no right answer given: nothing to learn here
-            }
-            let (best, value) = argmax(q_i, &|_| true, &|a| if right(a) { 0.0 } else { margin });
-            loss += f64::from(value - right_value);
-            dq[i * N_ACTIONS + best] += share;
-            dq[i * N_ACTIONS + best_right] -= share;
-        }
+        let loss = margin_loss(&qv, good, margin, &mut dq);
         let dq = Tensor::from_slice(&dq).view([b as i64, N_ACTIONS as i64]);
         self.online.backward(&x, &cache, &dq, &self.grad);
         self.adam.step(self.online.flat_mut(), self.grad.flat());
-        loss / b as f64
+        loss
     }
+
+    /// Adds DQfD's large-margin term on `states` (normalised, back to back) and their right
+    /// answers `good` to every later update, weighted by `weight` (`TrainConfig::demo_weight`).
+    pub fn set_demonstrations(&mut self, states: Vec<f32>, good: Vec<u8>, weight: f64) {
+        let (kind, inputs) = (self.online.kind(), self.online.inputs());
+        self.demos = (weight > 0.0 && !good.is_empty()).then(|| Demos {
+            states,
+            good,
+            weight,
+            grad: FlatGrad::new(kind, inputs),
+            batch_states: Vec::new(),
+            batch_good: Vec::new(),
+        });
+    }
+
+    /// The demonstrations' term for one update: a batch of them drawn from `rng`, its margin
+    /// loss's gradient added, weighted, into the update's.
+    fn add_demonstration_term(&mut self, rng: &mut impl rand::Rng) {
+        let Some(d) = &mut self.demos else {
+            return;
+        };
+        let n = self.online.inputs();
+        let b = self.batch_size.min(d.good.len());
+        d.batch_states.clear();
+        d.batch_good.clear();
+        for _ in 0..b {
+            let i = rng.random_range(0..d.good.len());
+            d.batch_states
+                .extend_from_slice(&d.states[i * n..(i + 1) * n]);
+            d.batch_good.push(d.good[i]);
+        }
+        let x = Tensor::from_slice(&d.batch_states).view([b as i64, n as i64]);
+        let (q, cache) = self.online.forward_cached(&x);
+        let mut qv = vec![0.0f32; b * N_ACTIONS];
+        q.copy_data(&mut qv, b * N_ACTIONS);
+        let mut dq = vec![0.0f32; b * N_ACTIONS];
+        margin_loss(&qv, &d.batch_good, DEMO_MARGIN, &mut dq);
+        let dq = Tensor::from_slice(&dq).view([b as i64, N_ACTIONS as i64]);
+        self.online.backward(&x, &cache, &dq, &d.grad);
+        self.grad.add_scaled(&d.grad, d.weight);
+    }
+}
+
+/// Demonstrations for DQfD's large-margin term: normalised states back to back and the
+/// teacher's right answers (bit a: action a), with the term's weight and its own gradient.
+struct Demos {
+    states: Vec<f32>,
+    good: Vec<u8>,
+    weight: f64,
+    grad: FlatGrad,
+    batch_states: Vec<f32>,
+    batch_good: Vec<u8>,
+}
+
+/// DQfD's margin (Hester et al. 2018: 0.8), as `imitate`'s default.
+pub const DEMO_MARGIN: f32 = 0.8;
+
+/// The large-margin loss of a batch and its gradient with respect to the Q-values `q`
+/// (`[B, 5]` back to back) into `dq` (module docs of [`Learner::imitation_step`]).
+fn margin_loss(q: &[f32], good: &[u8], margin: f32, dq: &mut [f32]) -> f64 {
+    let b = good.len();
+    dq.iter_mut().for_each(|x| *x = 0.0);
+    let share = 1.0 / b as f32;
+    let mut loss = 0.0;
+    let argmax = |q: &[f32], keep: &dyn Fn(usize) -> bool, extra: &dyn Fn(usize) -> f32| {
+        (0..N_ACTIONS)
+            .filter(|&a| keep(a))
+            .map(|a| (a, q[a] + extra(a)))
+            .fold((usize::MAX, f32::NEG_INFINITY), |m, c| {
+                if c.1 > m.1 { c } else { m }
+            })
+    };
+    for (i, &mask) in good.iter().enumerate() {
+        let q_i = &q[i * N_ACTIONS..(i + 1) * N_ACTIONS];
+        let right = |a: usize| mask & (1 << a) != 0;
+        let (best_right, right_value) = argmax(q_i, &right, &|_| 0.0);
+        if best_right == usize::MAX {
+            continue; // no right answer given: nothing to learn here
+        }
+        let (best, value) = argmax(q_i, &|_| true, &|a| if right(a) { 0.0 } else { margin });
+        loss += f64::from(value - right_value);
+        dq[i * N_ACTIONS + best] += share;
+        dq[i * N_ACTIONS + best_right] -= share;
+    }
+    loss / b.max(1) as f64
 }
 
 /// The TD loss function l and its threshold.
@@ -414,6 +482,33 @@ mod tests {
             .map(|(x, y)| (x - y).abs())
             .fold(0.0, f32::max);
         assert!(moved < 1e-6, "moved by {moved}");
+    }
+
+    /// DQfD's term: with demonstrations the same update moves the network differently; with none
+    /// (weight 0) the update is the paper's, bit for bit.
+    #[test]
+    fn demonstrations_add_their_margin_term_to_the_update() {
+        let config = TrainConfig {
+            batch_size: 8,
+            buffer_size: 64,
+            learning_starts: 8,
+            ..TrainConfig::default()
+        };
+        let run = |weight: f64| {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+            let mut learner = Learner::new(&config, &mut rng);
+            for i in 0..16 {
+                let s: [f32; STATE_LEN] = core::array::from_fn(|k| ((i * 31 + k) as f32).sin());
+                learner.remember(&s, i % 5, 1.0, 0.99, &s);
+            }
+            let demos: Vec<f32> = (0..4 * STATE_LEN).map(|k| (k as f32 * 0.1).cos()).collect();
+            learner.set_demonstrations(demos, vec![1, 2, 4, 8], weight);
+            learner.update(0.4, &mut rng).unwrap();
+            learner.online.to_vec()
+        };
+        let (plain, none, taught) = (run(0.0), run(0.0), run(10.0));
+        assert_eq!(plain, none);
+        assert_ne!(plain, taught);
     }
 
     /// One PER-D2MQN update on a seeded buffer, recomputed by hand from the networks it started

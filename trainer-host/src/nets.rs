@@ -307,6 +307,13 @@ impl FlatGrad {
     pub fn flat(&self) -> &Tensor {
         &self.flat
     }
+
+    /// Adds `weight` x `other` into this gradient, in place.
+    pub fn add_scaled(&mut self, other: &FlatGrad, weight: f64) {
+        tch::no_grad(|| {
+            let _ = self.flat.g_add_(&(&other.flat * weight));
+        });
+    }
 }
 
 /// The dueling head's `W_va = [wv; wa]` (6 x 128) and `b_va = [bv; ba]` (6) as views of a flat

@@ -41,6 +41,9 @@ pub enum TrainError {
     /// The run folder refused the start, or one of its files could not be read or written.
     #[error(transparent)]
     Run(#[from] RunError),
+    /// `demo_weight` is set but the run folder's demonstrations cannot be used.
+    #[error("{0}")]
+    Demonstrations(String),
     /// The checkpoint does not fit this configuration's networks.
     #[error(transparent)]
     Checkpoint(#[from] checkpoint::CheckpointError),
@@ -163,6 +166,12 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
             (0, 0.0, Vec::new())
         }
     };
+    if config.demo_weight > 0.0 {
+        let (states, good) =
+            crate::imitate::read_demonstrations(run.path(), config.state.state_len())
+                .map_err(TrainError::Demonstrations)?;
+        learner.set_demonstrations(states, good, config.demo_weight);
+    }
     let mut mark = learner.replay.mark();
     let mut log = run.metrics_log(wall_before)?;
     let total_steps = episodes.total_steps;

@@ -842,6 +842,8 @@ fn a_taught_run_exports_evaluates_and_fine_tunes() {
         "80",
         "--episodes",
         "3",
+        "--demo-weight",
+        "5",
         "--buffer-size",
         "2000",
         "-q",
@@ -891,6 +893,15 @@ fn a_taught_run_exports_evaluates_and_fine_tunes() {
     let stdout = ok(&["train", "--out", &run_s, "--resume", "-q"]);
     assert!(stdout.contains("3 episodes (3 new)"), "{stdout}");
     assert_eq!(metrics_rows(&run).len(), 3);
+    // The fine-tuning's demonstrations are imitate's: without them the run says what is missing.
+    let demos = std::fs::read(run.join("demonstrations.good")).unwrap();
+    assert!(!demos.is_empty() && demos.iter().all(|&m| m != 0 && m < 32));
+    std::fs::remove_file(run.join("demonstrations.good")).unwrap();
+    let e = fails(&["train", "--out", &run_s, "--resume", "-q"]);
+    assert!(
+        e.contains("demonstrations.good") && e.contains("trainer-host imitate"),
+        "{e}"
+    );
     let e = fails(&[
         "imitate",
         "--rounds",
