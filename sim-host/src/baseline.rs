@@ -24,14 +24,9 @@
 //!
 //! - [`Controller::Dwb`]: a dynamic window controller in the manner of Nav2's DWB, the local
 //!   controller of ROBOTIS's `turtlebot3_navigation2` ([`DwbParams`]: its `burger.yaml`), on the
-//!   learner's 28 values alone: the 24 ranges are its obstacle points, the straight line to the
-//!   goal its path (replanned each period, as a straight-line planner would). Each period it
-//!   samples the velocities reachable within one period under the acceleration limits, rolls
-//!   each out for the simulation time, drops the rollouts that come within the lethal distance of
-//!   a scan point, and takes the one with the lowest sum of DWB's critics (BaseObstacle,
-//!   GoalDist, GoalAlign, PathDist, PathAlign, with `burger.yaml`'s scales); with every rollout
-//!   lethal, the one whose nearest point stays farthest. Two envelopes ([`Envelope`]): the
-//!   learner's speeds, and the Burger's full ones (reported, not a target).
+//!   learner's 28 values alone (`crate::dwb`: a costmap and a path made from the 24 returns each
+//!   period, rollouts of the speeds reachable within one period, DWB's critics). Two envelopes
+//!   ([`Envelope`]): the learner's speeds, and the Burger's full ones (reported, not a target).
 //!
 //! Every scripted controller is deterministic per seed, and none panics on any builtin (tested).
 
@@ -252,38 +247,10 @@ pub fn run_baseline<E>(
     })
 }
 
-/// A scripted controller running: what it keeps between periods. For a caller that drives its
-/// own episodes (a learner taught by the oracle, `trainer-host imitate`): [`Scripted::start`]
-/// after each reset, then [`Scripted::command`] each period.
-pub struct Scripted(Driver);
-
-impl Scripted {
-    /// `controller` for an environment with `params`.
-    pub fn new(controller: Controller, params: &EnvParams) -> Self {
-        Self(Driver::new(controller, params))
-    }
-
-    /// An episode starts in `env` (reset with `episode_seed`): the oracle maps a drawn world.
-    pub fn start(&mut self, env: &Env, episode_seed: u64) {
-        self.0.start(env, episode_seed);
-    }
-
-    /// The command for this period's observation (an action index for circle, reactive and the
-    /// oracle; wheel speeds for DWB).
-    pub fn command(&mut self, env: &Env, obs: &Observation) -> Command {
-        self.0.command(env, obs)
-    }
-
-    /// The oracle's actions at the last [`Scripted::command`] whose best plan reaches the goal
-    /// within 2 periods of its best plan's (bit a: action a); `None` for the other controllers.
-    /// Where several first moves are as good, a learner taught any one of them is right.
-    pub fn good_actions(&self) -> Option<u8> {
-        self.0.planner.as_ref().map(|p| p.good)
-    }
-}
-
-/// A controller with what it keeps between periods.
-struct Driver {
+/// A scripted controller running: the controller and what it keeps between periods. For a
+/// caller that drives its own episodes (a learner taught by the oracle, `trainer-host imitate`):
+/// [`Scripted::start`] after each reset, then [`Scripted::command`] each period.
+pub struct Scripted {
     controller: Controller,
     /// The oracle's planner, built for the episode's world at its first period (once for a
     /// fixed world).
@@ -292,8 +259,9 @@ struct Driver {
     dwb: Option<Dwb>,
 }
 
-impl Driver {
-    fn new(controller: Controller, params: &EnvParams) -> Self {
+impl Scripted {
+    /// `controller` for an environment with `params`.
+    pub fn new(controller: Controller, params: &EnvParams) -> Self {
         let dwb = match controller {
             Controller::Dwb { envelope, margin } => {
                 Some(Dwb::new(DwbParams::burger(envelope, params, margin)))
@@ -307,8 +275,8 @@ impl Driver {
         }
     }
 
-    /// An episode starts in `env` (reset with `episode_seed`).
-    fn start(&mut self, env: &Env, episode_seed: u64) {
+    /// An episode starts in `env` (reset with `episode_seed`): the oracle maps a drawn world.
+    pub fn start(&mut self, env: &Env, episode_seed: u64) {
         if let Controller::Oracle { margin, .. } = self.controller {
             // The oracle's map is the world's: a drawn scenario draws a new one each episode.
             if self.planner.is_none() || env.scenario().drawn.is_some() {
@@ -324,7 +292,9 @@ impl Driver {
         }
     }
 
-    fn command(&mut self, env: &Env, obs: &Observation) -> Command {
+    /// The command for this period's observation (an action index for circle, reactive and the
+    /// oracle; wheel speeds for DWB).
+    pub fn command(&mut self, env: &Env, obs: &Observation) -> Command {
         let params = env.params();
         match self.controller {
             Controller::Circle => Command::Action(4),
@@ -348,6 +318,13 @@ impl Driver {
                     .command(params, obs),
             ),
         }
+    }
+
+    /// The oracle's actions at the last [`Scripted::command`] whose best plan reaches the goal
+    /// within 2 periods of its best plan's (bit a: action a); `None` for the other controllers.
+    /// Where several first moves are as good, a learner taught any one of them is right.
+    pub fn good_actions(&self) -> Option<u8> {
+        self.planner.as_ref().map(|p| p.good)
     }
 }
 

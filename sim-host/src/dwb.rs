@@ -18,7 +18,7 @@
 //! 2. each sample is rolled out for `sim_time` in steps no longer than `linear_granularity` and
 //!    `angular_granularity` (held constant: the simulator applies a command at once, and the
 //!    window already keeps it within one period's acceleration of the last);
-//! 3. a rollout that comes within `lethal_distance` of a scan point at any step is illegal
+//! 3. a rollout that comes within `lethal_distance` of a scan surface at any step is illegal
 //!    (DWB's BaseObstacle on an inscribed or lethal cell);
 //! 4. the legal rollout with the lowest sum of the critics wins: BaseObstacle (the inflation cost
 //!    `252 exp(-cost_scaling_factor (d - lethal))` at the rollout's end, zero beyond the
@@ -26,14 +26,13 @@
 //!    `forward_point_distance` ahead of it, to the goal), PathDist and PathAlign (the same to the
 //!    path), read off the fields (bilinear between cell centres, so that rollouts ending in one
 //!    cell still differ), in costmap cells of `resolution` as DWB counts them, each times its
-//!    scale. With every
-//!    rollout illegal it takes the one whose nearest point stays farthest (Nav2 would abort the
-//!    goal and start its recovery behaviours).
+//!    scale. With every rollout illegal it takes the one whose nearest surface stays farthest
+//!    (Nav2 would abort the goal and start its recovery behaviours).
 //!
-//! Left out, as they do not apply here: RotateToGoal (it acts within the goal checker's 0.25 m,
-//! and a goal here is reached at 0.2 m and replaced) and Oscillation (a penalty on reversing the
-//! turn before the robot has moved; with a new costmap and path every period it had no measured
-//! effect worth its state). No recovery behaviours (Nav2's spin, back-up, wait).
+//! Left out: RotateToGoal (it acts within the goal checker's 0.25 m, and a goal here is reached
+//! at 0.2 m and replaced) and Oscillation (a penalty on reversing the turn before the robot has
+//! moved; not implemented, its effect here not measured). No recovery behaviours (Nav2's spin,
+//! back-up, wait).
 
 use policy_core::WheelCommand;
 use policy_core::state::{IDX_GOAL_BEARING, IDX_GOAL_DISTANCE, N_RAYS, Pose};
@@ -330,11 +329,6 @@ impl Dwb {
             params,
             last: (0.0, 0.0),
         }
-    }
-
-    /// Its parameters.
-    pub fn params(&self) -> &DwbParams {
-        &self.params
     }
 
     /// A new episode: the robot is at rest.

@@ -402,25 +402,25 @@ fn baseline(a: BaselineArgs) -> anyhow::Result<ExitCode> {
 fn robot(config: sim_host::robot::RobotConfig) -> anyhow::Result<ExitCode> {
     let report = sim_host::robot::run(&config, &mut std::io::stdout().lock())
         .with_context(|| format!("robot on {}", config.iface))?;
-    report
-        .figures(&config.run.scenario, config.run.seed)
-        .publish(
-            "bus",
-            &mut std::io::stdout().lock(),
-            config.run.report.as_deref(),
-        )?;
-    Ok(ExitCode::SUCCESS)
+    publish(&report, &config.run, "bus")
 }
 
 fn ros2_robot(config: sim_host::ros2_robot::Ros2RobotConfig) -> anyhow::Result<ExitCode> {
     let report = sim_host::ros2_robot::run(&config, &mut std::io::stdout().lock())
         .context("robot over ROS 2")?;
-    report
-        .figures(&config.run.scenario, config.run.seed)
-        .publish(
-            "ros2",
-            &mut std::io::stdout().lock(),
-            config.run.report.as_deref(),
-        )?;
+    publish(&report, &config.run, "ros2")
+}
+
+/// What both robots end with: the figures' line on stdout and `--report`'s JSON.
+fn publish(
+    report: &sim_host::robot_report::RobotReport,
+    run: &sim_host::robot_loop::RobotLoopConfig,
+    link: &str,
+) -> anyhow::Result<ExitCode> {
+    report.figures(&run.scenario, run.seed).publish(
+        link,
+        &mut std::io::stdout().lock(),
+        run.report.as_deref(),
+    )?;
     Ok(ExitCode::SUCCESS)
 }

@@ -141,8 +141,9 @@ pub struct ImitateArgs {
     /// Passes over every gathered state after each round. Default 4.
     #[arg(long, default_value_t = 4)]
     pub epochs: u32,
-    /// The large-margin loss's margin. Default 0.8 (DQfD, Hester et al. 2018).
-    #[arg(long, default_value_t = 0.8)]
+    /// The large-margin loss's margin. Default 0.8 (DQfD, Hester et al. 2018; the fine-tuning's
+    /// `--demo-weight` term uses the same, `trainer_host::learner::DEMO_MARGIN`).
+    #[arg(long, default_value_t = trainer_host::learner::DEMO_MARGIN)]
     pub margin: f32,
     /// TOML file of configuration values (flags given here override it).
     #[arg(long, value_name = "FILE")]

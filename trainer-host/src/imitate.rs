@@ -84,9 +84,9 @@ pub enum ImitateError {
     /// The run folder could not be made or written.
     #[error(transparent)]
     Run(#[from] RunError),
-    /// The rounds' file could not be written.
+    /// A file of the run folder (the rounds, the demonstrations) could not be written.
     #[error("{path}: {reason}")]
-    Records {
+    Write {
         /// The file.
         path: String,
         /// What failed.
@@ -200,7 +200,15 @@ pub fn imitate(
                 .map_err(ImitateError::Options)?;
             stats.add(&e);
         }
-        let loss = train_epochs(&mut learner, &states, &labels, n, options, &mut rng);
+        let loss = train_epochs(
+            &mut learner,
+            config.batch_size,
+            &states,
+            &labels,
+            n,
+            options,
+            &mut rng,
+        );
         let record = RoundRecord {
             round,
             driver: if student_drives { "student" } else { "teacher" }.into(),
@@ -225,30 +233,28 @@ pub fn imitate(
         records.push(record);
     }
     learner.sync_target();
-    write_run(config, options, &learner, &rng, &records)?;
-    let demo = |name: &str, bytes: &[u8]| {
-        let path = options.out.join(name);
-        crate::checkpoint::write_atomically(&path, bytes).map_err(|e| ImitateError::Records {
-            path: path.display().to_string(),
-            reason: e.to_string(),
-        })
-    };
-    let state_bytes: Vec<u8> = states.iter().flat_map(|x| x.to_le_bytes()).collect();
-    demo(DEMO_STATES_FILE, &state_bytes)?;
-    demo(DEMO_GOOD_FILE, &labels)?;
+    write_run(
+        config,
+        options,
+        &learner,
+        &rng,
+        &records,
+        (&states, &labels),
+    )?;
     Ok(records)
 }
 
 /// `epochs` shuffled passes of batches over the gathered states; the last pass's mean loss.
 fn train_epochs(
     learner: &mut Learner,
+    learner_batch: usize,
     states: &[f32],
     labels: &[u8],
     n: usize,
     options: &ImitateOptions,
     rng: &mut ChaCha8Rng,
 ) -> f64 {
-    let batch = 64.min(labels.len()).max(1);
+    let batch = learner_batch.min(labels.len()).max(1);
     let mut order: Vec<usize> = (0..labels.len()).collect();
     let (mut x, mut y) = (Vec::with_capacity(batch * n), Vec::with_capacity(batch));
     let mut last = 0.0;
@@ -270,15 +276,28 @@ fn train_epochs(
     last
 }
 
-/// The run folder: config, the checkpoint at episode 0, the rounds.
+/// The run folder: config, the rounds, the demonstrations, then the checkpoint at episode 0
+/// (last: its presence says a run is here, so a kill before it leaves nothing to resume).
 fn write_run(
     config: &TrainConfig,
     options: &ImitateOptions,
     learner: &Learner,
     rng: &ChaCha8Rng,
     records: &[RoundRecord],
+    (states, good): (&[f32], &[u8]),
 ) -> Result<(), ImitateError> {
     let (run, _) = RunDir::open(&options.out, config, OpenMode::Create)?;
+    let write = |name: &str, bytes: &[u8]| {
+        let path = options.out.join(name);
+        crate::checkpoint::write_atomically(&path, bytes).map_err(|e| ImitateError::Write {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })
+    };
+    write(IMITATION_FILE, &crate::csvio::file(records))?;
+    let state_bytes: Vec<u8> = states.iter().flat_map(|x| x.to_le_bytes()).collect();
+    write(DEMO_STATES_FILE, &state_bytes)?;
+    write(DEMO_GOOD_FILE, good)?;
     let (state, tensors) = checkpoint_of(config, learner, rng, 0, 0, 0.0);
     let nothing_written = |_| false;
     let rows = RowsToSave {
@@ -288,11 +307,5 @@ fn write_run(
         written: &nothing_written,
     };
     run.save_checkpoint(&state, &tensors, &rows, &[])?;
-    let path = options.out.join(IMITATION_FILE);
-    crate::checkpoint::write_atomically(&path, &crate::csvio::file(records)).map_err(|e| {
-        ImitateError::Records {
-            path: path.display().to_string(),
-            reason: e.to_string(),
-        }
-    })
+    Ok(())
 }

@@ -216,16 +216,7 @@ impl Learner {
     /// margin. `states` are `good.len()` normalised states, back to back. Returns the batch's
     /// loss.
     pub fn imitation_step(&mut self, states: &[f32], good: &[u8], margin: f32) -> f64 {
-        let b = good.len();
-        let n = self.online.inputs();
-        let x = Tensor::from_slice(states).view([b as i64, n as i64]);
-        let (q, cache) = self.online.forward_cached(&x);
-        let mut qv = vec![0.0f32; b * N_ACTIONS];
-        q.copy_data(&mut qv, b * N_ACTIONS);
-        let mut dq = vec![0.0f32; b * N_ACTIONS];
-        let loss = margin_loss(&qv, good, margin, &mut dq);
-        let dq = Tensor::from_slice(&dq).view([b as i64, N_ACTIONS as i64]);
-        self.online.backward(&x, &cache, &dq, &self.grad);
+        let loss = margin_gradient(&self.online, states, good, margin, &self.grad);
         self.adam.step(self.online.flat_mut(), self.grad.flat());
         loss
     }
@@ -260,14 +251,13 @@ impl Learner {
                 .extend_from_slice(&d.states[i * n..(i + 1) * n]);
             d.batch_good.push(d.good[i]);
         }
-        let x = Tensor::from_slice(&d.batch_states).view([b as i64, n as i64]);
-        let (q, cache) = self.online.forward_cached(&x);
-        let mut qv = vec![0.0f32; b * N_ACTIONS];
-        q.copy_data(&mut qv, b * N_ACTIONS);
-        let mut dq = vec![0.0f32; b * N_ACTIONS];
-        margin_loss(&qv, &d.batch_good, DEMO_MARGIN, &mut dq);
-        let dq = Tensor::from_slice(&dq).view([b as i64, N_ACTIONS as i64]);
-        self.online.backward(&x, &cache, &dq, &d.grad);
+        margin_gradient(
+            &self.online,
+            &d.batch_states,
+            &d.batch_good,
+            DEMO_MARGIN,
+            &d.grad,
+        );
         self.grad.add_scaled(&d.grad, d.weight);
     }
 }
@@ -314,6 +304,21 @@ fn margin_loss(q: &[f32], good: &[u8], margin: f32, dq: &mut [f32]) -> f64 {
         dq[i * N_ACTIONS + best_right] -= share;
     }
     loss / b.max(1) as f64
+}
+
+/// Writes into `grad` the gradient of the large-margin loss of `net` on `states` (normalised,
+/// back to back) with right answers `good` ([`Learner::imitation_step`]); returns the loss.
+fn margin_gradient(net: &QNet, states: &[f32], good: &[u8], margin: f32, grad: &FlatGrad) -> f64 {
+    let b = good.len();
+    let x = Tensor::from_slice(states).view([b as i64, net.inputs() as i64]);
+    let (q, cache) = net.forward_cached(&x);
+    let mut qv = vec![0.0f32; b * N_ACTIONS];
+    q.copy_data(&mut qv, b * N_ACTIONS);
+    let mut dq = vec![0.0f32; b * N_ACTIONS];
+    let loss = margin_loss(&qv, good, margin, &mut dq);
+    let dq = Tensor::from_slice(&dq).view([b as i64, N_ACTIONS as i64]);
+    net.backward(&x, &cache, &dq, grad);
+    loss
 }
 
 /// The TD loss function l and its threshold.
