@@ -11,6 +11,7 @@
 
 pub mod action;
 pub mod can;
+pub mod frame;
 pub mod model;
 pub mod motion;
 pub mod net;

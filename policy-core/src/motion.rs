@@ -22,7 +22,7 @@
 //!
 //! Fixed memory, no allocation: 24 points, 24 segments and a sign test per ray and segment.
 
-use crate::state::{N_RAYS, Pose, RAY_STEP, wrap_angle};
+use crate::frame::{N_RAYS, Pose, RAY_STEP, wrap_angle};
 
 /// Two neighbouring points of the earlier scan are one surface when the farther range is at most
 /// this many times the nearer: a wall up to 45 degrees from the rays (ranges `h / cos a` 15

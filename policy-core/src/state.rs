@@ -42,8 +42,10 @@
 //! the 24 rays' sampling); 0 where the earlier scan predicts nothing, where the ray has no return,
 //! and until [`MOTION_BASELINE`] scans since a reset are held (the same reset rules as above).
 
-/// Number of LIDAR rays in the state (LDS-01 downsampled to 24, ray 0 ahead, counter-clockwise).
-pub const N_RAYS: usize = 24;
+// The frame's basics stay nameable here, where the state's users have always found them.
+use crate::frame::RAY_STEP;
+pub use crate::frame::{N_RAYS, Pose, wrap_angle};
+
 /// Length of the state vector: 24 ranges, goal distance, goal bearing, minimum range, its index.
 pub const STATE_LEN: usize = N_RAYS + 4;
 
@@ -140,9 +142,6 @@ fn sector_minima_turned(state: &[f32], shift: usize) -> [f32; HISTORY_SECTORS] {
         state[right].min(state[centre]).min(state[left])
     })
 }
-
-/// Angle between two rays (rad).
-pub(crate) const RAY_STEP: f32 = core::f32::consts::TAU / N_RAYS as f32;
 
 /// Builds states of a [`StateLayout`] from successive 28-value states, in fixed memory: the
 /// cleaned ranges and poses of the last [`MOTION_BASELINE`] scans. One per robot (per environment
@@ -254,17 +253,6 @@ pub const IDX_MIN_RANGE: usize = N_RAYS + 2;
 /// Index of `n` (index of the minimum range, 0..23) in the state.
 pub const IDX_MIN_INDEX: usize = N_RAYS + 3;
 
-/// Planar pose of the robot in the world frame.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Pose {
-    /// x position (m).
-    pub x: f32,
-    /// y position (m).
-    pub y: f32,
-    /// Heading (rad, counter-clockwise from +x, REP-103).
-    pub yaw: f32,
-}
-
 /// Range limits of the LIDAR, used to clean raw ranges.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LidarLimits {
@@ -300,19 +288,6 @@ impl LidarLimits {
             raw
         }
     }
-}
-
-/// Wraps an angle to (-pi, pi].
-pub fn wrap_angle(angle: f32) -> f32 {
-    use core::f32::consts::{PI, TAU};
-    if !angle.is_finite() {
-        return 0.0;
-    }
-    let mut a = libm::remainderf(angle, TAU); // in [-pi, pi]
-    if a <= -PI {
-        a += TAU;
-    }
-    a
 }
 
 /// Distance (m) and bearing (rad, in (-pi, pi], counter-clockwise from the heading) of `goal`

@@ -117,7 +117,7 @@ def test_bad_input_gets_a_clear_error() -> None:
 
 
 def test_env_params_reach_the_simulator() -> None:
-    env = turtlenav.make("static", max_steps=7, lidar_noise_sd=0.0, goal_reward=1.0)
+    env = turtlenav.make("static", max_steps=7, scan={"noise_sd": 0.0}, goal_reward=1.0)
     assert env.params["goal_reward"] == 1.0
     env.reset(seed=0)
     truncated = False

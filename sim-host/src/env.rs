@@ -6,8 +6,9 @@
 //!    an index outside the table is a stop. The robot moves as a unicycle holding (v, omega) for
 //!    `control_period`, integrated exactly (closed-form circular arc, in f64).
 //! 2. The clock advances by `control_period`; obstacles move to the new time.
-//! 3. The LIDAR casts 24 rays from the robot's centre; Gaussian noise (sd `lidar_noise_sd`) is
-//!    added to the rays that hit something; a ray with no hit within `range_max` reads `range_max`.
+//! 3. The LIDAR casts 24 rays from the robot's centre; Gaussian noise (sd `scan.noise_sd`,
+//!    `ScanModel::sense_rays`) is added to the rays that hit something; a ray with no hit within
+//!    `range_max` reads `range_max`. A real sensor's beams: `ScanModel::sense_beams`, then pooling.
 //! 4. The 28-value state is built by policy-core's `assemble_state` (the robot's code), which also
 //!    applies the range cleaning rule.
 //! 5. Collision: `d_o < collision_distance`, `d_o` the minimum of the cleaned, noisy ranges in the
@@ -40,16 +41,15 @@ use policy_core::state::{
     IDX_GOAL_BEARING, IDX_GOAL_DISTANCE, IDX_MIN_RANGE, LidarLimits, N_RAYS, Pose, STATE_LEN,
     assemble_state, goal_polar, wrap_angle,
 };
-use rand::{RngExt, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use crate::goals::GoalSpawner;
 use crate::reward::{distance_rate, yaw_reward};
 use crate::scenario::Scenario;
 use crate::sensor::{DriveModel, ScanModel, beam_directions};
-use crate::world::{MIN_HIT, World, gaussian_pair};
+use crate::world::{World, gaussian_pair};
 
 /// The random generator of an environment: every draw (noise, goals, obstacle headings) comes
 /// from this one generator, seeded by [`Env::reset`].
@@ -67,9 +67,6 @@ pub struct EnvParams {
     pub control_period: f32,
     /// LIDAR range limits. Default 0.12 to 3.5 m: LDS-01 datasheet, docs/SPEC.md section 1.
     pub lidar: LidarLimits,
-    /// Standard deviation of the Gaussian range noise (m), added to rays that hit. Default 0.01:
-    /// docs/SPEC.md section 1 (the ROBOTIS Gazebo LDS-01 model). 0 turns it off.
-    pub lidar_noise_sd: f32,
     /// The discrete actions. Default: paper Table 1 (0.15 m/s; -1.5, -0.75, 0, 0.75, 1.5 rad/s).
     pub actions: ActionTable,
     /// Wheel geometry and saturation. Default: TurtleBot3 Burger, docs/SPEC.md section 1 /
@@ -162,7 +159,6 @@ impl Default for EnvParams {
             max_steps: 500,
             control_period: 0.2,
             lidar: LidarLimits::LDS01,
-            lidar_noise_sd: 0.01,
             actions: ActionTable::PAPER,
             robot: RobotLimits::BURGER,
             robot_radius: 0.105,
@@ -512,24 +508,11 @@ impl Env {
             self.sense_beams();
             return;
         }
-        let lidar = self.params.lidar;
+        let (lidar, scan) = (self.params.lidar, self.params.scan);
         let hits = self
             .world
-            .cast_rays(self.pose, lidar.range_max, &mut self.ranges);
-        let sd = self.params.lidar_noise_sd;
-        if sd > 0.0 {
-            for i in (0..N_RAYS).step_by(2) {
-                let (a, b) = gaussian_pair(&mut self.rng);
-                // Noise never turns a hit into a non-positive range (which would read as "no
-                // return").
-                if hits[i] {
-                    self.ranges[i] = (self.ranges[i] + sd * a).max(MIN_HIT);
-                }
-                if i + 1 < N_RAYS && hits[i + 1] {
-                    self.ranges[i + 1] = (self.ranges[i + 1] + sd * b).max(MIN_HIT);
-                }
-            }
-        }
+            .cast_rays(self.pose, scan.range_max, &mut self.ranges);
+        scan.sense_rays(&mut self.ranges, &hits, &mut self.rng);
         self.state = assemble_state(
             &self.ranges,
             self.odom,
@@ -549,28 +532,7 @@ impl Env {
             &mut self.beams,
             &mut self.beam_hits,
         );
-        let invalid = m.invalid_value.value(m.range_max);
-        let noisy = m.noise_sd > 0.0 || m.noise_rel > 0.0;
-        for (beam, &hit) in self.beams.iter_mut().zip(&self.beam_hits) {
-            if !hit {
-                *beam = invalid;
-                continue;
-            }
-            let r = *beam;
-            let r = if noisy {
-                // Ziggurat (rand_distr): a third of the polar method's cost per beam.
-                let g: f32 = self.rng.sample(StandardNormal);
-                (r + m.noise_sd.max(m.noise_rel * r) * g).max(MIN_HIT)
-            } else {
-                r
-            };
-            let dropped = m.invalid_rate > 0.0 && self.rng.random::<f32>() < m.invalid_rate;
-            *beam = if dropped || r < m.range_min || r >= m.range_max {
-                invalid
-            } else {
-                r
-            };
-        }
+        m.sense_beams(&mut self.beams, &self.beam_hits, &mut self.rng);
         self.ranges = pool_sectors(&self.beams, scan_geometry(&m), &self.params.lidar)
             .expect("EnvParams::validate pooled this geometry");
         self.state = assemble_state(

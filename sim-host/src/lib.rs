@@ -21,13 +21,14 @@ pub mod rollout;
 #[cfg(feature = "ros2")]
 pub mod ros2_robot;
 pub mod scenario;
+pub mod scenario_file;
 pub mod sensor;
 pub mod trajectory;
 pub mod vec_env;
 pub mod world;
 
 pub use env::{Env, EnvParams, Observation, RewardTerms, Step, StepInfo, integrate_unicycle};
-pub use scenario::file::{ScenarioError, load_scenario};
 pub use scenario::{GoalRule, Motion, Obstacle, Scenario, Wall};
+pub use scenario_file::{ScenarioError, load_scenario};
 pub use sensor::{DriveModel, InvalidReturn, ScanModel};
 pub use vec_env::VecEnv;

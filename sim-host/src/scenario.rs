@@ -9,8 +9,6 @@
 use policy_core::state::Pose;
 use serde::Serialize;
 
-pub mod file;
-
 /// The scenario files that ship with the crate: the paper's Fig. 7 (a), (b), (c) (docs/SPEC.md
 /// section 5), then (b) at the ROBOTIS stage 3 speed, a crowd of random walkers (worlds where
 /// avoiding obstacles whose paths are not known in advance is possible and needed), worlds
@@ -175,7 +173,7 @@ pub struct Scenario {
     /// A world drawn anew each episode from these ranges (`crate::drawn`, docs/SPEC.md section
     /// 23); the fields above are then episode seed 0's world, and `Env::reset` draws each
     /// episode's own. None: the world above, every episode.
-    pub drawn: Option<crate::drawn::DrawnWorlds>,
+    pub drawn: Option<DrawnWorlds>,
     /// The LIDAR the scenario is meant with (`scan = "lds02"` or a table in the file, docs/SPEC.md
     /// section 22). It applies where the caller's `EnvParams::scan` is the paper's default
     /// ([`crate::EnvParams::for_scenario`]): a `--scan` other than `paper` wins. None: the
@@ -253,4 +251,80 @@ pub fn wall_corners(w: &Wall) -> [[f32; 2]; 4] {
     let (hx, hy) = (0.5 * w.size[0], 0.5 * w.size[1]);
     [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)]
         .map(|(x, y)| [w.center[0] + c * x - s * y, w.center[1] + s * x + c * y])
+}
+
+/// A range `[min, max]` (inclusive) of counts.
+pub type Count = [u32; 2];
+/// A range `[min, max]` of a length, speed or time.
+pub type Span = [f32; 2];
+
+/// The ranges an episode's world is drawn from, each default with its reason.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DrawnWorlds {
+    /// Inner width and depth of the room (m), each drawn from this. Default [3.5, 6]: from the
+    /// 3.7 m room of (a) to a little larger than the 5 m of (c).
+    pub room: Span,
+    /// Static boxes: how many. Default [0, 3].
+    pub boxes: Count,
+    /// Side lengths of a box (m), each drawn. Default [0.2, 0.8].
+    pub box_size: Span,
+    /// Static cylinders: how many. Default [0, 4] (the four of (a)).
+    pub cylinders: Count,
+    /// Radius of every cylinder, static or moving (m). Default [0.1, 0.2] (the builtins' 0.15).
+    pub radius: Span,
+    /// Orbiting cylinders: how many. Default [0, 2] (the two of (b)).
+    pub orbiters: Count,
+    /// Radius of an orbit (m). Default [0.4, 1.0].
+    pub orbit_radius: Span,
+    /// Angular speed of an orbit (rad/s), its sign drawn too. Default [0.1, 0.5] ((b)'s 0.35 and
+    /// ROBOTIS stage 3's 0.5 inside).
+    pub orbit_speed: Span,
+    /// Random-walk cylinders: how many. Default [0, 3].
+    pub walkers: Count,
+    /// Speed of a walker (m/s). Default [0.05, 0.2] (crowd's 0.1-0.2 and slower).
+    pub walker_speed: Span,
+    /// Time between a walker's turns (s). Default [2, 10] ((c)'s and crowd's).
+    pub turn_interval: Span,
+    /// Pedestrians (goal-directed, ORCA; `crate::pedestrians`): how many. Default [0, 0].
+    pub pedestrians: Count,
+    /// Speed of a pedestrian (m/s). Default [0.25, 0.5]: the `people` builtin's.
+    pub pedestrian_speed: Span,
+    /// Radius of a pedestrian (m). Default [0.2, 0.2]: the `people` builtin's shoulders.
+    pub pedestrian_radius: Span,
+    /// Share of worlds whose pedestrians do not see the robot (CrowdNav's invisible robot),
+    /// drawn per world. Default 0.
+    pub invisible_share: f32,
+    /// Least gap between shapes, orbit paths, walls and the robot's start (m). Default 0.3: the
+    /// robot (0.21 m across) fits through every gap.
+    pub clearance: f32,
+    /// Spacing of the goal grid (m). Default 0.2: the builtins' grids.
+    pub goal_spacing: f32,
+    /// Least distance of a goal from the walls and static shapes, and from an orbit's path (m).
+    /// Default 0.35: the builtins' goal clearance.
+    pub goal_clearance: f32,
+}
+
+impl Default for DrawnWorlds {
+    fn default() -> Self {
+        Self {
+            room: [3.5, 6.0],
+            boxes: [0, 3],
+            box_size: [0.2, 0.8],
+            cylinders: [0, 4],
+            radius: [0.1, 0.2],
+            orbiters: [0, 2],
+            orbit_radius: [0.4, 1.0],
+            orbit_speed: [0.1, 0.5],
+            walkers: [0, 3],
+            walker_speed: [0.05, 0.2],
+            turn_interval: [2.0, 10.0],
+            pedestrians: [0, 0],
+            pedestrian_speed: [0.25, 0.5],
+            pedestrian_radius: [0.2, 0.2],
+            invisible_share: 0.0,
+            clearance: 0.3,
+            goal_spacing: 0.2,
+            goal_clearance: 0.35,
+        }
+    }
 }

@@ -16,7 +16,12 @@
 
 use core::f64::consts::TAU;
 
+use policy_core::state::N_RAYS;
+use rand::RngExt;
+use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
+
+use crate::world::{MIN_HIT, gaussian_pair};
 
 /// How a beam without a usable return is reported.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -51,7 +56,7 @@ impl InvalidReturn {
 #[serde(default, deny_unknown_fields, try_from = "ScanSpec")]
 pub struct ScanModel {
     /// Beams a turn, evenly spaced counter-clockwise; 0: the paper's 24 exact rays, not pooled,
-    /// with `EnvParams::lidar_noise_sd` (docs/SPEC.md section 1). Default 0.
+    /// with `noise_sd` their only noise (docs/SPEC.md section 1). Default 0.
     pub beams: u32,
     /// Direction of beam 0 from the heading (rad, counter-clockwise). Default 0.
     pub angle_offset: f32,
@@ -61,7 +66,7 @@ pub struct ScanModel {
     /// LDS-01's limit, docs/SPEC.md section 1. The state still clips at its own 3.5 m.
     pub range_max: f32,
     /// Range noise floor: sd (m) of the Gaussian noise of a return. Default 0.01: the Gazebo
-    /// TurtleBot3 LIDAR model, docs/SPEC.md section 9.
+    /// TurtleBot3 LIDAR model, docs/SPEC.md sections 1 and 9. 0 turns it off.
     pub noise_sd: f32,
     /// Range noise proportional to the range: the sd is `max(noise_sd, noise_rel * range)`.
     /// Default 0.
@@ -148,6 +153,57 @@ impl ScanModel {
         *self == Self::PAPER
     }
 
+    /// The paper's 24 rays as sensed, in place: Gaussian noise of sd `noise_sd` on each ray that
+    /// `hits`, drawn two rays a draw by the polar method in ray order (the draws every committed
+    /// result was made with), never below [`MIN_HIT`] (a non-positive range reads as no return).
+    pub fn sense_rays(
+        &self,
+        ranges: &mut [f32; N_RAYS],
+        hits: &[bool; N_RAYS],
+        rng: &mut impl rand::Rng,
+    ) {
+        if self.noise_sd <= 0.0 {
+            return;
+        }
+        for i in (0..N_RAYS).step_by(2) {
+            let (a, b) = gaussian_pair(rng);
+            if hits[i] {
+                ranges[i] = (ranges[i] + self.noise_sd * a).max(MIN_HIT);
+            }
+            if i + 1 < N_RAYS && hits[i + 1] {
+                ranges[i + 1] = (ranges[i + 1] + self.noise_sd * b).max(MIN_HIT);
+            }
+        }
+    }
+
+    /// A real sensor's beams as it reports them, in place: a beam that `hits` gets noise of sd
+    /// `max(noise_sd, noise_rel * range)`, then is dropped at `invalid_rate`, and is invalid
+    /// (`invalid_value`) outside `[range_min, range_max)`; a beam that missed is invalid.
+    pub fn sense_beams(&self, beams: &mut [f32], hits: &[bool], rng: &mut impl rand::Rng) {
+        let invalid = self.invalid_value.value(self.range_max);
+        let noisy = self.noise_sd > 0.0 || self.noise_rel > 0.0;
+        for (beam, &hit) in beams.iter_mut().zip(hits) {
+            if !hit {
+                *beam = invalid;
+                continue;
+            }
+            let r = *beam;
+            let r = if noisy {
+                // Ziggurat (rand_distr): a third of the polar method's cost per beam.
+                let g: f32 = rng.sample(StandardNormal);
+                (r + self.noise_sd.max(self.noise_rel * r) * g).max(MIN_HIT)
+            } else {
+                r
+            };
+            let dropped = self.invalid_rate > 0.0 && rng.random::<f32>() < self.invalid_rate;
+            *beam = if dropped || r < self.range_min || r >= self.range_max {
+                invalid
+            } else {
+                r
+            };
+        }
+    }
+
     /// Whether this is the paper's 24 exact rays (no beams, no pooling).
     pub fn is_paper_rays(&self) -> bool {
         self.beams == 0
@@ -209,7 +265,20 @@ impl ScanModel {
             "invalid_rate",
             self.invalid_rate,
             "in [0, 1]",
-        )
+        )?;
+        // The paper's rays take `noise_sd` only; a field they would ignore is refused, not
+        // dropped in silence.
+        let paper_rule = |value: f32, field: &str| {
+            rule(
+                !self.is_paper_rays() || value == 0.0,
+                field,
+                value,
+                "0 with beams = 0 (the paper's 24 rays take noise_sd only; give beams for a real \
+                 sensor)",
+            )
+        };
+        paper_rule(self.noise_rel, "noise_rel")?;
+        paper_rule(self.invalid_rate, "invalid_rate")
     }
 }
 

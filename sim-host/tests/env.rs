@@ -15,7 +15,10 @@ const STOP: usize = 99;
 
 fn quiet() -> EnvParams {
     EnvParams {
-        lidar_noise_sd: 0.0,
+        scan: sim_host::ScanModel {
+            noise_sd: 0.0,
+            ..sim_host::ScanModel::PAPER
+        },
         ..EnvParams::default()
     }
 }

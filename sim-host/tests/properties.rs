@@ -10,7 +10,10 @@ fn quiet_env(name: &str) -> Env {
     Env::new(
         Scenario::builtin(name).unwrap(),
         EnvParams {
-            lidar_noise_sd: 0.0,
+            scan: sim_host::ScanModel {
+                noise_sd: 0.0,
+                ..sim_host::ScanModel::PAPER
+            },
             ..EnvParams::default()
         },
     )

@@ -16,7 +16,10 @@ mod paper_digest;
 /// The paper's robot: exact 24 rays without noise.
 fn quiet() -> EnvParams {
     EnvParams {
-        lidar_noise_sd: 0.0,
+        scan: sim_host::ScanModel {
+            noise_sd: 0.0,
+            ..sim_host::ScanModel::PAPER
+        },
         ..EnvParams::default()
     }
 }
@@ -395,6 +398,20 @@ fn bad_options_are_refused_with_the_field_named() {
         ..ScanModel::PAPER
     });
     assert!(params.validate().unwrap_err().contains("scan.beams"));
+    // The paper's rays take noise_sd only: a field they would ignore is refused.
+    for scan in [
+        ScanModel {
+            noise_rel: 0.05,
+            ..ScanModel::PAPER
+        },
+        ScanModel {
+            invalid_rate: 0.01,
+            ..ScanModel::PAPER
+        },
+    ] {
+        let err = with_scan(scan).validate().unwrap_err();
+        assert!(err.contains("with beams = 0"), "{err}");
+    }
     let json = r#"{"scan": "lds02", "drive": {"command_latency": 1}}"#;
     let p: EnvParams = serde_json::from_str(json).unwrap();
     assert_eq!(p.scan, ScanModel::LDS02);

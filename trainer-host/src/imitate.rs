@@ -26,6 +26,7 @@ use sim_host::rollout::{Command, RolloutStats, episode_seed, run_episode_seeing_
 
 use crate::checkpoint::{RowsToSave, SEGMENT_ROWS};
 use crate::config::TrainConfig;
+use crate::demonstrations::{DEMO_GOOD_FILE, DEMO_STATES_FILE, encode_states};
 use crate::input::NetInput;
 use crate::learner::Learner;
 use crate::run::{OpenMode, RunDir, RunError};
@@ -33,43 +34,6 @@ use crate::train::{TrainError, checkpoint_of, make_env};
 
 /// File of the rounds' records, in the run folder.
 pub const IMITATION_FILE: &str = "imitation.csv";
-
-/// The gathered states (normalised, little-endian f32, back to back) and their right answers (a
-/// byte each: bit a for action a), in the run folder: the demonstrations of a later
-/// `train --resume --demo-weight W` (DQfD's term, `TrainConfig::demo_weight`).
-pub const DEMO_STATES_FILE: &str = "demonstrations.f32";
-/// See [`DEMO_STATES_FILE`].
-pub const DEMO_GOOD_FILE: &str = "demonstrations.good";
-
-/// Reads a run folder's demonstrations: `(states, right answers)`; an error names what is
-/// missing or does not fit `state_len` values a state.
-pub fn read_demonstrations(
-    run: &std::path::Path,
-    state_len: usize,
-) -> Result<(Vec<f32>, Vec<u8>), String> {
-    let read = |name: &str| {
-        std::fs::read(run.join(name)).map_err(|e| {
-            format!(
-                "{}: {e} (demo_weight needs the demonstrations `trainer-host imitate` writes)",
-                run.join(name).display()
-            )
-        })
-    };
-    let (states, good) = (read(DEMO_STATES_FILE)?, read(DEMO_GOOD_FILE)?);
-    if states.len() != good.len() * state_len * 4 {
-        return Err(format!(
-            "{}: {} bytes for {} states of {state_len} values",
-            run.join(DEMO_STATES_FILE).display(),
-            states.len(),
-            good.len()
-        ));
-    }
-    let states = states
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect();
-    Ok((states, good))
-}
 
 /// An imitation that could not run.
 #[derive(Debug, thiserror::Error)]
@@ -295,8 +259,7 @@ fn write_run(
         })
     };
     write(IMITATION_FILE, &crate::csvio::file(records))?;
-    let state_bytes: Vec<u8> = states.iter().flat_map(|x| x.to_le_bytes()).collect();
-    write(DEMO_STATES_FILE, &state_bytes)?;
+    write(DEMO_STATES_FILE, &encode_states(states))?;
     write(DEMO_GOOD_FILE, good)?;
     let (state, tensors) = checkpoint_of(config, learner, rng, 0, 0, 0.0);
     let nothing_written = |_| false;

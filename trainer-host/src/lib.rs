@@ -8,6 +8,7 @@ pub mod checkpoint;
 pub mod compare;
 pub mod config;
 pub mod csvio;
+pub mod demonstrations;
 pub mod eval;
 pub mod export;
 pub mod imitate;

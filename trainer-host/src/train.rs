@@ -167,9 +167,8 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
         }
     };
     if config.demo_weight > 0.0 {
-        let (states, good) =
-            crate::imitate::read_demonstrations(run.path(), config.state.state_len())
-                .map_err(TrainError::Demonstrations)?;
+        let (states, good) = crate::demonstrations::read(run.path(), config.state.state_len())
+            .map_err(TrainError::Demonstrations)?;
         learner.set_demonstrations(states, good, config.demo_weight);
     }
     let mut mark = learner.replay.mark();

@@ -68,7 +68,7 @@ class TurtleNavEnv(gym.Env):
             ``"motion"`` (52: with others' motion), built by policy-core's ``StateHistory`` from
             the 28 values and the odometry pose, started over at every reset as the trainer does.
         **env_params: sim-host ``EnvParams`` fields, e.g. ``max_steps=300``,
-            ``lidar_noise_sd=0.0``, ``goal_reward=1.0`` (defaults: docs/SPEC.md sections 1, 3, 4).
+            ``scan={"noise_sd": 0.0}``, ``goal_reward=1.0`` (defaults: docs/SPEC.md sections 1, 3, 4).
 
     ``info`` (reset and step): ``goal_reached``, ``collision``, ``goal_distance`` (m, to the goal
     the reward was computed for), pose ``x``, ``y``, ``yaw``, the reward's terms ``reward_yaw``,

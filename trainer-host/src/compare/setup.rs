@@ -94,7 +94,7 @@ pub fn setup_differences(args: &CompareArgs, scenarios: &[String]) -> String {
          casts, Gaussian noise sd {} m; the robot moves along exact unicycle arcs with no \
          inertia, slip or motor dynamics; obstacles are moved kinematically). The paper used \
          Gazebo (3D physics) under ROS.",
-        env.lidar_noise_sd
+        env.scan.noise_sd
     );
     let _ = writeln!(
         s,
