@@ -12,6 +12,7 @@ use std::time::Instant;
 
 use clap::Parser;
 use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use trainer_host::checkpoint::{
     self, CHECKPOINT_VERSION, CheckpointState, CheckpointTensors, RowsToSave, SEGMENT_ROWS,
 };
@@ -60,22 +61,41 @@ fn main() -> anyhow::Result<()> {
         .unwrap_or_else(|| std::env::temp_dir().join("checkpoint-cost"));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir)?;
-    let path = dir.join(checkpoint::CHECKPOINT_FILE);
     let per = PerParams {
         alpha: 0.6,
         eps: 1e-6,
     };
     let mut replay = Replay::new(a.rows, a.state_len, Some(per));
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-    let mut push = |replay: &mut Replay, n: usize| {
-        let mut s = vec![0.0f32; a.state_len];
-        for _ in 0..n {
-            s.iter_mut().for_each(|x| *x = rng.random());
-            replay.push(&s, &s, rng.random_range(0..5), rng.random(), 0.99);
-        }
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    push_random(&mut replay, &mut rng, a.state_len, a.rows);
+    let saver = Saver {
+        path: dir.join(checkpoint::CHECKPOINT_FILE),
+        state: empty_state(),
     };
-    push(&mut replay, a.rows);
-    let state = CheckpointState {
+    let mut step = 1;
+    let (full, segments) = every_segment(&a, &saver, &replay, &mut step)?;
+    let incremental = after_interval(&a, &saver, &mut replay, &mut rng, segments, &mut step)?;
+    let rows_out = vec![full, incremental];
+    print_table(&rows_out, a.repeats);
+    if let Some(p) = &a.json {
+        std::fs::write(p, serde_json::to_string_pretty(&rows_out)? + "\n")?;
+    }
+    std::fs::remove_dir_all(&dir)?;
+    Ok(())
+}
+
+/// Stores `n` transitions of random states, actions and rewards.
+fn push_random(replay: &mut Replay, rng: &mut ChaCha8Rng, state_len: usize, n: usize) {
+    let mut s = vec![0.0f32; state_len];
+    for _ in 0..n {
+        s.iter_mut().for_each(|x| *x = rng.random());
+        replay.push(&s, &s, rng.random_range(0..5), rng.random(), 0.99);
+    }
+}
+
+/// The state of a run that has not started; each save changes only its step count.
+fn empty_state() -> CheckpointState {
+    CheckpointState {
         version: CHECKPOINT_VERSION,
         algo: "per-d2mqn".into(),
         net: "dueling".into(),
@@ -91,12 +111,29 @@ fn main() -> anyhow::Result<()> {
         crc: Default::default(),
         replay_segments: Vec::new(),
         segment_rows: 0,
-    };
-    let save = |replay: &Replay,
-                step: u64,
-                written: &dyn Fn(std::ops::Range<usize>) -> bool,
-                previous: &[checkpoint::SegmentRef]| {
-        let mut st = state.clone();
+    }
+}
+
+/// The checkpoint file the saves write, and the state each of them writes.
+struct Saver {
+    path: PathBuf,
+    state: CheckpointState,
+}
+
+impl Saver {
+    /// One timed save of `replay` at `step`, writing the segments `written` says changed since
+    /// the save that wrote `previous`: its seconds and the segments the checkpoint lists.
+    fn save(
+        &self,
+        replay: &Replay,
+        step: u64,
+        written: &dyn Fn(std::ops::Range<usize>) -> bool,
+        previous: &[checkpoint::SegmentRef],
+    ) -> (
+        f64,
+        Result<Vec<checkpoint::SegmentRef>, checkpoint::CheckpointError>,
+    ) {
+        let mut st = self.state.clone();
         st.total_steps = step;
         let tensors = CheckpointTensors {
             replay_priorities: replay.state_without_rows().priorities,
@@ -109,39 +146,61 @@ fn main() -> anyhow::Result<()> {
             written,
         };
         let started = Instant::now();
-        let segments = checkpoint::save(&path, &st, &tensors, &rows, previous);
+        let segments = checkpoint::save(&self.path, &st, &tensors, &rows, previous);
         (started.elapsed().as_secs_f64(), segments)
-    };
-    let row_bytes = 4 * replay.row_layout().len() as u64;
-    let mut rows_out = Vec::new();
-    let mut step = 1;
-    // Every segment, as every save was before.
+    }
+}
+
+/// Bytes of one replay row on disk.
+fn row_bytes(replay: &Replay) -> u64 {
+    4 * replay.row_layout().len() as u64
+}
+
+/// Saves writing every segment, as every save was before; the row and the last save's segments.
+fn every_segment(
+    a: &Args,
+    saver: &Saver,
+    replay: &Replay,
+    step: &mut u64,
+) -> anyhow::Result<(Row, Vec<checkpoint::SegmentRef>)> {
     let mut full = Vec::new();
     let mut segments = Vec::new();
     for _ in 0..a.repeats {
-        let (s, segs) = save(&replay, step, &|_| true, &[]);
-        step += 1;
+        let (s, segs) = saver.save(replay, *step, &|_| true, &[]);
+        *step += 1;
         full.push(s);
         segments = segs?;
     }
-    rows_out.push(Row {
+    let row = Row {
         save: "every segment (the first save; every save before)",
         rows_in_buffer: a.rows,
         state_len: a.state_len,
         segments_written: segments.len(),
-        bytes_written: a.rows as u64 * row_bytes,
+        bytes_written: a.rows as u64 * row_bytes(replay),
         seconds_median: median(&mut full),
-    });
-    // One interval of new transitions, then a save.
+    };
+    Ok((row, segments))
+}
+
+/// Saves after one interval of new transitions each, from the checkpoint that lists
+/// `segments`: what a save costs now.
+fn after_interval(
+    a: &Args,
+    saver: &Saver,
+    replay: &mut Replay,
+    rng: &mut ChaCha8Rng,
+    mut segments: Vec<checkpoint::SegmentRef>,
+    step: &mut u64,
+) -> anyhow::Result<Row> {
     let mut incremental = Vec::new();
     let mut written = 0;
     for _ in 0..a.repeats {
         let mark = replay.mark();
-        push(&mut replay, a.interval);
+        push_random(replay, rng, a.state_len, a.interval);
         let before: Vec<String> = segments.iter().map(|s| s.file.clone()).collect();
         let since = |r| replay.written_since(mark, r);
-        let (s, segs) = save(&replay, step, &since, &segments);
-        step += 1;
+        let (s, segs) = saver.save(replay, *step, &since, &segments);
+        *step += 1;
         incremental.push(s);
         segments = segs?;
         written = segments
@@ -149,20 +208,24 @@ fn main() -> anyhow::Result<()> {
             .filter(|s| !before.contains(&s.file))
             .count();
     }
-    rows_out.push(Row {
+    Ok(Row {
         save: "after one interval (what a save costs now)",
         rows_in_buffer: a.rows,
         state_len: a.state_len,
         segments_written: written,
-        bytes_written: (written * SEGMENT_ROWS) as u64 * row_bytes,
+        bytes_written: (written * SEGMENT_ROWS) as u64 * row_bytes(replay),
         seconds_median: median(&mut incremental),
-    });
+    })
+}
+
+/// The rows as a Markdown table on stdout.
+fn print_table(rows: &[Row], repeats: u32) {
     println!(
         "| save | rows | state values | segments written | MB written | s (median of {}) |",
-        a.repeats
+        repeats
     );
     println!("|---|---|---|---|---|---|");
-    for r in &rows_out {
+    for r in rows {
         println!(
             "| {} | {} | {} | {} | {:.0} | {:.3} |",
             r.save,
@@ -173,11 +236,6 @@ fn main() -> anyhow::Result<()> {
             r.seconds_median
         );
     }
-    if let Some(p) = &a.json {
-        std::fs::write(p, serde_json::to_string_pretty(&rows_out)? + "\n")?;
-    }
-    std::fs::remove_dir_all(&dir)?;
-    Ok(())
 }
 
 fn median(v: &mut [f64]) -> f64 {

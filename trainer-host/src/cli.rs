@@ -276,201 +276,245 @@ pub fn run() -> ExitCode {
     }
 }
 
+/// Runs the parsed subcommand; `sub` is its matches, which tell the flags given from defaults.
 fn dispatch(cli: Cli, sub: Option<clap::ArgMatches>) -> anyhow::Result<()> {
     match cli.command {
-        Command::Train(args) => {
-            let matches = sub.expect("train has matches");
-            let base = if args.resume {
-                read_config(&args.out)?
-            } else if let Some(path) = &args.config {
-                let text = std::fs::read_to_string(path)
-                    .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-                TrainConfig::from_toml_str(&text, &path.display().to_string())?
-            } else {
-                TrainConfig::default()
-            };
-            // The run folder decides what may resume (trainer_host::run's rules).
-            let config = TrainConfig::merge_cli(&base, &args.train, &matches)?;
-            let options = TrainOptions {
-                out: args.out.clone(),
-                mode: match (args.resume, args.resume_if_any) {
-                    (true, _) => OpenMode::Resume,
-                    (false, true) => OpenMode::CreateOrResume,
-                    (false, false) => OpenMode::Create,
-                },
-                init_from: args.init_from,
-                progress: if args.quiet {
-                    ProgressMode::Quiet
-                } else {
-                    ProgressMode::Auto
-                },
-            };
-            let summary = trainer_host::train::train(&config, &options)?;
-            if let Some(path) = &args.timing {
-                let mut json = summary.timing.to_json();
-                json["config"] = serde_json::json!({
-                    "scenario": config.scenario,
-                    "algo": config.algo.name(),
-                    "episodes": config.episodes,
-                    "seed": config.seed,
-                    "threads": config.threads,
-                    "state": config.state.name(),
-                });
-                json["machine"] =
-                    serde_json::json!(trainer_host::machine::MachineRecord::current(0).kind());
-                std::fs::write(path, serde_json::to_string_pretty(&json)? + "\n")
-                    .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-            }
-            println!(
-                "train: {} episodes ({} new), {} steps, {:.1} s; run in {}",
-                summary.episodes,
-                summary.new_episodes,
-                summary.total_steps,
-                summary.wall_s,
-                args.out.display()
-            );
-        }
-        Command::Imitate(args) => {
-            let matches = sub.expect("imitate has matches");
-            let base = match &args.config {
-                Some(path) => {
-                    let text = std::fs::read_to_string(path)
-                        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-                    TrainConfig::from_toml_str(&text, &path.display().to_string())?
-                }
-                None => TrainConfig::default(),
-            };
-            let config = TrainConfig::merge_cli(&base, &args.train, &matches)?;
-            let teacher = match args.teacher {
-                TeacherName::Oracle => sim_host::baseline::Controller::Oracle {
-                    margin: args.teacher_margin,
-                    position_error: 0.0,
-                    futures: sim_host::baseline::Futures::Extrapolated,
-                },
-                TeacherName::Reactive => sim_host::baseline::Controller::Reactive {
-                    margin: args.teacher_margin,
-                },
-            };
-            let rounds = trainer_host::imitate::imitate(
-                &config,
-                &trainer_host::imitate::ImitateOptions {
-                    out: args.out.clone(),
-                    teacher,
-                    rounds: args.rounds,
-                    round_episodes: args.round_episodes,
-                    epochs: args.epochs,
-                    margin: args.margin,
-                    progress: !args.quiet,
-                },
-            )?;
-            let last = rounds.last().expect("at least one round");
-            println!(
-                "imitate: {} rounds, {} states; last round agreement {:.1}%; run in {} \
-                 (export it, or train --resume to fine-tune)",
-                rounds.len(),
-                last.states,
-                100.0 * last.agreement,
-                args.out.display()
-            );
-        }
-        Command::Export(args) => {
-            let s =
-                trainer_host::export::export(&args.run, &args.output, args.calibration_episodes)?;
-            println!(
-                "export: {} ({} bytes, policy-core format v{}, {} state, {} calibration states) \
-                 and {}",
-                s.model.display(),
-                s.model_bytes,
-                policy_core::model::format_version(s.layout),
-                s.layout,
-                s.calibration_states,
-                s.safetensors.display()
-            );
-            let budget = policy_core::model::M7Budget::of(s.layout).flash;
-            if s.model_bytes > budget {
-                eprintln!(
-                    "warning: {} is {} bytes, over the Cortex-M7's {budget}-byte budget for a \
-                     model on the {} state (its provenance holds the scenario name: a shorter \
-                     one saves bytes)",
-                    s.model.display(),
-                    s.model_bytes,
-                    s.layout.name(),
-                );
-            }
-        }
-        Command::Eval(args) => {
-            let report = trainer_host::eval::eval(&trainer_host::eval::EvalOptions {
-                model: args.model,
-                scenario: args.scenario,
-                episodes: args.episodes,
-                float: args.float,
-                seed: args.seed,
-                max_steps: args.max_steps,
-                scan: args.scan,
-                drive: args.drive,
-                trajectory: args.trajectory.clone(),
-                bus_codec: args.bus_codec,
-            })?;
-            if args.json {
-                println!("{}", serde_json::to_string(&report)?);
-            } else {
-                println!("{report}");
-                if let Some(t) = args.trajectory {
-                    println!("trajectories: {}", t.display());
-                }
-            }
-        }
+        Command::Train(args) => train(&args, &sub.expect("train has matches")),
+        Command::Imitate(args) => imitate(&args, &sub.expect("imitate has matches")),
+        Command::Export(args) => export(&args),
+        Command::Eval(args) => eval(args),
         Command::Plot(args) => {
             trainer_host::plot::plot(&args.runs, &args.output, args.window)?;
             println!("plot: {}", args.output.display());
+            Ok(())
         }
         Command::Bench(args) => {
-            let r = trainer_host::bench::bench(
-                args.algo,
-                args.threads,
-                args.updates,
-                args.repeats,
-                args.fill,
-            );
-            println!(
-                "bench: algo {} batch {} threads {} updates {}x{}: {:.1} us/update (median), {:.1} \
-                 us/update (best), {:.1} cpu us/update",
-                r.algo,
-                r.batch_size,
-                r.threads,
-                args.repeats,
-                r.updates,
-                r.us_per_update,
-                r.best_us_per_update,
-                r.cpu_us_per_update
-            );
+            bench(&args);
+            Ok(())
         }
-        Command::Compare(args) => {
-            let args = (*args).resolve_base(&sub.expect("compare has matches"))?;
-            let command = std::env::args().collect::<Vec<_>>().join(" ");
-            let s = trainer_host::compare::compare(&args, &command)?;
-            if args.dry_run {
-                println!(
-                    "compare: dry run, nothing started ({} of {} runs finished)",
-                    s.finished, s.total
-                );
-                return Ok(());
-            }
-            println!(
-                "compare: {}/{} runs finished ({} by this call) in {:.0} s; {}",
-                s.finished,
-                s.total,
-                s.done_now,
-                s.wall_s,
-                s.report.display()
-            );
-        }
+        Command::Compare(args) => compare(*args, &sub.expect("compare has matches")),
         Command::CompareTask(args) => {
             println!(
                 "{}",
                 trainer_host::compare::slurm::run_task(&args.plan, args.index)?
             );
+            Ok(())
         }
     }
+}
+
+/// `--config`'s file, or the defaults without one.
+fn config_file(config: Option<&PathBuf>) -> anyhow::Result<TrainConfig> {
+    match config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            Ok(TrainConfig::from_toml_str(
+                &text,
+                &path.display().to_string(),
+            )?)
+        }
+        None => Ok(TrainConfig::default()),
+    }
+}
+
+/// `train`: the configuration resolved (the run's own on --resume, else --config's and the
+/// flags), the run trained, its timing written when asked.
+fn train(args: &TrainArgs, matches: &clap::ArgMatches) -> anyhow::Result<()> {
+    let base = if args.resume {
+        read_config(&args.out)?
+    } else {
+        config_file(args.config.as_ref())?
+    };
+    // The run folder decides what may resume (trainer_host::run's rules).
+    let config = TrainConfig::merge_cli(&base, &args.train, matches)?;
+    let options = TrainOptions {
+        out: args.out.clone(),
+        mode: match (args.resume, args.resume_if_any) {
+            (true, _) => OpenMode::Resume,
+            (false, true) => OpenMode::CreateOrResume,
+            (false, false) => OpenMode::Create,
+        },
+        init_from: args.init_from.clone(),
+        progress: if args.quiet {
+            ProgressMode::Quiet
+        } else {
+            ProgressMode::Auto
+        },
+    };
+    let summary = trainer_host::train::train(&config, &options)?;
+    if let Some(path) = &args.timing {
+        write_timing(path, &config, &summary.timing)?;
+    }
+    println!(
+        "train: {} episodes ({} new), {} steps, {:.1} s; run in {}",
+        summary.episodes,
+        summary.new_episodes,
+        summary.total_steps,
+        summary.wall_s,
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// `train --timing`'s JSON: the split of the call's time, with the run's configuration and the
+/// machine it ran on.
+fn write_timing(
+    path: &std::path::Path,
+    config: &TrainConfig,
+    timing: &trainer_host::timing::StepTiming,
+) -> anyhow::Result<()> {
+    let mut json = timing.to_json();
+    json["config"] = serde_json::json!({
+        "scenario": config.scenario,
+        "algo": config.algo.name(),
+        "episodes": config.episodes,
+        "seed": config.seed,
+        "threads": config.threads,
+        "state": config.state.name(),
+    });
+    json["machine"] = serde_json::json!(trainer_host::machine::MachineRecord::current(0).kind());
+    std::fs::write(path, serde_json::to_string_pretty(&json)? + "\n")
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    Ok(())
+}
+
+/// `imitate`: the configuration resolved (--config's and the flags), the teacher built, the
+/// rounds run.
+fn imitate(args: &ImitateArgs, matches: &clap::ArgMatches) -> anyhow::Result<()> {
+    let base = config_file(args.config.as_ref())?;
+    let config = TrainConfig::merge_cli(&base, &args.train, matches)?;
+    let teacher = match args.teacher {
+        TeacherName::Oracle => sim_host::baseline::Controller::Oracle {
+            margin: args.teacher_margin,
+            position_error: 0.0,
+            futures: sim_host::baseline::Futures::Extrapolated,
+        },
+        TeacherName::Reactive => sim_host::baseline::Controller::Reactive {
+            margin: args.teacher_margin,
+        },
+    };
+    let rounds = trainer_host::imitate::imitate(
+        &config,
+        &trainer_host::imitate::ImitateOptions {
+            out: args.out.clone(),
+            teacher,
+            rounds: args.rounds,
+            round_episodes: args.round_episodes,
+            epochs: args.epochs,
+            margin: args.margin,
+            progress: !args.quiet,
+        },
+    )?;
+    let last = rounds.last().expect("at least one round");
+    println!(
+        "imitate: {} rounds, {} states; last round agreement {:.1}%; run in {} \
+         (export it, or train --resume to fine-tune)",
+        rounds.len(),
+        last.states,
+        100.0 * last.agreement,
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// `export`: the model written, with a warning when it is over the Cortex-M7's flash budget.
+fn export(args: &ExportArgs) -> anyhow::Result<()> {
+    let s = trainer_host::export::export(&args.run, &args.output, args.calibration_episodes)?;
+    println!(
+        "export: {} ({} bytes, policy-core format v{}, {} state, {} calibration states) \
+         and {}",
+        s.model.display(),
+        s.model_bytes,
+        policy_core::model::format_version(s.layout),
+        s.layout,
+        s.calibration_states,
+        s.safetensors.display()
+    );
+    let budget = policy_core::model::M7Budget::of(s.layout).flash;
+    if s.model_bytes > budget {
+        eprintln!(
+            "warning: {} is {} bytes, over the Cortex-M7's {budget}-byte budget for a \
+             model on the {} state (its provenance holds the scenario name: a shorter \
+             one saves bytes)",
+            s.model.display(),
+            s.model_bytes,
+            s.layout.name(),
+        );
+    }
+    Ok(())
+}
+
+/// `eval`: the figures printed as text (and where the trajectories went) or as JSON.
+fn eval(args: EvalArgs) -> anyhow::Result<()> {
+    let report = trainer_host::eval::eval(&trainer_host::eval::EvalOptions {
+        model: args.model,
+        scenario: args.scenario,
+        episodes: args.episodes,
+        float: args.float,
+        seed: args.seed,
+        max_steps: args.max_steps,
+        scan: args.scan,
+        drive: args.drive,
+        trajectory: args.trajectory.clone(),
+        bus_codec: args.bus_codec,
+    })?;
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!("{report}");
+        if let Some(t) = args.trajectory {
+            println!("trajectories: {}", t.display());
+        }
+    }
+    Ok(())
+}
+
+/// `bench`: the update timed and its figures printed.
+fn bench(args: &BenchArgs) {
+    let r = trainer_host::bench::bench(
+        args.algo,
+        args.threads,
+        args.updates,
+        args.repeats,
+        args.fill,
+    );
+    println!(
+        "bench: algo {} batch {} threads {} updates {}x{}: {:.1} us/update (median), {:.1} \
+         us/update (best), {:.1} cpu us/update",
+        r.algo,
+        r.batch_size,
+        r.threads,
+        args.repeats,
+        r.updates,
+        r.us_per_update,
+        r.best_us_per_update,
+        r.cpu_us_per_update
+    );
+}
+
+/// `compare`: the matrix run (or planned, with --dry-run) and its summary printed.
+fn compare(
+    args: trainer_host::compare::CompareArgs,
+    matches: &clap::ArgMatches,
+) -> anyhow::Result<()> {
+    let args = args.resolve_base(matches)?;
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let s = trainer_host::compare::compare(&args, &command)?;
+    if args.dry_run {
+        println!(
+            "compare: dry run, nothing started ({} of {} runs finished)",
+            s.finished, s.total
+        );
+        return Ok(());
+    }
+    println!(
+        "compare: {}/{} runs finished ({} by this call) in {:.0} s; {}",
+        s.finished,
+        s.total,
+        s.done_now,
+        s.wall_s,
+        s.report.display()
+    );
     Ok(())
 }

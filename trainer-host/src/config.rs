@@ -250,26 +250,48 @@ pub enum ConfigError {
     },
 }
 
+/// `Ok` where `ok`, else [`ConfigError::OutOfRange`] with `field`, its `value` and what is
+/// `allowed`.
+fn check(
+    ok: bool,
+    field: &'static str,
+    value: impl fmt::Display,
+    allowed: &'static str,
+) -> Result<(), ConfigError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError::OutOfRange {
+            field,
+            value: value.to_string(),
+            allowed,
+        })
+    }
+}
+
+/// Whether `x` is in 0..=1.
+fn unit(x: f64) -> bool {
+    (0.0..=1.0).contains(&x)
+}
+
 impl TrainConfig {
     /// Checks every value against its allowed range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        fn check(
-            ok: bool,
-            field: &'static str,
-            value: impl fmt::Display,
-            allowed: &'static str,
-        ) -> Result<(), ConfigError> {
-            if ok {
-                Ok(())
-            } else {
-                Err(ConfigError::OutOfRange {
-                    field,
-                    value: value.to_string(),
-                    allowed,
-                })
-            }
-        }
-        let unit = |x: f64| (0.0..=1.0).contains(&x);
+        // In field order: the first value out of range is the one reported.
+        self.validate_run_length()?;
+        self.validate_optimiser()?;
+        self.validate_exploration()?;
+        self.validate_priorities()?;
+        self.validate_target_and_loss()?;
+        self.validate_execution()?;
+        self.env_params()
+            .validate()
+            .map_err(|message| ConfigError::Env { message })?;
+        Ok(())
+    }
+
+    /// The scenario, the episodes and their length.
+    fn validate_run_length(&self) -> Result<(), ConfigError> {
         check(
             !self.scenario.is_empty(),
             "scenario",
@@ -277,7 +299,11 @@ impl TrainConfig {
             "a name or a path",
         )?;
         check(self.episodes >= 1, "episodes", self.episodes, ">= 1")?;
-        check(self.max_steps >= 1, "max_steps", self.max_steps, ">= 1")?;
+        check(self.max_steps >= 1, "max_steps", self.max_steps, ">= 1")
+    }
+
+    /// Discount, Adam, batch, replay capacity, target copies and the learning's start.
+    fn validate_optimiser(&self) -> Result<(), ConfigError> {
         check(unit(self.gamma), "gamma", self.gamma, "0..=1")?;
         check(self.lr > 0.0 && self.lr < 1.0, "lr", self.lr, "0 < lr < 1")?;
         check(self.adam_eps > 0.0, "adam_eps", self.adam_eps, "> 0")?;
@@ -304,7 +330,11 @@ impl TrainConfig {
             "learning_starts",
             self.learning_starts,
             "1..=buffer_size",
-        )?;
+        )
+    }
+
+    /// The epsilon-greedy schedule.
+    fn validate_exploration(&self) -> Result<(), ConfigError> {
         check(
             unit(self.epsilon_start),
             "epsilon_start",
@@ -322,7 +352,11 @@ impl TrainConfig {
             "epsilon_min",
             self.epsilon_min,
             "0..=1",
-        )?;
+        )
+    }
+
+    /// Prioritized replay's exponents and priority floor.
+    fn validate_priorities(&self) -> Result<(), ConfigError> {
         check(
             (0.0..=1.0).contains(&self.per_alpha),
             "per_alpha",
@@ -341,7 +375,12 @@ impl TrainConfig {
             self.per_beta_end,
             "0..=1",
         )?;
-        check(self.per_eps > 0.0, "per_eps", self.per_eps, "> 0")?;
+        check(self.per_eps > 0.0, "per_eps", self.per_eps, "> 0")
+    }
+
+    /// The Munchausen target, the rewards' scale, the demonstrations' weight, n-step returns
+    /// and the Huber threshold.
+    fn validate_target_and_loss(&self) -> Result<(), ConfigError> {
         check(unit(self.m_alpha), "m_alpha", self.m_alpha, "0..=1")?;
         check(self.m_tau > 0.0, "m_tau", self.m_tau, "> 0")?;
         check(self.m_clip <= 0.0, "m_clip", self.m_clip, "<= 0")?;
@@ -368,7 +407,11 @@ impl TrainConfig {
             "huber_delta",
             self.huber_delta,
             "> 0",
-        )?;
+        )
+    }
+
+    /// Checkpoint interval and libtorch threads.
+    fn validate_execution(&self) -> Result<(), ConfigError> {
         check(
             self.checkpoint_every >= 1,
             "checkpoint_every",
@@ -380,11 +423,7 @@ impl TrainConfig {
             "threads",
             self.threads,
             "1..=64",
-        )?;
-        self.env_params()
-            .validate()
-            .map_err(|message| ConfigError::Env { message })?;
-        Ok(())
+        )
     }
 
     /// The simulator's parameters of this configuration: `max_steps`, `scan`, `drive`, the rest

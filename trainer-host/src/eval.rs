@@ -239,6 +239,55 @@ impl<'a> BusCodec<'a> {
     }
 }
 
+/// The f32 reference network of `model`'s layout, from the `.safetensors` next to it.
+fn float_policy(model: &Path, layout: StateLayout) -> Result<Policy<'static>, EvalError> {
+    let st = safetensors_path(model);
+    let shown = |reason| EvalError::Model {
+        path: st.display().to_string(),
+        reason,
+    };
+    Ok(match layout {
+        StateLayout::Paper => {
+            let (net, norm) = read_float_safetensors(&st).map_err(shown)?;
+            Policy::Float(Box::new(net), norm)
+        }
+        StateLayout::History => {
+            let (net, norm) = read_float_safetensors(&st).map_err(shown)?;
+            Policy::FloatHistory(Box::new(net), norm)
+        }
+        StateLayout::Motion => {
+            let (net, norm) = read_float_safetensors(&st).map_err(shown)?;
+            Policy::FloatMotion(Box::new(net), norm)
+        }
+    })
+}
+
+/// Flushes the trajectory file `w` writes to `path`; an error of the last write is the file's.
+fn finish_trajectory(
+    w: TrajectoryWriter<std::io::BufWriter<std::fs::File>>,
+    path: &Path,
+) -> Result<(), EvalError> {
+    w.finish()
+        .map_err(trajectory_err(path))?
+        .into_inner()
+        .map_err(|e| trajectory_err(path)(e.into_error().into()))?;
+    Ok(())
+}
+
+/// The world of the evaluation: the scenario with the options' step limit, sensor and drive.
+fn eval_env(options: &EvalOptions) -> Result<sim_host::Env, EvalError> {
+    let scenario = sim_host::load_scenario(&options.scenario)
+        .map_err(|e| EvalError::Scenario(crate::config::one_line(&e.to_string())))?;
+    let params = sim_host::EnvParams {
+        max_steps: options.max_steps,
+        scan: options.scan,
+        drive: options.drive,
+        ..sim_host::EnvParams::default()
+    };
+    params.validate().map_err(EvalError::Options)?;
+    Ok(sim_host::Env::new(scenario, params))
+}
+
 /// Runs the evaluation.
 pub fn eval(options: &EvalOptions) -> Result<EvalReport, EvalError> {
     let model_err = |reason| EvalError::Model {
@@ -256,40 +305,13 @@ pub fn eval(options: &EvalOptions) -> Result<EvalReport, EvalError> {
     let mut bus = options.bus_codec.then(|| BusCodec::new(model));
     let mut input = NetInput::new(model.layout());
     let policy = if options.float {
-        let st = safetensors_path(&options.model);
-        let shown = |reason| EvalError::Model {
-            path: st.display().to_string(),
-            reason,
-        };
-        match model.layout() {
-            StateLayout::Paper => {
-                let (net, norm) = read_float_safetensors(&st).map_err(shown)?;
-                Policy::Float(Box::new(net), norm)
-            }
-            StateLayout::History => {
-                let (net, norm) = read_float_safetensors(&st).map_err(shown)?;
-                Policy::FloatHistory(Box::new(net), norm)
-            }
-            StateLayout::Motion => {
-                let (net, norm) = read_float_safetensors(&st).map_err(shown)?;
-                Policy::FloatMotion(Box::new(net), norm)
-            }
-        }
+        float_policy(&options.model, model.layout())?
     } else {
         Policy::Int8(model)
     };
-    let scenario = sim_host::load_scenario(&options.scenario)
-        .map_err(|e| EvalError::Scenario(crate::config::one_line(&e.to_string())))?;
-    let params = sim_host::EnvParams {
-        max_steps: options.max_steps,
-        scan: options.scan,
-        drive: options.drive,
-        ..sim_host::EnvParams::default()
-    };
-    params.validate().map_err(EvalError::Options)?;
-    let period = params.control_period;
-    let completion_goals = scenario.completion_goals;
-    let mut env = sim_host::Env::new(scenario, params);
+    let mut env = eval_env(options)?;
+    let period = env.params().control_period;
+    let completion_goals = env.scenario().completion_goals;
     let mut trajectory = match &options.trajectory {
         Some(path) => Some((
             TrajectoryWriter::create(path).map_err(trajectory_err(path))?,
@@ -328,10 +350,7 @@ pub fn eval(options: &EvalOptions) -> Result<EvalReport, EvalError> {
         stats.add(&run_episode(&mut env, episode, seed, controller, observer)?);
     }
     if let Some((w, path)) = trajectory {
-        w.finish()
-            .map_err(trajectory_err(path))?
-            .into_inner()
-            .map_err(|e| trajectory_err(path)(e.into_error().into()))?;
+        finish_trajectory(w, path)?;
     }
     Ok(EvalReport {
         model: options.model.display().to_string(),

@@ -110,17 +110,7 @@ pub fn imitate(
     config: &TrainConfig,
     options: &ImitateOptions,
 ) -> Result<Vec<RoundRecord>, ImitateError> {
-    if options.rounds == 0 || options.round_episodes == 0 || options.epochs == 0 {
-        return Err(ImitateError::Options(
-            "--rounds, --round-episodes and --epochs must be at least 1".into(),
-        ));
-    }
-    if !(options.margin.is_finite() && options.margin > 0.0) {
-        return Err(ImitateError::Options(format!(
-            "--margin must be > 0, got {}",
-            options.margin
-        )));
-    }
+    check_options(options)?;
     tch::set_num_threads(config.threads as i32);
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
     let mut learner = Learner::new(config, &mut rng);
@@ -184,15 +174,7 @@ pub fn imitate(
             loss,
         };
         if options.progress {
-            eprintln!(
-                "imitate: round {round} ({}) {} states, agreement {:.1}%, collision-free {:.0}%, \
-                 goals/episode {:.2}, loss {loss:.4}",
-                record.driver,
-                record.states,
-                100.0 * record.agreement,
-                100.0 * record.success_rate,
-                record.goals_per_episode
-            );
+            print_round(&record);
         }
         records.push(record);
     }
@@ -206,6 +188,37 @@ pub fn imitate(
         (&states, &labels),
     )?;
     Ok(records)
+}
+
+/// Refuses no rounds, no episodes, no epochs and a margin that is not positive.
+fn check_options(options: &ImitateOptions) -> Result<(), ImitateError> {
+    if options.rounds == 0 || options.round_episodes == 0 || options.epochs == 0 {
+        return Err(ImitateError::Options(
+            "--rounds, --round-episodes and --epochs must be at least 1".into(),
+        ));
+    }
+    if !(options.margin.is_finite() && options.margin > 0.0) {
+        return Err(ImitateError::Options(format!(
+            "--margin must be > 0, got {}",
+            options.margin
+        )));
+    }
+    Ok(())
+}
+
+/// The round's progress line, on stderr.
+fn print_round(record: &RoundRecord) {
+    eprintln!(
+        "imitate: round {} ({}) {} states, agreement {:.1}%, collision-free {:.0}%, \
+         goals/episode {:.2}, loss {:.4}",
+        record.round,
+        record.driver,
+        record.states,
+        100.0 * record.agreement,
+        100.0 * record.success_rate,
+        record.goals_per_episode,
+        record.loss
+    );
 }
 
 /// `epochs` shuffled passes of batches over the gathered states; the last pass's mean loss.

@@ -87,8 +87,9 @@ fn lock_out(out: &std::path::Path) -> Result<std::fs::File, CompareError> {
     }
 }
 
-/// Runs the comparison and writes the report. `command` is the command line, for the report.
-pub fn compare(args: &CompareArgs, command: &str) -> Result<CompareSummary, CompareError> {
+/// Refuses an empty matrix, zero episodes and a scenario that does not load, before anything
+/// is written.
+fn check_args(args: &CompareArgs) -> Result<(), CompareError> {
     if args.algos.is_empty() || args.scenarios.is_empty() || args.seeds.is_empty() {
         return Err(CompareError::Args(
             "--algos, --scenarios and --seeds each need at least one value".into(),
@@ -107,6 +108,43 @@ pub fn compare(args: &CompareArgs, command: &str) -> Result<CompareSummary, Comp
             ))
         })?;
     }
+    Ok(())
+}
+
+/// Brings the runs to finished on `args.executor`; `before` of them already were.
+fn run_executor(
+    args: &CompareArgs,
+    matrix: &[RunSpec],
+    transfer: &[RunSpec],
+    jobs: usize,
+    before: usize,
+    progress: &mut Progress,
+) -> Result<(), CompareError> {
+    let total = matrix.len() + transfer.len();
+    // Transfer runs start from matrix runs: the matrix first.
+    match args.executor {
+        Executor::Local => {
+            println!(
+                "[compare] {total} runs ({before} finished before), {jobs} at a time, into {}",
+                args.out.display()
+            );
+            local::run_pool(args, matrix, jobs, progress);
+            local::run_pool(args, transfer, jobs, progress);
+        }
+        Executor::Slurm => {
+            println!(
+                "[compare] {total} runs ({before} finished before) on Slurm, into {}",
+                args.out.display()
+            );
+            slurm::run(args, matrix, transfer, progress)?;
+        }
+    }
+    Ok(())
+}
+
+/// Runs the comparison and writes the report. `command` is the command line, for the report.
+pub fn compare(args: &CompareArgs, command: &str) -> Result<CompareSummary, CompareError> {
+    check_args(args)?;
     let started = Instant::now();
     let started_utc = utc_now();
     let jobs = args
@@ -140,24 +178,7 @@ pub fn compare(args: &CompareArgs, command: &str) -> Result<CompareSummary, Comp
     let _lock = lock_out(&args.out)?;
     let mut progress = Progress::new(total, jobs, started);
     if !args.report_only {
-        // The executor. Transfer runs start from matrix runs: the matrix first.
-        match args.executor {
-            Executor::Local => {
-                println!(
-                    "[compare] {total} runs ({before} finished before), {jobs} at a time, into {}",
-                    args.out.display()
-                );
-                local::run_pool(args, &matrix, jobs, &mut progress);
-                local::run_pool(args, &transfer, jobs, &mut progress);
-            }
-            Executor::Slurm => {
-                println!(
-                    "[compare] {total} runs ({before} finished before) on Slurm, into {}",
-                    args.out.display()
-                );
-                slurm::run(args, &matrix, &transfer, &mut progress)?;
-            }
-        }
+        run_executor(args, &matrix, &transfer, jobs, before, &mut progress)?;
     }
     let finished = count_finished();
     let wall_s = started.elapsed().as_secs_f64();

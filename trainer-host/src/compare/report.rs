@@ -8,7 +8,7 @@
 //! [`super::paper`]'s.
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use super::args::{CompareArgs, CompareError, file_err};
 use super::calls::{CALLS_FILE, read_calls};
@@ -75,6 +75,16 @@ fn scenario_section(
     figures: &[String],
 ) {
     let _ = writeln!(out, "## Scenario `{stem}`: {}\n", paper_label(stem));
+    training_table(out, args, stem, runs);
+    greedy_table(out, args, runs);
+    ranking_lines(out, args, stem, runs);
+    target_line(out, stem, runs);
+    figure_list(out, figures);
+}
+
+/// The scenario's training table, each algorithm's seeds next to the paper's row, and the
+/// paper's PER-D2MQN reward after convergence where it gives one.
+fn training_table(out: &mut String, args: &CompareArgs, stem: &str, runs: &[&FinishedRun]) {
     let _ = writeln!(
         out,
         "Training, over the {} training episodes of each run (mean +- std over seeds; paper \
@@ -118,6 +128,11 @@ fn scenario_section(
             "\nThe paper's PER-D2MQN episode reward after convergence here: {r}."
         );
     }
+}
+
+/// The greedy int8/f32 evaluations of each final policy, and the algorithms whose greedy
+/// episodes mostly stall.
+fn greedy_table(out: &mut String, args: &CompareArgs, runs: &[&FinishedRun]) {
     let _ = writeln!(
         out,
         "\nGreedy evaluation of each final policy ({} episodes, epsilon 0), int8 (policy-core, \
@@ -179,7 +194,11 @@ fn scenario_section(
             stallers.join(", ")
         );
     }
-    // Ranking by training success, ours and the paper's.
+}
+
+/// The ranking by training success, ours and the paper's, and with two algorithms or more
+/// each step of ours with its interval ([`ranking_steps`]).
+fn ranking_lines(out: &mut String, args: &CompareArgs, stem: &str, runs: &[&FinishedRun]) {
     let success_of = |a: Algo| -> Vec<f64> {
         runs.iter()
             .filter(|r| r.spec.algo == a)
@@ -227,41 +246,52 @@ fn scenario_section(
     if ours.len() >= 2 {
         ranking_steps(out, &ours, &success_of);
     }
-    if let Some((_, target)) = TARGETS.iter().find(|(s, _)| *s == stem) {
-        let v: Vec<&&FinishedRun> = runs
-            .iter()
-            .filter(|r| r.spec.algo == Algo::PerD2mqn)
-            .collect();
-        if !v.is_empty() {
-            let int8: Vec<f64> = v
-                .iter()
-                .map(|r| 100.0 * r.result.eval_int8.success_rate)
-                .collect();
-            let gap: Vec<f64> = v
-                .iter()
-                .map(|r| 100.0 * (r.result.eval_int8.success_rate - r.result.eval_f32.success_rate))
-                .collect();
-            let (m, _) = mean_std(&int8).expect("non-empty");
-            let worst_gap = gap.iter().fold(0.0f64, |a, g| a.max(g.abs()));
-            let _ = writeln!(
-                out,
-                "\nTarget (docs/SPEC.md section 20), PER-D2MQN greedy int8 success >= {target:.0}%: {m:.1}% \
-                 (mean over {} seed(s)) - {}; int8 within {TARGET_INT8_GAP} points of f32 in every \
-                 run: largest gap {worst_gap:.1} points - {}.",
-                v.len(),
-                if m >= *target {
-                    "met".to_string()
-                } else {
-                    format!("**not met**, short by {:.1} points", target - m)
-                },
-                if worst_gap <= TARGET_INT8_GAP {
-                    "met"
-                } else {
-                    "**not met**"
-                }
-            );
-        }
+}
+
+/// Whether PER-D2MQN's greedy int8 runs meet our target for the scenario (docs/SPEC.md section
+/// 20), where it has one and the runs exist.
+fn target_line(out: &mut String, stem: &str, runs: &[&FinishedRun]) {
+    let Some((_, target)) = TARGETS.iter().find(|(s, _)| *s == stem) else {
+        return;
+    };
+    let v: Vec<&&FinishedRun> = runs
+        .iter()
+        .filter(|r| r.spec.algo == Algo::PerD2mqn)
+        .collect();
+    if v.is_empty() {
+        return;
     }
+    let int8: Vec<f64> = v
+        .iter()
+        .map(|r| 100.0 * r.result.eval_int8.success_rate)
+        .collect();
+    let gap: Vec<f64> = v
+        .iter()
+        .map(|r| 100.0 * (r.result.eval_int8.success_rate - r.result.eval_f32.success_rate))
+        .collect();
+    let (m, _) = mean_std(&int8).expect("non-empty");
+    let worst_gap = gap.iter().fold(0.0f64, |a, g| a.max(g.abs()));
+    let _ = writeln!(
+        out,
+        "\nTarget (docs/SPEC.md section 20), PER-D2MQN greedy int8 success >= {target:.0}%: {m:.1}% \
+         (mean over {} seed(s)) - {}; int8 within {TARGET_INT8_GAP} points of f32 in every \
+         run: largest gap {worst_gap:.1} points - {}.",
+        v.len(),
+        if m >= *target {
+            "met".to_string()
+        } else {
+            format!("**not met**, short by {:.1} points", target - m)
+        },
+        if worst_gap <= TARGET_INT8_GAP {
+            "met"
+        } else {
+            "**not met**"
+        }
+    );
+}
+
+/// A section's closing list of its figures, each as an image, then a blank line.
+fn figure_list(out: &mut String, figures: &[String]) {
     let _ = writeln!(out, "\nFigures:\n");
     for f in figures {
         let _ = writeln!(out, "![{f}]({f})");
@@ -339,77 +369,98 @@ fn transfer_section(
             continue;
         }
         for &algo in &args.algos {
-            let with: Vec<&FinishedRun> = tdone
-                .iter()
-                .filter(|f| scenario_stem(&f.spec.scenario) == stem && f.spec.algo == algo)
-                .collect();
-            let without: Vec<&FinishedRun> = done
-                .iter()
-                .filter(|f| {
-                    scenario_stem(&f.spec.scenario) == stem
-                        && f.spec.algo == algo
-                        && with.iter().any(|w| w.spec.seed == f.spec.seed)
-                })
-                .collect();
+            let (with, without) = transfer_pairs(done, tdone, &stem, algo);
             if with.is_empty() {
                 continue;
             }
-            let (cw, cs) = (seed_mean(&with), seed_mean(&without));
-            let conv = |c: &[f64], v: &[&FinishedRun]| {
-                format!(
-                    "{} ({})",
-                    opt(convergence_episode(c, args.window).map(|x| x as f64), 0),
-                    v.iter()
-                        .map(|f| opt(f.stats.convergence.map(|x| x as f64), 0))
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                )
-            };
-            let stat = |v: &[&FinishedRun], f: &dyn Fn(&TrainStats) -> f64, d: usize| {
-                pm(&v.iter().map(|r| Some(f(&r.stats))).collect::<Vec<_>>(), d)
-            };
-            let success = |v: &[&FinishedRun]| -> Vec<f64> {
-                v.iter().map(|f| 100.0 * f.stats.success_rate).collect()
-            };
-            let gain = match welch_difference(&success(&with), &success(&without)) {
-                Some(d) => format!(
-                    "{:+.1} [{:+.1}, {:+.1}]{}",
-                    d.diff,
-                    d.low,
-                    d.high,
-                    if d.resolved() { "" } else { ", a tie" }
-                ),
-                None => "-".into(),
-            };
-            let _ = writeln!(
-                r,
-                "| {stem} | {algo} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {gain} |",
-                with.len(),
-                conv(&cw, &with),
-                if without.is_empty() {
-                    "-".into()
-                } else {
-                    conv(&cs, &without)
-                },
-                stat(&with, &|s| s.mean_reward, 0),
-                stat(&without, &|s| s.mean_reward, 0),
-                stat(&with, &|s| s.mean_reward_last, 0),
-                stat(&without, &|s| s.mean_reward_last, 0),
-                stat(&with, &|s| 100.0 * s.success_rate, 1),
-                stat(&without, &|s| 100.0 * s.success_rate, 1),
-            );
-            let scratch = (!without.is_empty()).then_some(cs.as_slice());
-            let from = scenario_stem(from);
-            let name = transfer_figure(args, &from, &stem, algo, &cw, scratch)?;
-            figures.push(name);
+            figures.push(transfer_row(r, args, from, &stem, algo, &with, &without)?);
         }
     }
-    let _ = writeln!(r, "\nFigures:\n");
-    for f in &figures {
-        let _ = writeln!(r, "![{f}]({f})");
-    }
-    let _ = writeln!(r);
+    figure_list(r, &figures);
     Ok(())
+}
+
+/// The transfer runs of `algo` into scenario `stem`, and the matrix runs of the same algorithm,
+/// scenario and seeds (the same runs from scratch).
+fn transfer_pairs<'a>(
+    done: &'a [FinishedRun],
+    tdone: &'a [FinishedRun],
+    stem: &str,
+    algo: Algo,
+) -> (Vec<&'a FinishedRun>, Vec<&'a FinishedRun>) {
+    let with: Vec<&FinishedRun> = tdone
+        .iter()
+        .filter(|f| scenario_stem(&f.spec.scenario) == stem && f.spec.algo == algo)
+        .collect();
+    let without: Vec<&FinishedRun> = done
+        .iter()
+        .filter(|f| {
+            scenario_stem(&f.spec.scenario) == stem
+                && f.spec.algo == algo
+                && with.iter().any(|w| w.spec.seed == f.spec.seed)
+        })
+        .collect();
+    (with, without)
+}
+
+/// One row of the transfer table, the transfer runs `with` against those from scratch
+/// `without`, and its figure; returns the figure's file name.
+fn transfer_row(
+    r: &mut String,
+    args: &CompareArgs,
+    from: &str,
+    stem: &str,
+    algo: Algo,
+    with: &[&FinishedRun],
+    without: &[&FinishedRun],
+) -> Result<String, CompareError> {
+    let (cw, cs) = (seed_mean(with), seed_mean(without));
+    let conv = |c: &[f64], v: &[&FinishedRun]| {
+        format!(
+            "{} ({})",
+            opt(convergence_episode(c, args.window).map(|x| x as f64), 0),
+            v.iter()
+                .map(|f| opt(f.stats.convergence.map(|x| x as f64), 0))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    };
+    let stat = |v: &[&FinishedRun], f: &dyn Fn(&TrainStats) -> f64, d: usize| {
+        pm(&v.iter().map(|r| Some(f(&r.stats))).collect::<Vec<_>>(), d)
+    };
+    let success = |v: &[&FinishedRun]| -> Vec<f64> {
+        v.iter().map(|f| 100.0 * f.stats.success_rate).collect()
+    };
+    let gain = match welch_difference(&success(with), &success(without)) {
+        Some(d) => format!(
+            "{:+.1} [{:+.1}, {:+.1}]{}",
+            d.diff,
+            d.low,
+            d.high,
+            if d.resolved() { "" } else { ", a tie" }
+        ),
+        None => "-".into(),
+    };
+    let _ = writeln!(
+        r,
+        "| {stem} | {algo} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {gain} |",
+        with.len(),
+        conv(&cw, with),
+        if without.is_empty() {
+            "-".into()
+        } else {
+            conv(&cs, without)
+        },
+        stat(with, &|s| s.mean_reward, 0),
+        stat(without, &|s| s.mean_reward, 0),
+        stat(with, &|s| s.mean_reward_last, 0),
+        stat(without, &|s| s.mean_reward_last, 0),
+        stat(with, &|s| 100.0 * s.success_rate, 1),
+        stat(without, &|s| 100.0 * s.success_rate, 1),
+    );
+    let scratch = (!without.is_empty()).then_some(cs.as_slice());
+    let from = scenario_stem(from);
+    transfer_figure(args, &from, stem, algo, &cw, scratch)
 }
 
 /// The report's line on the machines that trained the finished runs (each run's
@@ -474,6 +525,59 @@ pub fn write_report(
         r,
         "# DQN, Duel DQN, PMR-DQN and PER-D2MQN compared (the paper's Tables 3-5, Figs. 8-12)\n"
     );
+    let finished: Vec<&FinishedRun> = done.iter().chain(&tdone).collect();
+    provenance_lines(&mut r, args, command, wall_s, &finished);
+    let _ = writeln!(
+        r,
+        "- Runs finished: {} of {}{}\n",
+        done.len() + tdone.len(),
+        matrix.len() + transfer.len(),
+        if missing.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "; **not finished (left out of every figure below)**: {}",
+                missing.join(", ")
+            )
+        }
+    );
+    let _ = writeln!(r, "## Differences in set-up from the paper\n");
+    r.push_str(&setup_differences(args, &scenarios));
+    definitions_section(&mut r, args.window);
+
+    // Figures and tables per scenario.
+    let mut all: Vec<&FinishedRun> = Vec::new();
+    for stem in scenarios.iter().map(|s| scenario_stem(s)) {
+        let runs: Vec<&FinishedRun> = done
+            .iter()
+            .filter(|f| scenario_stem(&f.spec.scenario) == stem)
+            .collect();
+        let figures = scenario_figures(args, &stem, &runs)?;
+        scenario_section(&mut r, args, &stem, &runs, &figures);
+        all.extend(runs);
+    }
+
+    if let Some(from) = &args.transfer_from {
+        transfer_section(&mut r, args, from, &done, &tdone)?;
+        all.extend(tdone.iter());
+    }
+
+    let (ep, rs) = write_tables(&args.out, &all)?;
+    files_section(&mut r, &ep, &rs);
+    let path = args.out.join(REPORT_FILE);
+    write_atomically(&path, r.as_bytes()).map_err(|e| file_err(&path, e))?;
+    Ok(path)
+}
+
+/// The report's opening list: the command(s), the commit, the wall times, the calls of
+/// `compare` into `--out`, the machines that trained the `finished` runs.
+fn provenance_lines(
+    r: &mut String,
+    args: &CompareArgs,
+    command: &str,
+    wall_s: f64,
+    finished: &[&FinishedRun],
+) {
     let calls = read_calls(&args.out);
     match (args.report_only, calls.last()) {
         (true, Some(made)) => {
@@ -489,16 +593,8 @@ pub fn write_report(
         }
     }
     let _ = writeln!(r, "- Commit: `{}`", git_commit());
-    let train_sum: f64 = done
-        .iter()
-        .chain(&tdone)
-        .map(|f| f.result.train_wall_s)
-        .sum();
-    let ee_sum: f64 = done
-        .iter()
-        .chain(&tdone)
-        .map(|f| f.result.export_eval_wall_s)
-        .sum();
+    let train_sum: f64 = finished.iter().map(|f| f.result.train_wall_s).sum();
+    let ee_sum: f64 = finished.iter().map(|f| f.result.export_eval_wall_s).sum();
     let _ = writeln!(
         r,
         "- Wall time: {wall_s:.0} s for the call that wrote this report ({}); the runs' own \
@@ -527,23 +623,11 @@ pub fn write_report(
             );
         }
     }
-    r.push_str(&machines_line(done.iter().chain(&tdone)));
-    let _ = writeln!(
-        r,
-        "- Runs finished: {} of {}{}\n",
-        done.len() + tdone.len(),
-        matrix.len() + transfer.len(),
-        if missing.is_empty() {
-            String::new()
-        } else {
-            format!(
-                "; **not finished (left out of every figure below)**: {}",
-                missing.join(", ")
-            )
-        }
-    );
-    let _ = writeln!(r, "## Differences in set-up from the paper\n");
-    r.push_str(&setup_differences(args, &scenarios));
+    r.push_str(&machines_line(finished.iter().copied()));
+}
+
+/// The report's definitions of its figures; `window` is the convergence's moving average.
+fn definitions_section(r: &mut String, window: usize) {
     let _ = writeln!(r, "\n## Definitions\n");
     let period = sim_host::EnvParams::default().control_period;
     let _ = writeln!(
@@ -557,28 +641,13 @@ pub fn write_report(
          level, the mean of that moving average over the last 50 episodes (all of them if \
          fewer); `-` if its last point is already outside.\n- mean +- std: over seeds, sample \
          standard deviation (n - 1); one value alone has no std.",
-        w = args.window
+        w = window
     );
     let _ = writeln!(r);
+}
 
-    // Figures and tables per scenario.
-    let mut all: Vec<&FinishedRun> = Vec::new();
-    for stem in scenarios.iter().map(|s| scenario_stem(s)) {
-        let runs: Vec<&FinishedRun> = done
-            .iter()
-            .filter(|f| scenario_stem(&f.spec.scenario) == stem)
-            .collect();
-        let figures = scenario_figures(args, &stem, &runs)?;
-        scenario_section(&mut r, args, &stem, &runs, &figures);
-        all.extend(runs);
-    }
-
-    if let Some(from) = &args.transfer_from {
-        transfer_section(&mut r, args, from, &done, &tdone)?;
-        all.extend(tdone.iter());
-    }
-
-    let (ep, rs) = write_tables(&args.out, &all)?;
+/// The report's list of the files beside it: `episodes` and `runs` are the CSVs' paths.
+fn files_section(r: &mut String, episodes: &Path, runs: &Path) {
     let _ = writeln!(r, "## Files\n");
     let _ = writeln!(
         r,
@@ -586,10 +655,7 @@ pub fn write_report(
          one row per finished run, every figure of the tables above before averaging over \
          seeds.\n- `runs/SCENARIO/ALGO/seed-N/` (and `transfer/...`): each run's `config.toml`, \
          `metrics.csv`, `compare.json` (its greedy evaluations), exported model.",
-        ep.file_name().unwrap_or_default().to_string_lossy(),
-        rs.file_name().unwrap_or_default().to_string_lossy()
+        episodes.file_name().unwrap_or_default().to_string_lossy(),
+        runs.file_name().unwrap_or_default().to_string_lossy()
     );
-    let path = args.out.join(REPORT_FILE);
-    write_atomically(&path, r.as_bytes()).map_err(|e| file_err(&path, e))?;
-    Ok(path)
 }

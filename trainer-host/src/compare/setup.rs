@@ -71,10 +71,18 @@ fn motion_notes(scenario: &str, robot_speed: f32) -> String {
 /// The report's "Differences in set-up from the paper" list, one Markdown item per line.
 pub fn setup_differences(args: &CompareArgs, scenarios: &[String]) -> String {
     let env = sim_host::EnvParams::default();
-    let c = &args.base;
-    let period = env.control_period;
-    let paper_period = paper_seconds_per_step();
     let mut s = String::new();
+    base_configuration_item(&mut s, &args.base);
+    simulator_items(&mut s, &env);
+    success_items(&mut s, args);
+    moving_obstacles_item(&mut s, &env, scenarios);
+    learning_items(&mut s, &env, &args.base);
+    evaluation_items(&mut s, args);
+    s
+}
+
+/// The fields in which the runs' base configuration `c` differs from the defaults, if any.
+fn base_configuration_item(s: &mut String, c: &TrainConfig) {
     let changed = crate::run::changed_fields(&TrainConfig::default(), c);
     if !changed.is_empty() {
         let _ = writeln!(
@@ -88,6 +96,13 @@ pub fn setup_differences(args: &CompareArgs, scenarios: &[String]) -> String {
                 .join(", ")
         );
     }
+}
+
+/// The simulator against Gazebo, and our control period against the one the paper's tables
+/// imply.
+fn simulator_items(s: &mut String, env: &sim_host::EnvParams) {
+    let period = env.control_period;
+    let paper_period = paper_seconds_per_step();
     let _ = writeln!(
         s,
         "- **Simulator.** Ours is `sim-host`: a 2D world on Rapier/parry (24-ray LIDAR by ray \
@@ -103,6 +118,11 @@ pub fn setup_differences(args: &CompareArgs, scenarios: &[String]) -> String {
          seconds / steps), because its Gazebo ran in wall-clock time with training inline. Our \
          seconds per goal are steps x {period} s: **compare steps, not seconds.**"
     );
+}
+
+/// What success and the training's steps per goal count.
+fn success_items(s: &mut String, args: &CompareArgs) {
+    let c = &args.base;
     let _ = writeln!(
         s,
         "- **Success.** As the paper: the share of the {} training episodes (epsilon-greedy, \
@@ -120,6 +140,10 @@ pub fn setup_differences(args: &CompareArgs, scenarios: &[String]) -> String {
          after its last goal. The greedy evaluation counts exactly (steps since the episode \
          start or the previous goal, mean over goals reached)."
     );
+}
+
+/// What the moving obstacles of each scenario do ([`motion_notes`]).
+fn moving_obstacles_item(s: &mut String, env: &sim_host::EnvParams, scenarios: &[String]) {
     let _ = writeln!(
         s,
         "- **Moving obstacles** (from the scenario files; robot speed {} m/s):",
@@ -128,6 +152,10 @@ pub fn setup_differences(args: &CompareArgs, scenarios: &[String]) -> String {
     for sc in scenarios {
         let _ = writeln!(s, "  - {}", motion_notes(sc, env.actions.linear));
     }
+}
+
+/// The reward, and the hyperparameters: the paper's Table 2 and ours beyond it.
+fn learning_items(s: &mut String, env: &sim_host::EnvParams, c: &TrainConfig) {
     let _ = writeln!(
         s,
         "- **Reward.** Paper Eq. 11-15: goal {:+}, collision {}, step `{} r_yaw r_d`, {} when an \
@@ -161,6 +189,10 @@ pub fn setup_differences(args: &CompareArgs, scenarios: &[String]) -> String {
         c.m_clip,
         c.loss
     );
+}
+
+/// The seeds, the greedy evaluation and what a transfer run carries over.
+fn evaluation_items(s: &mut String, args: &CompareArgs) {
     let _ = writeln!(
         s,
         "- **Seeds.** {} seed(s) per cell ({}), mean +- sample standard deviation; the paper \
@@ -185,7 +217,6 @@ pub fn setup_differences(args: &CompareArgs, scenarios: &[String]) -> String {
         "- **Transfer** (Fig. 12): the target run starts from the source run's final online \
          network (as online and target network), with an empty replay buffer, a fresh Adam and \
          epsilon from {} again; the paper does not say what it carried over.",
-        c.epsilon_start
+        args.base.epsilon_start
     );
-    s
 }
