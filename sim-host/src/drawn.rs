@@ -92,6 +92,105 @@ fn draw_count(rng: &mut ChaCha8Rng, [lo, hi]: Count) -> u32 {
     }
 }
 
+/// The drawn room's inside: half its inner width and depth (m), centred on the origin.
+#[derive(Clone, Copy, Debug)]
+struct Room {
+    hx: f32,
+    hy: f32,
+}
+
+impl Room {
+    /// A point drawn uniformly inside the room by `margin`; `None` (and nothing drawn) when the
+    /// room is no wider than twice the margin.
+    fn inside(self, rng: &mut ChaCha8Rng, margin: f32) -> Option<[f32; 2]> {
+        let (mx, my) = (self.hx - margin, self.hy - margin);
+        (mx > 0.0 && my > 0.0).then(|| [rng.random_range(-mx..=mx), rng.random_range(-my..=my)])
+    }
+
+    /// The four walls, [`WALL_THICKNESS`] thick, around the `width` x `depth` inside.
+    fn walls(self, width: f32, depth: f32) -> Vec<Wall> {
+        let (hx, hy) = (self.hx, self.hy);
+        let t = WALL_THICKNESS;
+        vec![
+            Wall {
+                center: [0.0, hy + 0.5 * t],
+                size: [width + 2.0 * t, t],
+                yaw: 0.0,
+            },
+            Wall {
+                center: [0.0, -hy - 0.5 * t],
+                size: [width + 2.0 * t, t],
+                yaw: 0.0,
+            },
+            Wall {
+                center: [hx + 0.5 * t, 0.0],
+                size: [depth + 2.0 * t, t],
+                yaw: core::f32::consts::FRAC_PI_2,
+            },
+            Wall {
+                center: [-hx - 0.5 * t, 0.0],
+                size: [depth + 2.0 * t, t],
+                yaw: core::f32::consts::FRAC_PI_2,
+            },
+        ]
+    }
+}
+
+/// The placing by rejection of one draw: the footprints placed so far (the robot's start first)
+/// and the items that found no place.
+struct Placement {
+    room: Room,
+    /// Least distance between any two footprints (m): `DrawnWorlds::clearance`.
+    gap: f32,
+    placed: Vec<Footprint>,
+    missing: u32,
+}
+
+impl Placement {
+    /// Draws a footprint with `make` up to [`PLACEMENT_TRIES`] times (a `None` counts as a try)
+    /// and keeps the first one `gap` clear of all placed; `None` counts the item as missing.
+    fn place(
+        &mut self,
+        rng: &mut ChaCha8Rng,
+        mut make: impl FnMut(&mut ChaCha8Rng) -> Option<Footprint>,
+    ) -> Option<Footprint> {
+        for _ in 0..PLACEMENT_TRIES {
+            let Some(f) = make(rng) else { continue };
+            if self.placed.iter().all(|p| !p.near(&f, self.gap)) {
+                self.placed.push(f);
+                return Some(f);
+            }
+        }
+        self.missing += 1;
+        None
+    }
+
+    /// The centre of a disc of `radius` placed inside the room.
+    fn place_disc(&mut self, rng: &mut ChaCha8Rng, radius: f32) -> Option<[f32; 2]> {
+        let (room, gap) = (self.room, self.gap);
+        match self.place(rng, |rng| {
+            room.inside(rng, radius + gap)
+                .map(|c| Footprint::Disc(c, radius))
+        }) {
+            Some(Footprint::Disc(center, _)) => Some(center),
+            _ => None,
+        }
+    }
+
+    /// The centre of the ring swept by a cylinder of `radius` on an orbit of radius `orbit`,
+    /// placed inside the room.
+    fn place_ring(&mut self, rng: &mut ChaCha8Rng, orbit: f32, radius: f32) -> Option<[f32; 2]> {
+        let (room, gap) = (self.room, self.gap);
+        match self.place(rng, |rng| {
+            room.inside(rng, orbit + radius + gap)
+                .map(|c| Footprint::Ring(c, orbit, radius))
+        }) {
+            Some(Footprint::Ring(center, ..)) => Some(center),
+            _ => None,
+        }
+    }
+}
+
 /// The seed of the draw of episode seed `seed` (a stream apart from the environment's).
 fn draw_seed(seed: u64) -> u64 {
     policy_core::splitmix::mix64(seed ^ 0x0D7A_3E00_D8A3_0001)
@@ -122,6 +221,9 @@ impl DrawnWorlds {
         world
     }
 
+    /// One draw of the world from generator stream `stream`: the room, the start, the items in a
+    /// fixed order (boxes, cylinders, orbiters, walkers, pedestrians), then the goals. Every
+    /// draw of `rng` happens in this order, so a stream always gives the same world.
     fn draw_once(
         &self,
         stream: u64,
@@ -133,98 +235,114 @@ impl DrawnWorlds {
         let mut rng = ChaCha8Rng::seed_from_u64(stream);
         let width = draw_span(&mut rng, self.room);
         let depth = draw_span(&mut rng, self.room);
-        let (hx, hy) = (0.5 * width, 0.5 * depth);
-        let t = WALL_THICKNESS;
-        let walls = vec![
-            Wall {
-                center: [0.0, hy + 0.5 * t],
-                size: [width + 2.0 * t, t],
-                yaw: 0.0,
-            },
-            Wall {
-                center: [0.0, -hy - 0.5 * t],
-                size: [width + 2.0 * t, t],
-                yaw: 0.0,
-            },
-            Wall {
-                center: [hx + 0.5 * t, 0.0],
-                size: [depth + 2.0 * t, t],
-                yaw: core::f32::consts::FRAC_PI_2,
-            },
-            Wall {
-                center: [-hx - 0.5 * t, 0.0],
-                size: [depth + 2.0 * t, t],
-                yaw: core::f32::consts::FRAC_PI_2,
-            },
-        ];
-        let gap = self.clearance;
-        // Inside the room by `margin`: a point uniformly drawn.
-        let inside = |rng: &mut ChaCha8Rng, margin: f32| -> Option<[f32; 2]> {
-            let (mx, my) = (hx - margin, hy - margin);
-            (mx > 0.0 && my > 0.0).then(|| [rng.random_range(-mx..=mx), rng.random_range(-my..=my)])
+        let room = Room {
+            hx: 0.5 * width,
+            hy: 0.5 * depth,
         };
-        let start_xy = inside(&mut rng, robot_radius + gap).unwrap_or([0.0, 0.0]);
+        let start_xy = room
+            .inside(&mut rng, robot_radius + self.clearance)
+            .unwrap_or([0.0, 0.0]);
         let start = Pose {
             x: start_xy[0],
             y: start_xy[1],
             yaw: rng.random_range(-core::f32::consts::PI..core::f32::consts::PI),
         };
-        // A cylinder's footprint of `radius`, somewhere inside the room.
-        let disc = |radius: f32| {
-            move |rng: &mut ChaCha8Rng| {
-                inside(rng, radius + gap).map(|c| Footprint::Disc(c, radius))
-            }
+        let mut placement = Placement {
+            room,
+            gap: self.clearance,
+            placed: vec![Footprint::Disc(start_xy, robot_radius)],
+            missing: 0,
         };
-        let mut placed = vec![Footprint::Disc(start_xy, robot_radius)];
+        let boxes = self.place_boxes(&mut rng, &mut placement);
+        let mut obstacles = self.place_cylinders(&mut rng, &mut placement);
+        obstacles.extend(self.place_orbiters(&mut rng, &mut placement));
+        obstacles.extend(self.place_walkers(&mut rng, &mut placement));
+        obstacles.extend(self.place_pedestrians(&mut rng, &mut placement));
+        let goals = self.goal_points(
+            &boxes,
+            &obstacles,
+            (room.hx, room.hy),
+            start_xy,
+            robot_radius,
+        );
+        let (x, y): (Vec<f32>, Vec<f32>) = goals.iter().map(|p| (p[0], p[1])).unzip();
+        let first_index = if x.is_empty() {
+            0
+        } else {
+            rng.random_range(0..x.len())
+        };
+        let missing = placement.missing;
+        let description = format!(
+            "drawn world of seed {seed}: {width:.2} x {depth:.2} m, {} boxes, {} cylinders, {} \
+             goal points{}",
+            boxes.len(),
+            obstacles.len(),
+            x.len(),
+            if missing > 0 {
+                format!(", {missing} items found no place")
+            } else {
+                String::new()
+            }
+        );
+        let mut walls = room.walls(width, depth);
+        walls.extend(boxes);
+        Scenario {
+            name: name.to_owned(),
+            description,
+            robot: RobotStart { start },
+            walls,
+            obstacles,
+            goals: GoalRule::List { x, y, first_index },
+            completion_goals,
+            drawn: None,
+            scan: None,
+            drive: None,
+        }
+    }
+
+    /// The static boxes: each one's size and yaw drawn, then its place (a box is placed as the
+    /// disc that bounds it).
+    fn place_boxes(&self, rng: &mut ChaCha8Rng, placement: &mut Placement) -> Vec<Wall> {
         let mut boxes = Vec::new();
-        let mut obstacles = Vec::new();
-        let mut missing = 0u32;
-        let mut place = |rng: &mut ChaCha8Rng,
-                         make: &mut dyn FnMut(&mut ChaCha8Rng) -> Option<Footprint>|
-         -> Option<Footprint> {
-            for _ in 0..PLACEMENT_TRIES {
-                let Some(f) = make(rng) else { continue };
-                if placed.iter().all(|p| !p.near(&f, gap)) {
-                    placed.push(f);
-                    return Some(f);
-                }
-            }
-            missing += 1;
-            None
-        };
-        for _ in 0..draw_count(&mut rng, self.boxes) {
-            let size = [
-                draw_span(&mut rng, self.box_size),
-                draw_span(&mut rng, self.box_size),
-            ];
+        for _ in 0..draw_count(rng, self.boxes) {
+            let size = [draw_span(rng, self.box_size), draw_span(rng, self.box_size)];
             let yaw = rng.random_range(0.0..core::f32::consts::PI);
             let bound = 0.5 * size[0].hypot(size[1]);
-            if let Some(Footprint::Disc(center, _)) = place(&mut rng, &mut |rng| {
-                inside(rng, bound + gap).map(|c| Footprint::Disc(c, bound))
-            }) {
+            if let Some(center) = placement.place_disc(rng, bound) {
                 boxes.push(Wall { center, size, yaw });
             }
         }
-        for _ in 0..draw_count(&mut rng, self.cylinders) {
-            let radius = draw_span(&mut rng, self.radius);
-            if let Some(Footprint::Disc(center, _)) = place(&mut rng, &mut disc(radius)) {
-                obstacles.push(Obstacle {
+        boxes
+    }
+
+    /// The static cylinders: each one's radius drawn, then its place.
+    fn place_cylinders(&self, rng: &mut ChaCha8Rng, placement: &mut Placement) -> Vec<Obstacle> {
+        let mut cylinders = Vec::new();
+        for _ in 0..draw_count(rng, self.cylinders) {
+            let radius = draw_span(rng, self.radius);
+            if let Some(center) = placement.place_disc(rng, radius) {
+                cylinders.push(Obstacle {
                     center,
                     radius,
                     motion: Motion::Static,
                 });
             }
         }
-        for _ in 0..draw_count(&mut rng, self.orbiters) {
-            let radius = draw_span(&mut rng, self.radius);
-            let orbit = draw_span(&mut rng, self.orbit_radius);
-            let speed = draw_span(&mut rng, self.orbit_speed);
+        cylinders
+    }
+
+    /// The orbiting cylinders: each one's radius, orbit, speed, turning sense and phase drawn,
+    /// then the place of its orbit's centre (the ring it sweeps must be clear).
+    fn place_orbiters(&self, rng: &mut ChaCha8Rng, placement: &mut Placement) -> Vec<Obstacle> {
+        let mut orbiters = Vec::new();
+        for _ in 0..draw_count(rng, self.orbiters) {
+            let radius = draw_span(rng, self.radius);
+            let orbit = draw_span(rng, self.orbit_radius);
+            let speed = draw_span(rng, self.orbit_speed);
             let speed = if rng.random::<bool>() { speed } else { -speed };
             let phase = rng.random_range(0.0..core::f32::consts::TAU);
-            if let Some(Footprint::Ring(center, ..)) = place(&mut rng, &mut |rng| {
-                inside(rng, orbit + radius + gap).map(|c| Footprint::Ring(c, orbit, radius))
-            }) {
-                obstacles.push(Obstacle {
+            if let Some(center) = placement.place_ring(rng, orbit, radius) {
+                orbiters.push(Obstacle {
                     center: [
                         center[0] + orbit * phase.cos(),
                         center[1] + orbit * phase.sin(),
@@ -237,11 +355,17 @@ impl DrawnWorlds {
                 });
             }
         }
-        for _ in 0..draw_count(&mut rng, self.walkers) {
-            let radius = draw_span(&mut rng, self.radius);
-            let speed = draw_span(&mut rng, self.walker_speed);
-            if let Some(Footprint::Disc(center, _)) = place(&mut rng, &mut disc(radius)) {
-                obstacles.push(Obstacle {
+        orbiters
+    }
+
+    /// The random-walk cylinders: each one's radius and speed drawn, then its place.
+    fn place_walkers(&self, rng: &mut ChaCha8Rng, placement: &mut Placement) -> Vec<Obstacle> {
+        let mut walkers = Vec::new();
+        for _ in 0..draw_count(rng, self.walkers) {
+            let radius = draw_span(rng, self.radius);
+            let speed = draw_span(rng, self.walker_speed);
+            if let Some(center) = placement.place_disc(rng, radius) {
+                walkers.push(Obstacle {
                     center,
                     radius,
                     motion: Motion::RandomWalk {
@@ -251,16 +375,23 @@ impl DrawnWorlds {
                 });
             }
         }
+        walkers
+    }
+
+    /// The pedestrians: whether they all see the robot, then each one's radius and speed drawn,
+    /// then its place.
+    fn place_pedestrians(&self, rng: &mut ChaCha8Rng, placement: &mut Placement) -> Vec<Obstacle> {
         // Drawn last, and nothing drawn when there are none: the worlds of a file without
         // pedestrians are the ones drawn before they existed.
-        let pedestrians = draw_count(&mut rng, self.pedestrians);
-        if pedestrians > 0 {
+        let mut pedestrians = Vec::new();
+        let count = draw_count(rng, self.pedestrians);
+        if count > 0 {
             let sees_robot = rng.random::<f32>() >= self.invisible_share;
-            for _ in 0..pedestrians {
-                let radius = draw_span(&mut rng, self.pedestrian_radius);
-                let speed = draw_span(&mut rng, self.pedestrian_speed);
-                if let Some(Footprint::Disc(center, _)) = place(&mut rng, &mut disc(radius)) {
-                    obstacles.push(Obstacle {
+            for _ in 0..count {
+                let radius = draw_span(rng, self.pedestrian_radius);
+                let speed = draw_span(rng, self.pedestrian_speed);
+                if let Some(center) = placement.place_disc(rng, radius) {
+                    pedestrians.push(Obstacle {
                         center,
                         radius,
                         motion: Motion::Pedestrian { speed, sees_robot },
@@ -268,38 +399,7 @@ impl DrawnWorlds {
                 }
             }
         }
-        let goals = self.goal_points(&boxes, &obstacles, (hx, hy), start_xy, robot_radius);
-        let (x, y): (Vec<f32>, Vec<f32>) = goals.iter().map(|p| (p[0], p[1])).unzip();
-        let first_index = if x.is_empty() {
-            0
-        } else {
-            rng.random_range(0..x.len())
-        };
-        let mut all_walls = walls;
-        all_walls.extend(boxes.iter().cloned());
-        Scenario {
-            name: name.to_owned(),
-            description: format!(
-                "drawn world of seed {seed}: {width:.2} x {depth:.2} m, {} boxes, {} cylinders, {} \
-                 goal points{}",
-                boxes.len(),
-                obstacles.len(),
-                x.len(),
-                if missing > 0 {
-                    format!(", {missing} items found no place")
-                } else {
-                    String::new()
-                }
-            ),
-            robot: RobotStart { start },
-            walls: all_walls,
-            obstacles,
-            goals: GoalRule::List { x, y, first_index },
-            completion_goals,
-            drawn: None,
-            scan: None,
-            drive: None,
-        }
+        pedestrians
     }
 
     /// The goal points: the grid points clear of walls, static shapes and orbits, that the robot

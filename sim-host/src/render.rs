@@ -5,13 +5,14 @@
 use std::path::Path;
 
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf32;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use policy_core::state::{N_RAYS, Pose};
 
 use crate::env::{Env, EnvParams};
 use crate::goals::admissible_grid;
-use crate::scenario::{GoalRule, Motion, Scenario, wall_corners};
+use crate::scenario::{GoalRule, Motion, Obstacle, Scenario, wall_corners};
 use crate::trajectory::Trajectory;
 use crate::world::World;
 
@@ -136,12 +137,7 @@ pub fn render_frame(env: &Env, size: u32) -> Result<Vec<u8>, RenderError> {
         let world = env.world();
         chart
             .draw_series(scenario.obstacles.iter().enumerate().map(|(i, o)| {
-                let color = match o.motion {
-                    Motion::Static => CYL_STATIC,
-                    Motion::Orbit { .. } => CYL_ORBIT,
-                    Motion::RandomWalk { .. } => CYL_WALK,
-                    Motion::Pedestrian { .. } => PERSON,
-                };
+                let color = obstacle_color(&o.motion);
                 let [x, y] = world.obstacle_position(i);
                 Polygon::new(circle_pts((x, y), o.radius, 48), color.filled())
             }))
@@ -165,19 +161,68 @@ pub fn render_frame(env: &Env, size: u32) -> Result<Vec<u8>, RenderError> {
     Ok(pixels)
 }
 
+/// A chart in metres on both axes.
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf32, RangedCoordf32>>;
+
+/// The legend panel's entries, in the order the map's layers added them.
+type Legend = Vec<(Symbol, String)>;
+
+/// The colour of a cylinder that moves by `motion`.
+fn obstacle_color(motion: &Motion) -> RGBColor {
+    match motion {
+        Motion::Static => CYL_STATIC,
+        Motion::Orbit { .. } => CYL_ORBIT,
+        Motion::RandomWalk { .. } => CYL_WALK,
+        Motion::Pedestrian { .. } => PERSON,
+    }
+}
+
+/// Draws the map layer by layer (each later one over the earlier ones) and returns the legend.
 fn draw_map(
     area: &DrawingArea<BitMapBackend<'_>, Shift>,
     scenario: &Scenario,
     params: &EnvParams,
     trajectory: Option<&Trajectory>,
-) -> Result<Vec<(Symbol, String)>, RenderError> {
+) -> Result<Legend, RenderError> {
     let (x0, y0, x1, y1) = scenario.bounds();
     let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
     let half = 0.5 * (x1 - x0).max(y1 - y0) + 0.15;
-    let font = (size_font(area), 0);
-    let label_area = font.0 * 3;
+    let font = size_font(area);
+    let mut chart = map_chart(area, (cx, cy), half, font)?;
+    let mut legend = Vec::new();
+    draw_walls(&mut chart, scenario, &mut legend)?;
+    draw_goal_spots(&mut chart, scenario, font, &mut legend)?;
+    draw_obstacles(&mut chart, &scenario.obstacles)?;
+    legend.extend(obstacle_legend(&scenario.obstacles));
+    draw_start_rays(&mut chart, scenario, params, &mut legend)?;
+    if let Some(t) = trajectory {
+        draw_trajectory(&mut chart, t, &mut legend)?;
+    }
+
+    // The robot at its start pose.
+    draw_robot(&mut chart, scenario.robot.start, params.robot_radius)?;
+    legend.push((
+        Symbol::Ring(ROBOT),
+        format!("robot start (r = {} m)", params.robot_radius),
+    ));
+
+    // Pixels per metre, for the scale bar in the legend panel.
+    let (px0, _) = chart.backend_coord(&(cx, cy));
+    let (px1, _) = chart.backend_coord(&(cx + 1.0, cy));
+    legend.push((Symbol::Scale((px1 - px0).max(1)), "1 m".into()));
+    Ok(legend)
+}
+
+/// The map's axes and grid: a square `half` (m) either side of `centre`, labels at `font` px.
+fn map_chart<'a, 'b>(
+    area: &'a DrawingArea<BitMapBackend<'b>, Shift>,
+    (cx, cy): (f32, f32),
+    half: f32,
+    font: u32,
+) -> Result<Chart<'a, BitMapBackend<'b>>, RenderError> {
+    let label_area = font * 3;
     let mut chart = ChartBuilder::on(area)
-        .margin(font.0)
+        .margin(font)
         .x_label_area_size(label_area)
         .y_label_area_size(label_area)
         .build_cartesian_2d((cx - half)..(cx + half), (cy - half)..(cy + half))
@@ -188,17 +233,23 @@ fn draw_map(
         .y_desc("y (m)")
         .x_labels(11)
         .y_labels(11)
-        .label_style(("sans-serif", font.0))
-        .axis_desc_style(("sans-serif", font.0 + 2))
+        .label_style(("sans-serif", font))
+        .axis_desc_style(("sans-serif", font + 2))
         .light_line_style(TRANSPARENT)
         .bold_line_style(RGBColor(225, 225, 225))
         .x_label_formatter(&|v| format!("{v:.1}"))
         .y_label_formatter(&|v| format!("{v:.1}"))
         .draw()
         .map_err(draw_err)?;
-    let mut legend = Vec::new();
+    Ok(chart)
+}
 
-    // Walls.
+/// The walls, filled.
+fn draw_walls(
+    chart: &mut Chart<'_, BitMapBackend<'_>>,
+    scenario: &Scenario,
+    legend: &mut Legend,
+) -> Result<(), RenderError> {
     chart
         .draw_series(scenario.walls.iter().map(|w| {
             Polygon::new(
@@ -211,8 +262,16 @@ fn draw_map(
         }))
         .map_err(draw_err)?;
     legend.push((Symbol::Fill(WALL), "wall".to_string()));
+    Ok(())
+}
 
-    // Goal spots.
+/// The goal spots: the grid rule's admissible points and first goal, or the list's numbered goals.
+fn draw_goal_spots(
+    chart: &mut Chart<'_, BitMapBackend<'_>>,
+    scenario: &Scenario,
+    font: u32,
+    legend: &mut Legend,
+) -> Result<(), RenderError> {
     match &scenario.goals {
         GoalRule::Grid { first, .. } => {
             let pts = admissible_grid(&scenario.goals, &scenario.obstacles);
@@ -229,7 +288,7 @@ fn draw_map(
             legend.push((Symbol::Ring(GOAL), "first goal".into()));
         }
         GoalRule::List { x, y, first_index } => {
-            let fs = font.0 - 2;
+            let fs = font - 2;
             for (i, (&gx, &gy)) in x.iter().zip(y).enumerate() {
                 let w = if i == *first_index { 3 } else { 2 };
                 chart
@@ -249,81 +308,99 @@ fn draw_map(
             ));
         }
     }
+    Ok(())
+}
 
-    // Obstacles and their motion.
-    let mut kinds = [false; 4];
-    for o in &scenario.obstacles {
+/// The cylinders at their start, each orbiter over its dashed path and an arrow of its way round.
+fn draw_obstacles(
+    chart: &mut Chart<'_, BitMapBackend<'_>>,
+    obstacles: &[Obstacle],
+) -> Result<(), RenderError> {
+    for o in obstacles {
         let c = (o.center[0], o.center[1]);
-        let (color, k) = match o.motion {
-            Motion::Static => (CYL_STATIC, 0),
-            Motion::Orbit { .. } => (CYL_ORBIT, 1),
-            Motion::RandomWalk { .. } => (CYL_WALK, 2),
-            Motion::Pedestrian { .. } => (PERSON, 3),
-        };
-        kinds[k] = true;
+        let color = obstacle_color(&o.motion);
         if let Motion::Orbit {
             center,
             angular_speed,
         } = o.motion
         {
-            let r = (c.0 - center[0]).hypot(c.1 - center[1]);
-            let mut path = circle_pts((center[0], center[1]), r, 120);
-            path.push(path[0]);
-            chart
-                .draw_series([DashedPathElement::new(
-                    path,
-                    6,
-                    5,
-                    color.mix(0.6).stroke_width(1),
-                )])
-                .map_err(draw_err)?;
-            let a = (c.1 - center[1]).atan2(c.0 - center[0]);
-            let sgn = angular_speed.signum();
-            let dir = (-a.sin() * sgn, a.cos() * sgn);
-            let start = (
-                c.0 + dir.0 * (o.radius + 0.02),
-                c.1 + dir.1 * (o.radius + 0.02),
-            );
-            let (shaft, head) = arrow(start, dir, 0.22);
-            chart
-                .draw_series([PathElement::new(shaft, color.stroke_width(2))])
-                .map_err(draw_err)?;
-            chart
-                .draw_series([Polygon::new(head, color.filled())])
-                .map_err(draw_err)?;
+            draw_orbit(chart, o, center, angular_speed, color)?;
         }
         chart
             .draw_series([Polygon::new(circle_pts(c, o.radius, 64), color.filled())])
             .map_err(draw_err)?;
     }
-    if kinds[0] {
+    Ok(())
+}
+
+/// The dashed path of `o` orbiting `center`, and an arrow beside it along its way round.
+fn draw_orbit(
+    chart: &mut Chart<'_, BitMapBackend<'_>>,
+    o: &Obstacle,
+    center: [f32; 2],
+    angular_speed: f32,
+    color: RGBColor,
+) -> Result<(), RenderError> {
+    let c = (o.center[0], o.center[1]);
+    let r = (c.0 - center[0]).hypot(c.1 - center[1]);
+    let mut path = circle_pts((center[0], center[1]), r, 120);
+    path.push(path[0]);
+    chart
+        .draw_series([DashedPathElement::new(
+            path,
+            6,
+            5,
+            color.mix(0.6).stroke_width(1),
+        )])
+        .map_err(draw_err)?;
+    let a = (c.1 - center[1]).atan2(c.0 - center[0]);
+    let sgn = angular_speed.signum();
+    let dir = (-a.sin() * sgn, a.cos() * sgn);
+    let start = (
+        c.0 + dir.0 * (o.radius + 0.02),
+        c.1 + dir.1 * (o.radius + 0.02),
+    );
+    let (shaft, head) = arrow(start, dir, 0.22);
+    chart
+        .draw_series([PathElement::new(shaft, color.stroke_width(2))])
+        .map_err(draw_err)?;
+    chart
+        .draw_series([Polygon::new(head, color.filled())])
+        .map_err(draw_err)?;
+    Ok(())
+}
+
+/// One legend entry per kind of cylinder motion present, with the first one's speed.
+fn obstacle_legend(obstacles: &[Obstacle]) -> Legend {
+    let mut legend = Vec::new();
+    if obstacles.iter().any(|o| matches!(o.motion, Motion::Static)) {
         legend.push((Symbol::Fill(CYL_STATIC), "cylinder (fixed)".into()));
     }
-    if kinds[1] {
-        let w = scenario.obstacles.iter().find_map(|o| match o.motion {
-            Motion::Orbit { angular_speed, .. } => Some(angular_speed),
-            _ => None,
-        });
+    let orbit_speed = obstacles.iter().find_map(|o| match o.motion {
+        Motion::Orbit { angular_speed, .. } => Some(angular_speed),
+        _ => None,
+    });
+    if let Some(w) = orbit_speed {
         legend.push((
             Symbol::Fill(CYL_ORBIT),
-            format!("cylinder orbiting, {:.2} rad/s (start)", w.unwrap_or(0.0)),
+            format!("cylinder orbiting, {w:.2} rad/s (start)"),
         ));
     }
-    if kinds[2] {
-        let v = scenario.obstacles.iter().find_map(|o| match o.motion {
-            Motion::RandomWalk { speed, .. } => Some(speed),
-            _ => None,
-        });
+    let walk_speed = obstacles.iter().find_map(|o| match o.motion {
+        Motion::RandomWalk { speed, .. } => Some(speed),
+        _ => None,
+    });
+    if let Some(v) = walk_speed {
         legend.push((
             Symbol::Fill(CYL_WALK),
-            format!(
-                "cylinder on random walk, {:.2} m/s (start)",
-                v.unwrap_or(0.0)
-            ),
+            format!("cylinder on random walk, {v:.2} m/s (start)"),
         ));
     }
-    if kinds[3] {
-        let sees = scenario.obstacles.iter().any(|o| {
+    if obstacles
+        .iter()
+        .any(|o| matches!(o.motion, Motion::Pedestrian { .. }))
+    {
+        let sees = obstacles.iter().any(|o| {
             matches!(
                 o.motion,
                 Motion::Pedestrian {
@@ -344,8 +421,16 @@ fn draw_map(
             ),
         ));
     }
+    legend
+}
 
-    // LIDAR rays from the start pose (noise-free).
+/// The LIDAR rays from the start pose (noise-free), ray 0 bold, a dot where a ray hits.
+fn draw_start_rays(
+    chart: &mut Chart<'_, BitMapBackend<'_>>,
+    scenario: &Scenario,
+    params: &EnvParams,
+    legend: &mut Legend,
+) -> Result<(), RenderError> {
     let start = scenario.robot.start;
     let world = World::new(scenario, params.robot_radius);
     let mut ranges = [0.0f32; N_RAYS];
@@ -371,72 +456,63 @@ fn draw_map(
         Symbol::Line(RAY),
         format!("LIDAR rays from start ({N_RAYS}, ray 0 bold)"),
     ));
-
-    // Trajectories.
-    if let Some(t) = trajectory {
-        let n = t.episodes.len();
-        let mut goals: Vec<(f32, f32)> = Vec::new();
-        for (k, (ep, pts)) in t.episodes.iter().enumerate() {
-            let color = PATH_COLORS[k % PATH_COLORS.len()];
-            let path: Vec<(f32, f32)> = pts.iter().map(|p| (p.x, p.y)).collect();
-            chart
-                .draw_series([PathElement::new(path.clone(), color.stroke_width(2))])
-                .map_err(draw_err)?;
-            if let Some(&last) = path.last() {
-                chart
-                    .draw_series([Cross::new(last, 6, color.stroke_width(2))])
-                    .map_err(draw_err)?;
-            }
-            if k < 8 {
-                legend.push((
-                    Symbol::Line(color),
-                    format!("episode {ep} ({} steps)", pts.len()),
-                ));
-            } else if k == 8 {
-                legend.push((
-                    Symbol::Line(RGBColor(150, 150, 150)),
-                    format!("... {} episodes in all", n),
-                ));
-            }
-            for g in pts.iter().filter_map(|p| p.goal) {
-                if !goals.contains(&g) {
-                    goals.push(g);
-                }
-            }
-        }
-        chart
-            .draw_series(
-                goals
-                    .iter()
-                    .map(|&g| TriangleMarker::new(g, 8, TRAJ_GOAL.filled())),
-            )
-            .map_err(draw_err)?;
-        if !goals.is_empty() {
-            legend.push((Symbol::Triangle(TRAJ_GOAL), "goal in trajectory".into()));
-        }
-        legend.push((Symbol::Cross(ROBOT), "last position of an episode".into()));
-    }
-
-    // The robot at its start pose.
-    draw_robot(&mut chart, start, params.robot_radius)?;
-    legend.push((
-        Symbol::Ring(ROBOT),
-        format!("robot start (r = {} m)", params.robot_radius),
-    ));
-
-    // Pixels per metre, for the scale bar in the legend panel.
-    let (px0, _) = chart.backend_coord(&(cx, cy));
-    let (px1, _) = chart.backend_coord(&(cx + 1.0, cy));
-    legend.push((Symbol::Scale((px1 - px0).max(1)), "1 m".into()));
-    Ok(legend)
+    Ok(())
 }
 
+/// Each episode's path with a cross at its end (the first 8 named in the legend), then the goals
+/// the trajectory records.
+fn draw_trajectory(
+    chart: &mut Chart<'_, BitMapBackend<'_>>,
+    t: &Trajectory,
+    legend: &mut Legend,
+) -> Result<(), RenderError> {
+    let n = t.episodes.len();
+    let mut goals: Vec<(f32, f32)> = Vec::new();
+    for (k, (ep, pts)) in t.episodes.iter().enumerate() {
+        let color = PATH_COLORS[k % PATH_COLORS.len()];
+        let path: Vec<(f32, f32)> = pts.iter().map(|p| (p.x, p.y)).collect();
+        chart
+            .draw_series([PathElement::new(path.clone(), color.stroke_width(2))])
+            .map_err(draw_err)?;
+        if let Some(&last) = path.last() {
+            chart
+                .draw_series([Cross::new(last, 6, color.stroke_width(2))])
+                .map_err(draw_err)?;
+        }
+        if k < 8 {
+            legend.push((
+                Symbol::Line(color),
+                format!("episode {ep} ({} steps)", pts.len()),
+            ));
+        } else if k == 8 {
+            legend.push((
+                Symbol::Line(RGBColor(150, 150, 150)),
+                format!("... {} episodes in all", n),
+            ));
+        }
+        for g in pts.iter().filter_map(|p| p.goal) {
+            if !goals.contains(&g) {
+                goals.push(g);
+            }
+        }
+    }
+    chart
+        .draw_series(
+            goals
+                .iter()
+                .map(|&g| TriangleMarker::new(g, 8, TRAJ_GOAL.filled())),
+        )
+        .map_err(draw_err)?;
+    if !goals.is_empty() {
+        legend.push((Symbol::Triangle(TRAJ_GOAL), "goal in trajectory".into()));
+    }
+    legend.push((Symbol::Cross(ROBOT), "last position of an episode".into()));
+    Ok(())
+}
+
+/// The robot's disc at `pose`, radius `r` (m), with an arrow along its heading.
 fn draw_robot<DB: DrawingBackend>(
-    chart: &mut ChartContext<
-        '_,
-        DB,
-        Cartesian2d<plotters::coord::types::RangedCoordf32, plotters::coord::types::RangedCoordf32>,
-    >,
+    chart: &mut Chart<'_, DB>,
     pose: Pose,
     r: f32,
 ) -> Result<(), RenderError> {
@@ -523,31 +599,7 @@ fn draw_legend(
             Symbol::Triangle(c) => area.draw(&TriangleMarker::new((sx, sy), fs / 2, c.filled())),
             Symbol::Scale(px) => {
                 y += fs / 2;
-                let (sy, x1) = (y + fs / 2, sx - fs / 2 + px);
-                area.draw(&PathElement::new(
-                    vec![(sx - fs / 2, sy), (x1, sy)],
-                    BLACK.stroke_width(4),
-                ))
-                .and_then(|_| {
-                    area.draw(&PathElement::new(
-                        vec![(sx - fs / 2, sy - fs / 3), (sx - fs / 2, sy + fs / 3)],
-                        BLACK.stroke_width(2),
-                    ))
-                })
-                .and_then(|_| {
-                    area.draw(&PathElement::new(
-                        vec![(x1, sy - fs / 3), (x1, sy + fs / 3)],
-                        BLACK.stroke_width(2),
-                    ))
-                })
-                .and_then(|_| {
-                    area.draw(&Text::new(
-                        format!("scale: {label}"),
-                        (x1 + fs / 2, y),
-                        text.clone(),
-                    ))
-                })
-                .map_err(draw_err)?;
+                draw_scale_bar(area, (sx - fs / 2, y), *px, fs, label, &text)?;
                 y += fs + 10;
                 continue;
             }
@@ -558,6 +610,42 @@ fn draw_legend(
         y += fs + 10;
     }
     Ok(())
+}
+
+/// The legend's scale bar, `px` pixels long from `(x0, y)` (its row's top), with its label.
+fn draw_scale_bar(
+    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+    (x0, y): (i32, i32),
+    px: i32,
+    fs: i32,
+    label: &str,
+    text: &FontDesc<'_>,
+) -> Result<(), RenderError> {
+    let (sy, x1) = (y + fs / 2, x0 + px);
+    area.draw(&PathElement::new(
+        vec![(x0, sy), (x1, sy)],
+        BLACK.stroke_width(4),
+    ))
+    .and_then(|_| {
+        area.draw(&PathElement::new(
+            vec![(x0, sy - fs / 3), (x0, sy + fs / 3)],
+            BLACK.stroke_width(2),
+        ))
+    })
+    .and_then(|_| {
+        area.draw(&PathElement::new(
+            vec![(x1, sy - fs / 3), (x1, sy + fs / 3)],
+            BLACK.stroke_width(2),
+        ))
+    })
+    .and_then(|_| {
+        area.draw(&Text::new(
+            format!("scale: {label}"),
+            (x1 + fs / 2, y),
+            text.clone(),
+        ))
+    })
+    .map_err(draw_err)
 }
 
 fn wrap(s: &str, width: usize) -> Vec<String> {

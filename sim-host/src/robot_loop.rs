@@ -17,8 +17,9 @@
 //! ([`run_episode_seeing_world`]), so a robot run and an evaluation of the same model are the same
 //! episodes.
 
-use std::io::Write;
-use std::path::PathBuf;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use policy_core::WheelCommand;
@@ -120,11 +121,7 @@ pub fn run<T: Transport>(
         ..RobotReport::default()
     };
     let mut trajectory = match &config.trajectory {
-        Some(path) => {
-            // The whole config next to the results: `bus.csv` -> `bus.config.toml`.
-            std::fs::write(path.with_extension("config.toml"), toml::to_string(whole)?)?;
-            Some(TrajectoryWriter::create(path)?)
-        }
+        Some(path) => Some(create_trajectory::<T>(path, whole)?),
         None => None,
     };
     let tick_period = Duration::from_secs_f32(period);
@@ -144,16 +141,7 @@ pub fn run<T: Transport>(
                     tick
                 }
             };
-            let mut answer = None;
-            while let Some(command) = link.answer(env, deadline)? {
-                if answer.is_none() {
-                    report.latency_us.push(sent.elapsed().as_micros() as u64);
-                }
-                answer = Some(command);
-                if config.clock == RobotClock::LockStep {
-                    break;
-                }
-            }
+            let answer = await_answer(link, env, config.clock, sent, deadline, &mut report)?;
             safety_stops += link.take_safety_stops();
             Ok(match answer {
                 Some(command) => {
@@ -207,4 +195,38 @@ pub fn run<T: Transport>(
         w.finish()?.flush()?;
     }
     Ok(report)
+}
+
+/// Opens the trajectory CSV at `path`, with `whole` (the robot's whole config) written next to
+/// it: `bus.csv` -> `bus.config.toml`.
+fn create_trajectory<T: Transport>(
+    path: &Path,
+    whole: &impl serde::Serialize,
+) -> Result<TrajectoryWriter<BufWriter<File>>, T::Error> {
+    std::fs::write(path.with_extension("config.toml"), toml::to_string(whole)?)?;
+    Ok(TrajectoryWriter::create(path)?)
+}
+
+/// The command answering the observation sent at `sent`, waiting until `deadline`: the first
+/// one in lock-step, the last one before the deadline in real time (`None` when none came).
+/// The first answer's latency goes into `report`.
+fn await_answer<T: Transport>(
+    link: &mut T,
+    env: &Env,
+    clock: RobotClock,
+    sent: Instant,
+    deadline: Instant,
+    report: &mut RobotReport,
+) -> Result<Option<Command>, T::Error> {
+    let mut answer = None;
+    while let Some(command) = link.answer(env, deadline)? {
+        if answer.is_none() {
+            report.latency_us.push(sent.elapsed().as_micros() as u64);
+        }
+        answer = Some(command);
+        if clock == RobotClock::LockStep {
+            break;
+        }
+    }
+    Ok(answer)
 }

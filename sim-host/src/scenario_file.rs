@@ -529,91 +529,43 @@ fn validate_drawn(
     f: &DrawnFile,
 ) -> Result<crate::drawn::DrawnWorlds, ScenarioError> {
     let d = crate::drawn::DrawnWorlds::default();
-    let span = |name: &str, v: &Option<Spanned<[f32; 2]>>, default: [f32; 2], positive: bool| {
-        let Some(v) = v else { return Ok(default) };
-        let [lo, hi] = *v.get_ref();
-        let ok = lo.is_finite()
-            && hi.is_finite()
-            && lo <= hi
-            && if positive { lo > 0.0 } else { lo >= 0.0 };
-        if ok {
-            Ok([lo, hi])
-        } else {
-            ctx.invalid(
-                v.span(),
-                format!("drawn.{name}"),
-                format!(
-                    "must be [min, max] with {} <= min <= max, finite",
-                    if positive { "0 <" } else { "0" }
-                ),
-            )
-        }
-    };
-    let count = |name: &str, v: &Option<Spanned<[i64; 2]>>, default: [u32; 2]| {
-        let Some(v) = v else { return Ok(default) };
-        let [lo, hi] = *v.get_ref();
-        if 0 <= lo && lo <= hi && hi <= 50 {
-            Ok([lo as u32, hi as u32])
-        } else {
-            ctx.invalid(
-                v.span(),
-                format!("drawn.{name}"),
-                "must be [min, max] with 0 <= min <= max <= 50",
-            )
-        }
-    };
-    let length = |name: &str, v: &Option<Spanned<f32>>, default: f32| {
-        let Some(v) = v else { return Ok(default) };
-        let x = *v.get_ref();
-        if x.is_finite() && x > 0.0 {
-            Ok(x)
-        } else {
-            ctx.invalid(
-                v.span(),
-                format!("drawn.{name}"),
-                "must be a length > 0 (m)",
-            )
-        }
-    };
     let spec = crate::drawn::DrawnWorlds {
-        room: span("room", &f.room, d.room, true)?,
-        boxes: count("boxes", &f.boxes, d.boxes)?,
-        box_size: span("box_size", &f.box_size, d.box_size, true)?,
-        cylinders: count("cylinders", &f.cylinders, d.cylinders)?,
-        radius: span("radius", &f.radius, d.radius, true)?,
-        orbiters: count("orbiters", &f.orbiters, d.orbiters)?,
-        orbit_radius: span("orbit_radius", &f.orbit_radius, d.orbit_radius, true)?,
-        orbit_speed: span("orbit_speed", &f.orbit_speed, d.orbit_speed, false)?,
-        walkers: count("walkers", &f.walkers, d.walkers)?,
-        walker_speed: span("walker_speed", &f.walker_speed, d.walker_speed, false)?,
-        turn_interval: span("turn_interval", &f.turn_interval, d.turn_interval, true)?,
-        pedestrians: count("pedestrians", &f.pedestrians, d.pedestrians)?,
-        pedestrian_speed: span(
+        room: drawn_span(ctx, "room", &f.room, d.room, true)?,
+        boxes: drawn_count(ctx, "boxes", &f.boxes, d.boxes)?,
+        box_size: drawn_span(ctx, "box_size", &f.box_size, d.box_size, true)?,
+        cylinders: drawn_count(ctx, "cylinders", &f.cylinders, d.cylinders)?,
+        radius: drawn_span(ctx, "radius", &f.radius, d.radius, true)?,
+        orbiters: drawn_count(ctx, "orbiters", &f.orbiters, d.orbiters)?,
+        orbit_radius: drawn_span(ctx, "orbit_radius", &f.orbit_radius, d.orbit_radius, true)?,
+        orbit_speed: drawn_span(ctx, "orbit_speed", &f.orbit_speed, d.orbit_speed, false)?,
+        walkers: drawn_count(ctx, "walkers", &f.walkers, d.walkers)?,
+        walker_speed: drawn_span(ctx, "walker_speed", &f.walker_speed, d.walker_speed, false)?,
+        turn_interval: drawn_span(
+            ctx,
+            "turn_interval",
+            &f.turn_interval,
+            d.turn_interval,
+            true,
+        )?,
+        pedestrians: drawn_count(ctx, "pedestrians", &f.pedestrians, d.pedestrians)?,
+        pedestrian_speed: drawn_span(
+            ctx,
             "pedestrian_speed",
             &f.pedestrian_speed,
             d.pedestrian_speed,
             true,
         )?,
-        pedestrian_radius: span(
+        pedestrian_radius: drawn_span(
+            ctx,
             "pedestrian_radius",
             &f.pedestrian_radius,
             d.pedestrian_radius,
             true,
         )?,
-        invisible_share: match &f.invisible_share {
-            None => d.invisible_share,
-            Some(v) if (0.0..=1.0).contains(v.get_ref()) => *v.get_ref(),
-            Some(v) => {
-                return ctx.invalid(
-                    v.span(),
-                    "drawn.invisible_share",
-                    "must be a share in [0, 1]",
-                );
-            }
-        },
-        clearance: length("clearance", &f.clearance, d.clearance)?,
-        goal_spacing: length("goal_spacing", &f.goal_spacing, d.goal_spacing)?,
-        goal_clearance: length("goal_clearance", &f.goal_clearance, d.goal_clearance)?,
+        invisible_share: drawn_share(ctx, &f.invisible_share, d.invisible_share)?,
+        clearance: drawn_length(ctx, "clearance", &f.clearance, d.clearance)?,
+        goal_spacing: drawn_length(ctx, "goal_spacing", &f.goal_spacing, d.goal_spacing)?,
+        goal_clearance: drawn_length(ctx, "goal_clearance", &f.goal_clearance, d.goal_clearance)?,
     };
     if spec.room[0] < 2.0 {
         let at = f.room.as_ref().map_or(0..0, Spanned::span);
@@ -624,6 +576,91 @@ fn validate_drawn(
         );
     }
     Ok(spec)
+}
+
+/// `drawn.{name}`, a range `[min, max]` with `0 <= min <= max` (`0 < min` where `positive`),
+/// finite; `default` when the file lacks it.
+fn drawn_span(
+    ctx: &Ctx<'_>,
+    name: &str,
+    v: &Option<Spanned<[f32; 2]>>,
+    default: [f32; 2],
+    positive: bool,
+) -> Result<[f32; 2], ScenarioError> {
+    let Some(v) = v else { return Ok(default) };
+    let [lo, hi] = *v.get_ref();
+    let ok =
+        lo.is_finite() && hi.is_finite() && lo <= hi && if positive { lo > 0.0 } else { lo >= 0.0 };
+    if ok {
+        Ok([lo, hi])
+    } else {
+        ctx.invalid(
+            v.span(),
+            format!("drawn.{name}"),
+            format!(
+                "must be [min, max] with {} <= min <= max, finite",
+                if positive { "0 <" } else { "0" }
+            ),
+        )
+    }
+}
+
+/// `drawn.{name}`, a count range `[min, max]` with `0 <= min <= max <= 50`; `default` when the
+/// file lacks it.
+fn drawn_count(
+    ctx: &Ctx<'_>,
+    name: &str,
+    v: &Option<Spanned<[i64; 2]>>,
+    default: [u32; 2],
+) -> Result<[u32; 2], ScenarioError> {
+    let Some(v) = v else { return Ok(default) };
+    let [lo, hi] = *v.get_ref();
+    if 0 <= lo && lo <= hi && hi <= 50 {
+        Ok([lo as u32, hi as u32])
+    } else {
+        ctx.invalid(
+            v.span(),
+            format!("drawn.{name}"),
+            "must be [min, max] with 0 <= min <= max <= 50",
+        )
+    }
+}
+
+/// `drawn.{name}`, a length > 0 (m); `default` when the file lacks it.
+fn drawn_length(
+    ctx: &Ctx<'_>,
+    name: &str,
+    v: &Option<Spanned<f32>>,
+    default: f32,
+) -> Result<f32, ScenarioError> {
+    let Some(v) = v else { return Ok(default) };
+    let x = *v.get_ref();
+    if x.is_finite() && x > 0.0 {
+        Ok(x)
+    } else {
+        ctx.invalid(
+            v.span(),
+            format!("drawn.{name}"),
+            "must be a length > 0 (m)",
+        )
+    }
+}
+
+/// `drawn.invisible_share`, a share in [0, 1]; `default` when the file lacks it.
+fn drawn_share(
+    ctx: &Ctx<'_>,
+    v: &Option<Spanned<f32>>,
+    default: f32,
+) -> Result<f32, ScenarioError> {
+    match v {
+        None => Ok(default),
+        Some(v) if (0.0..=1.0).contains(v.get_ref()) => Ok(*v.get_ref()),
+        Some(v) => ctx.invalid(
+            v.span(),
+            "drawn.invisible_share",
+            "must be a share in [0, 1]",
+        ),
+    }
 }
 
 fn validate_start(ctx: &Ctx<'_>, start: &Spanned<PoseFile>) -> Result<Pose, ScenarioError> {

@@ -306,6 +306,95 @@ fn target_of(colliders: &ColliderSet, handle: ColliderHandle) -> RayTarget {
     }
 }
 
+/// The walls of `scenario`, as cuboid colliders on the fixed body `room`, in scenario order.
+fn insert_walls(
+    bodies: &mut RigidBodySet,
+    colliders: &mut ColliderSet,
+    room: RigidBodyHandle,
+    scenario: &Scenario,
+) -> Vec<ColliderHandle> {
+    scenario
+        .walls
+        .iter()
+        .map(|w| {
+            let pose = Pose2::new(Vec2::new(w.center[0], w.center[1]), w.yaw);
+            colliders.insert_with_parent(
+                ColliderBuilder::cuboid(0.5 * w.size[0], 0.5 * w.size[1]).position(pose),
+                room,
+                bodies,
+            )
+        })
+        .collect()
+}
+
+/// The cylinders of `scenario`, in scenario order: a static one a ball on the fixed body `room`,
+/// a moving one a ball on its own kinematic body. Their ray targets follow the `walls` walls'.
+fn insert_obstacles(
+    bodies: &mut RigidBodySet,
+    colliders: &mut ColliderSet,
+    room: RigidBodyHandle,
+    scenario: &Scenario,
+    walls: usize,
+) -> Vec<Obstacle> {
+    let mut obstacles = Vec::with_capacity(scenario.obstacles.len());
+    for (i, o) in scenario.obstacles.iter().enumerate() {
+        let center = Vec2::new(o.center[0], o.center[1]);
+        // The collider's user data is the obstacle's index + 1 (0: not an obstacle).
+        let ball = ColliderBuilder::ball(o.radius).user_data(i as u128 + 1);
+        let (collider, body) = match o.motion {
+            Motion::Static => (
+                colliders.insert_with_parent(ball.translation(center), room, bodies),
+                None,
+            ),
+            Motion::Orbit { .. } | Motion::RandomWalk { .. } | Motion::Pedestrian { .. } => {
+                let ball = if bounces(&o.motion) {
+                    ball.active_collision_types(ActiveCollisionTypes::all())
+                } else {
+                    ball
+                };
+                let body =
+                    bodies.insert(RigidBodyBuilder::kinematic_position_based().translation(center));
+                (colliders.insert_with_parent(ball, body, bodies), Some(body))
+            }
+        };
+        obstacles.push(Obstacle {
+            collider,
+            body,
+            target: walls + i,
+            start: o.center,
+            radius: o.radius,
+            motion: o.motion.clone(),
+            heading: 0.0,
+            time_to_turn: f32::INFINITY,
+            goal: o.center,
+            velocity: Vec2::ZERO,
+        });
+    }
+    obstacles
+}
+
+/// The robot at `start`: a disabled sensor ball of `robot_radius` (m) on a kinematic body, so
+/// that it takes no part in collision detection.
+fn insert_robot(
+    bodies: &mut RigidBodySet,
+    colliders: &mut ColliderSet,
+    start: Pose,
+    robot_radius: f32,
+) -> (RigidBodyHandle, ColliderHandle) {
+    let robot_body = bodies.insert(
+        RigidBodyBuilder::kinematic_position_based()
+            .pose(Pose2::new(Vec2::new(start.x, start.y), start.yaw)),
+    );
+    let robot_handle = colliders.insert_with_parent(
+        ColliderBuilder::ball(robot_radius)
+            .sensor(true)
+            .enabled(false),
+        robot_body,
+        bodies,
+    );
+    (robot_body, robot_handle)
+}
+
 impl World {
     /// Builds the rapier scene of `scenario` and the robot (a ball of `robot_radius`, m) at the
     /// start pose, with [`RayCaster::Auto`].
@@ -313,65 +402,19 @@ impl World {
         let mut bodies = RigidBodySet::new();
         let mut colliders = ColliderSet::new();
         let room = bodies.insert(RigidBodyBuilder::fixed());
-        let wall_handles: Vec<_> = scenario
-            .walls
-            .iter()
-            .map(|w| {
-                let pose = Pose2::new(Vec2::new(w.center[0], w.center[1]), w.yaw);
-                colliders.insert_with_parent(
-                    ColliderBuilder::cuboid(0.5 * w.size[0], 0.5 * w.size[1]).position(pose),
-                    room,
-                    &mut bodies,
-                )
-            })
-            .collect();
-        let mut obstacles = Vec::with_capacity(scenario.obstacles.len());
-        for (i, o) in scenario.obstacles.iter().enumerate() {
-            let center = Vec2::new(o.center[0], o.center[1]);
-            let ball = ColliderBuilder::ball(o.radius).user_data(i as u128 + 1);
-            let (collider, body) = match o.motion {
-                Motion::Static => (
-                    colliders.insert_with_parent(ball.translation(center), room, &mut bodies),
-                    None,
-                ),
-                Motion::Orbit { .. } | Motion::RandomWalk { .. } | Motion::Pedestrian { .. } => {
-                    let ball = if bounces(&o.motion) {
-                        ball.active_collision_types(ActiveCollisionTypes::all())
-                    } else {
-                        ball
-                    };
-                    let body = bodies
-                        .insert(RigidBodyBuilder::kinematic_position_based().translation(center));
-                    (
-                        colliders.insert_with_parent(ball, body, &mut bodies),
-                        Some(body),
-                    )
-                }
-            };
-            obstacles.push(Obstacle {
-                collider,
-                body,
-                target: wall_handles.len() + i,
-                start: o.center,
-                radius: o.radius,
-                motion: o.motion.clone(),
-                heading: 0.0,
-                time_to_turn: f32::INFINITY,
-                goal: o.center,
-                velocity: Vec2::ZERO,
-            });
-        }
-        let s = scenario.robot.start;
-        let robot_body = bodies.insert(
-            RigidBodyBuilder::kinematic_position_based()
-                .pose(Pose2::new(Vec2::new(s.x, s.y), s.yaw)),
-        );
-        let robot_handle = colliders.insert_with_parent(
-            ColliderBuilder::ball(robot_radius)
-                .sensor(true)
-                .enabled(false),
-            robot_body,
+        let wall_handles = insert_walls(&mut bodies, &mut colliders, room, scenario);
+        let obstacles = insert_obstacles(
             &mut bodies,
+            &mut colliders,
+            room,
+            scenario,
+            wall_handles.len(),
+        );
+        let (robot_body, robot_handle) = insert_robot(
+            &mut bodies,
+            &mut colliders,
+            scenario.robot.start,
+            robot_radius,
         );
         let obstacle_handles: Vec<_> = obstacles.iter().map(|o| o.collider).collect();
         let ray_dirs = core::array::from_fn(|i| {
