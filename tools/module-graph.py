@@ -4,6 +4,7 @@ it has no circle.
     python3 tools/module-graph.py            # prints the graph as ARCHITECTURE.md holds it
     python3 tools/module-graph.py --check    # exits 1 on a circle or when ARCHITECTURE.md's
                                              # graph is not this one; prints the counts
+    python3 tools/module-graph.py --write    # puts it into ARCHITECTURE.md between its markers
     python3 tools/module-graph.py --self-test  # the check finds the circles of small crates
 
 A node is a file module: `src/a.rs` or `src/a/mod.rs` is `a`, `src/a/b.rs` is `a::b`. An edge
@@ -262,19 +263,28 @@ def main():
         return self_test()
     graphs = {c: crate_graph(c) for c in CRATES}
     text = render(graphs)
+    arch_path = ROOT / "ARCHITECTURE.md"
+    if "--write" in sys.argv:
+        arch = arch_path.read_text()
+        start, end = arch.find(BEGIN), arch.find(END)
+        if start < 0 or end < 0:
+            print("ARCHITECTURE.md has no module graph markers to write between")
+            return 1
+        arch_path.write_text(arch[:start] + text + arch[end + len(END):])
+        return 0
     if "--check" not in sys.argv:
         print(text)
         return 0
     errors = [f"{crate}: import circle among {', '.join(c)}"
               for crate, g in graphs.items()
               for level in levels(*g).values() for c in circles(*level)]
-    arch = (ROOT / "ARCHITECTURE.md").read_text()
+    arch = arch_path.read_text()
     start, end = arch.find(BEGIN), arch.find(END)
     if start < 0 or end < 0:
         errors.append("ARCHITECTURE.md has no module graph between its markers")
     elif arch[start:end + len(END)] != text:
-        errors.append("ARCHITECTURE.md's module graph is stale: run python3 tools/module-graph.py "
-                      "and paste its output")
+        errors.append("ARCHITECTURE.md's module graph is stale: "
+                      "python3 tools/module-graph.py --write")
     for e in errors:
         print(e)
     n_modules = sum(len(m) for m, _ in graphs.values())

@@ -3,7 +3,9 @@
 //! `tools/qemu/measure-m7.sh`). `infer_once` is the measured function, `infer_all` its one
 //! caller; both stay out of line so the plugin can see their addresses.
 //!
-//! Usage: `inference_loop MODEL.postcard`; prints the kernel and a checksum of the actions.
+//! Usage: `inference_loop MODEL.postcard`; prints one JSON object on a line, the kernel and a
+//! checksum of the actions: `{"kernel":"Neon","checksum":N,"states":100}` (tools/qemu/figures.py
+//! reads it).
 
 use policy_core::Model;
 use policy_core::splitmix::SplitMix64;
@@ -43,5 +45,9 @@ fn main() {
         })
         .collect();
     let checksum = infer_all(&model, &states);
-    println!("kernel {:?} checksum {checksum}", model.kernel());
+    println!(
+        r#"{{"kernel":"{:?}","checksum":{checksum},"states":{}}}"#,
+        model.kernel(),
+        states.len()
+    );
 }

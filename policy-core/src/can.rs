@@ -474,99 +474,119 @@ impl Frame {
             len: data.len(),
         })?;
         let b = Bits(u64::from_le_bytes(bytes));
-        let reserved = |start, len| {
-            if b.get(start, len) == 0 {
-                Ok(())
+        Ok(match id {
+            id::WHEEL_COMMAND => Self::WheelCommand(b.wheel_command()?),
+            id::CONTROLLER_STATUS => Self::ControllerStatus(b.controller_status()?),
+            id::CONTROLLER_FAULTS => Self::ControllerFaults(b.controller_faults()),
+            id::LIDAR_SEGMENT => Self::LidarSegment(b.lidar_segment()?),
+            id::ODOMETRY => Self::Odometry(b.odometry()?),
+            _ => Self::Goal(b.goal()?),
+        })
+    }
+}
+
+/// The payload decoders of [`Frame::decode`], one per frame, each checking its reserved bits
+/// first and then its fields' ranges in the order the fields are listed.
+impl Bits {
+    /// `Err(ReservedBitsSet(id))` unless the `len` bits from `start` are zero.
+    fn reserved(self, id: u16, start: u32, len: u32) -> Result<(), CanError> {
+        if self.get(start, len) == 0 {
+            Ok(())
+        } else {
+            Err(CanError::ReservedBitsSet(id))
+        }
+    }
+
+    fn wheel_command(self) -> Result<WheelCommandFrame, CanError> {
+        self.reserved(id::WHEEL_COMMAND, 50, 6)?;
+        let wheel = |start| {
+            let raw = self.get_signed(start, 16) as i16;
+            if raw.unsigned_abs() > WHEEL_RAW_MAX as u16 {
+                Err(CanError::WheelOutOfRange(raw))
             } else {
-                Err(CanError::ReservedBitsSet(id))
+                Ok(raw)
             }
         };
-        Ok(match id {
-            id::WHEEL_COMMAND => {
-                reserved(50, 6)?;
-                let wheel = |start| {
-                    let raw = b.get_signed(start, 16) as i16;
-                    if raw.unsigned_abs() > WHEEL_RAW_MAX as u16 {
-                        Err(CanError::WheelOutOfRange(raw))
-                    } else {
-                        Ok(raw)
-                    }
-                };
-                let action = b.get(32, 8) as u8;
-                if usize::from(action) >= N_ACTIONS && action != ACTION_NONE {
-                    return Err(CanError::ActionOutOfRange(action));
-                }
-                Self::WheelCommand(WheelCommandFrame {
-                    left: wheel(0)?,
-                    right: wheel(16)?,
-                    action,
-                    seq: b.get(40, 8) as u8,
-                    timeout_stop: b.get(48, 1) == 1,
-                    saturated: b.get(49, 1) == 1,
-                    counter: b.get(56, 8) as u8,
-                })
-            }
-            id::CONTROLLER_STATUS => {
-                reserved(12, 4)?;
-                let mode = match b.get(8, 4) as u8 {
-                    0 => Mode::Waiting,
-                    1 => Mode::Running,
-                    2 => Mode::TimeoutStop,
-                    m => return Err(CanError::ModeUnknown(m)),
-                };
-                Self::ControllerStatus(ControllerStatus {
-                    counter: b.get(0, 8) as u8,
-                    mode,
-                    scans_used: b.get(16, 16) as u16,
-                    scans_dropped: b.get(32, 16) as u16,
-                    frames_malformed: b.get(48, 16) as u16,
-                })
-            }
-            id::CONTROLLER_FAULTS => Self::ControllerFaults(ControllerFaults {
-                scans_mixed: b.get(0, 16) as u16,
-                scans_incomplete: b.get(16, 16) as u16,
-                segments_out_of_order: b.get(32, 16) as u16,
-                timeout_stops: b.get(48, 16) as u16,
-            }),
-            id::LIDAR_SEGMENT => {
-                let segment = b.get(8, 4) as u8;
-                if usize::from(segment) >= SEGMENT_COUNT {
-                    return Err(CanError::SegmentIndexOutOfRange(segment));
-                }
-                let count = b.get(12, 4) as u8;
-                if usize::from(count) != SEGMENT_COUNT {
-                    return Err(CanError::SegmentCountWrong(count));
-                }
-                Self::LidarSegment(LidarSegment {
-                    seq: b.get(0, 8) as u8,
-                    segment,
-                    ranges_mm: [
-                        b.get(16, 16) as u16,
-                        b.get(32, 16) as u16,
-                        b.get(48, 16) as u16,
-                    ],
-                })
-            }
-            id::ODOMETRY => {
-                let yaw = b.get_signed(40, 16) as i16;
-                if yaw.unsigned_abs() > YAW_RAW_MAX as u16 {
-                    return Err(CanError::YawOutOfRange(yaw));
-                }
-                Self::Odometry(Odometry {
-                    x: b.get_signed(0, POSITION_BITS) as i32,
-                    y: b.get_signed(20, POSITION_BITS) as i32,
-                    yaw,
-                    seq: b.get(56, 8) as u8,
-                })
-            }
-            _ => {
-                reserved(48, 16)?;
-                Self::Goal(Goal {
-                    x: b.get_signed(0, POSITION_BITS) as i32,
-                    y: b.get_signed(20, POSITION_BITS) as i32,
-                    goal_id: b.get(40, 8) as u8,
-                })
-            }
+        let action = self.get(32, 8) as u8;
+        if usize::from(action) >= N_ACTIONS && action != ACTION_NONE {
+            return Err(CanError::ActionOutOfRange(action));
+        }
+        Ok(WheelCommandFrame {
+            left: wheel(0)?,
+            right: wheel(16)?,
+            action,
+            seq: self.get(40, 8) as u8,
+            timeout_stop: self.get(48, 1) == 1,
+            saturated: self.get(49, 1) == 1,
+            counter: self.get(56, 8) as u8,
+        })
+    }
+
+    fn controller_status(self) -> Result<ControllerStatus, CanError> {
+        self.reserved(id::CONTROLLER_STATUS, 12, 4)?;
+        let mode = match self.get(8, 4) as u8 {
+            0 => Mode::Waiting,
+            1 => Mode::Running,
+            2 => Mode::TimeoutStop,
+            m => return Err(CanError::ModeUnknown(m)),
+        };
+        Ok(ControllerStatus {
+            counter: self.get(0, 8) as u8,
+            mode,
+            scans_used: self.get(16, 16) as u16,
+            scans_dropped: self.get(32, 16) as u16,
+            frames_malformed: self.get(48, 16) as u16,
+        })
+    }
+
+    fn controller_faults(self) -> ControllerFaults {
+        ControllerFaults {
+            scans_mixed: self.get(0, 16) as u16,
+            scans_incomplete: self.get(16, 16) as u16,
+            segments_out_of_order: self.get(32, 16) as u16,
+            timeout_stops: self.get(48, 16) as u16,
+        }
+    }
+
+    fn lidar_segment(self) -> Result<LidarSegment, CanError> {
+        let segment = self.get(8, 4) as u8;
+        if usize::from(segment) >= SEGMENT_COUNT {
+            return Err(CanError::SegmentIndexOutOfRange(segment));
+        }
+        let count = self.get(12, 4) as u8;
+        if usize::from(count) != SEGMENT_COUNT {
+            return Err(CanError::SegmentCountWrong(count));
+        }
+        Ok(LidarSegment {
+            seq: self.get(0, 8) as u8,
+            segment,
+            ranges_mm: [
+                self.get(16, 16) as u16,
+                self.get(32, 16) as u16,
+                self.get(48, 16) as u16,
+            ],
+        })
+    }
+
+    fn odometry(self) -> Result<Odometry, CanError> {
+        let yaw = self.get_signed(40, 16) as i16;
+        if yaw.unsigned_abs() > YAW_RAW_MAX as u16 {
+            return Err(CanError::YawOutOfRange(yaw));
+        }
+        Ok(Odometry {
+            x: self.get_signed(0, POSITION_BITS) as i32,
+            y: self.get_signed(20, POSITION_BITS) as i32,
+            yaw,
+            seq: self.get(56, 8) as u8,
+        })
+    }
+
+    fn goal(self) -> Result<Goal, CanError> {
+        self.reserved(id::GOAL, 48, 16)?;
+        Ok(Goal {
+            x: self.get_signed(0, POSITION_BITS) as i32,
+            y: self.get_signed(20, POSITION_BITS) as i32,
+            goal_id: self.get(40, 8) as u8,
         })
     }
 }

@@ -10,7 +10,7 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant, SystemTime};
 
-use ros2_client::Publisher;
+use ros2_client::{Node, Publisher, Subscription};
 use smol::Timer;
 use smol::future::FutureExt;
 
@@ -136,23 +136,8 @@ pub fn run_node(args: &NodeArgs) -> Result<(), NodeError> {
     let localhost_only =
         args.localhost_only || std::env::var("ROS_LOCALHOST_ONLY").is_ok_and(|v| v.trim() == "1");
     let mut node = dds::node("turtlenav", domain_id, localhost_only)?;
-    let scans = dds::subscription::<LaserScan>(&mut node, &args.scan_topic, dds::sensor_qos())?;
-    let odometry = dds::subscription::<Odometry>(&mut node, &args.odom_topic, dds::sensor_qos())?;
-    let goals = dds::subscription::<PoseStamped>(&mut node, &args.goal_topic, dds::reliable_qos())?;
-    let commands = if args.twist_stamped {
-        CommandPublisher::Stamped(dds::publisher(
-            &mut node,
-            &args.cmd_vel_topic,
-            dds::reliable_qos(),
-        )?)
-    } else {
-        CommandPublisher::Plain(dds::publisher(
-            &mut node,
-            &args.cmd_vel_topic,
-            dds::reliable_qos(),
-        )?)
-    };
-    let status = dds::publisher::<StringMsg>(&mut node, &args.status_topic, dds::reliable_qos())?;
+    let inputs = Inputs::open(&mut node, args)?;
+    let mut outputs = Outputs::open(&mut node, args)?;
 
     let (stop_tx, stop_rx) = smol::channel::bounded::<()>(1);
     ctrlc::set_handler(move || {
@@ -172,89 +157,158 @@ pub fn run_node(args: &NodeArgs) -> Result<(), NodeError> {
         core.period(),
     );
 
-    let clock = Instant::now();
-    let now = || clock.elapsed().as_secs_f64();
-    let mut last_shown: Option<(&'static str, Option<crate::StopReason>)> = None;
-    let mut publish = |core: &PolicyNode<'_>, decision: &Decision| {
-        commands.publish(decision.twist, decision.stamp.unwrap_or_else(wall_stamp));
-        let json = serde_json::json!({ "decision": decision, "counters": core.counters });
-        let _ = status.publish(StringMsg {
-            data: json.to_string(),
-        });
-        let shown = (decision.status, decision.reason);
-        if args.verbose || last_shown != Some(shown) {
-            println!("turtlenav-ros2/status: {json}");
-            last_shown = Some(shown);
-        }
-    };
-
-    enum Event<S, O, G> {
-        Scan(S),
-        Odometry(O),
-        Goal(G),
-        Tick,
-        Stop,
-    }
-    smol::block_on(async {
-        let mut next_tick = Instant::now() + period;
-        loop {
-            let event = async { Event::Scan(scans.async_take().await) }
-                .or(async { Event::Odometry(odometry.async_take().await) })
-                .or(async { Event::Goal(goals.async_take().await) })
-                .or(async {
-                    Timer::at(next_tick).await;
-                    Event::Tick
-                })
-                .or(async {
-                    let _ = stop_rx.recv().await;
-                    Event::Stop
-                })
-                .await;
-            match event {
-                Event::Scan(Ok((scan, _))) => {
-                    // Odometry and goals sent before this scan are decided with it.
-                    loop {
-                        match goals.take() {
-                            Ok(Some((goal, _))) => take_goal(&mut core, &goal),
-                            Ok(None) => break,
-                            Err(_) => core.counters.undecodable += 1,
-                        }
-                    }
-                    loop {
-                        match odometry.take() {
-                            Ok(Some((odom, _))) => core.on_odometry(&odom, now()),
-                            Ok(None) => break,
-                            Err(_) => core.counters.undecodable += 1,
-                        }
-                    }
-                    if let Some(decision) = core.on_scan(&scan, now()) {
-                        publish(&core, &decision);
-                    }
-                }
-                Event::Odometry(Ok((odom, _))) => core.on_odometry(&odom, now()),
-                Event::Goal(Ok((goal, _))) => take_goal(&mut core, &goal),
-                Event::Scan(Err(_)) | Event::Odometry(Err(_)) | Event::Goal(Err(_)) => {
-                    core.counters.undecodable += 1;
-                }
-                Event::Tick => {
-                    next_tick += period;
-                    if let Some(decision) = core.on_tick(now()) {
-                        publish(&core, &decision);
-                    }
-                }
-                Event::Stop => {
-                    let decision = core.shutdown();
-                    publish(&core, &decision);
-                    break;
-                }
-            }
-        }
-    });
+    smol::block_on(serve(&mut core, &inputs, &mut outputs, period, &stop_rx));
     println!(
         "turtlenav-ros2: stopped (robot told to stop); {}",
         serde_json::to_string(&core.counters).unwrap_or_default()
     );
     Ok(())
+}
+
+/// The node's readers: scans, odometry, goals.
+struct Inputs {
+    scans: Subscription<LaserScan>,
+    odometry: Subscription<Odometry>,
+    goals: Subscription<PoseStamped>,
+}
+
+impl Inputs {
+    fn open(node: &mut Node, args: &NodeArgs) -> Result<Self, DdsError> {
+        Ok(Self {
+            scans: dds::subscription(node, &args.scan_topic, dds::sensor_qos())?,
+            odometry: dds::subscription(node, &args.odom_topic, dds::sensor_qos())?,
+            goals: dds::subscription(node, &args.goal_topic, dds::reliable_qos())?,
+        })
+    }
+
+    /// Takes every goal, then every odometry sample (each at `now()`), already received: what
+    /// was sent before a scan is decided with it.
+    fn take_pending(&self, core: &mut PolicyNode<'_>, now: impl Fn() -> f64) {
+        loop {
+            match self.goals.take() {
+                Ok(Some((goal, _))) => take_goal(core, &goal),
+                Ok(None) => break,
+                Err(_) => core.counters.undecodable += 1,
+            }
+        }
+        loop {
+            match self.odometry.take() {
+                Ok(Some((odom, _))) => core.on_odometry(&odom, now()),
+                Ok(None) => break,
+                Err(_) => core.counters.undecodable += 1,
+            }
+        }
+    }
+}
+
+/// The node's writers (command, status) and what it last printed.
+struct Outputs {
+    commands: CommandPublisher,
+    status: Publisher<StringMsg>,
+    verbose: bool,
+    last_shown: Option<(&'static str, Option<crate::StopReason>)>,
+}
+
+impl Outputs {
+    fn open(node: &mut Node, args: &NodeArgs) -> Result<Self, DdsError> {
+        let commands = if args.twist_stamped {
+            CommandPublisher::Stamped(dds::publisher(
+                node,
+                &args.cmd_vel_topic,
+                dds::reliable_qos(),
+            )?)
+        } else {
+            CommandPublisher::Plain(dds::publisher(
+                node,
+                &args.cmd_vel_topic,
+                dds::reliable_qos(),
+            )?)
+        };
+        let status = dds::publisher::<StringMsg>(node, &args.status_topic, dds::reliable_qos())?;
+        Ok(Self {
+            commands,
+            status,
+            verbose: args.verbose,
+            last_shown: None,
+        })
+    }
+
+    /// Sends `decision`'s command and status; prints the status when it changed (every one with
+    /// `--verbose`).
+    fn publish(&mut self, core: &PolicyNode<'_>, decision: &Decision) {
+        self.commands
+            .publish(decision.twist, decision.stamp.unwrap_or_else(wall_stamp));
+        let json = serde_json::json!({ "decision": decision, "counters": core.counters });
+        let _ = self.status.publish(StringMsg {
+            data: json.to_string(),
+        });
+        let shown = (decision.status, decision.reason);
+        if self.verbose || self.last_shown != Some(shown) {
+            println!("turtlenav-ros2/status: {json}");
+            self.last_shown = Some(shown);
+        }
+    }
+}
+
+/// What woke the event loop.
+enum Event<S, O, G> {
+    Scan(S),
+    Odometry(O),
+    Goal(G),
+    Tick,
+    Stop,
+}
+
+/// The event loop: until `stop` fires, each turn races the next scan, odometry, goal, the period
+/// timer and the stop; ends after publishing the shutdown's stop.
+async fn serve(
+    core: &mut PolicyNode<'_>,
+    inputs: &Inputs,
+    outputs: &mut Outputs,
+    period: Duration,
+    stop: &smol::channel::Receiver<()>,
+) {
+    let clock = Instant::now();
+    let now = || clock.elapsed().as_secs_f64();
+    let mut next_tick = Instant::now() + period;
+    loop {
+        let event = async { Event::Scan(inputs.scans.async_take().await) }
+            .or(async { Event::Odometry(inputs.odometry.async_take().await) })
+            .or(async { Event::Goal(inputs.goals.async_take().await) })
+            .or(async {
+                Timer::at(next_tick).await;
+                Event::Tick
+            })
+            .or(async {
+                let _ = stop.recv().await;
+                Event::Stop
+            })
+            .await;
+        match event {
+            Event::Scan(Ok((scan, _))) => {
+                inputs.take_pending(core, now);
+                if let Some(decision) = core.on_scan(&scan, now()) {
+                    outputs.publish(core, &decision);
+                }
+            }
+            Event::Odometry(Ok((odom, _))) => core.on_odometry(&odom, now()),
+            Event::Goal(Ok((goal, _))) => take_goal(core, &goal),
+            Event::Scan(Err(_)) | Event::Odometry(Err(_)) | Event::Goal(Err(_)) => {
+                core.counters.undecodable += 1;
+            }
+            Event::Tick => {
+                next_tick += period;
+                if let Some(decision) = core.on_tick(now()) {
+                    outputs.publish(core, &decision);
+                }
+            }
+            Event::Stop => {
+                let decision = core.shutdown();
+                outputs.publish(core, &decision);
+                break;
+            }
+        }
+    }
 }
 
 fn take_goal(core: &mut PolicyNode<'_>, goal: &PoseStamped) {

@@ -41,7 +41,8 @@ use crate::rollout::{
     run_episode_seeing_world,
 };
 use crate::scenario::{Motion, Scenario, Wall};
-use crate::world::{World, gaussian_pair};
+use crate::sensor::gaussian_pair;
+use crate::world::World;
 use crate::{DriveModel, Env, EnvParams, Observation, ScanModel, integrate_unicycle};
 
 /// Periods the reactive controller follows each action's arc (1 s).

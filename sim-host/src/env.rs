@@ -49,7 +49,8 @@ use crate::goals::GoalSpawner;
 use crate::reward::{distance_rate, yaw_reward};
 use crate::scenario::Scenario;
 use crate::sensor::{DriveModel, ScanModel, beam_directions};
-use crate::world::{World, gaussian_pair};
+use crate::sensor::gaussian_pair;
+use crate::world::World;
 
 /// The random generator of an environment: every draw (noise, goals, obstacle headings) comes
 /// from this one generator, seeded by [`Env::reset`].

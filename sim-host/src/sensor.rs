@@ -21,7 +21,6 @@ use rand::RngExt;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
-use crate::world::{MIN_HIT, gaussian_pair};
 
 /// How a beam without a usable return is reported.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -81,6 +80,23 @@ pub struct ScanModel {
 impl Default for ScanModel {
     fn default() -> Self {
         Self::PAPER
+    }
+}
+
+/// Smallest range reported for a hit. A ray that starts inside a shape has time of impact 0,
+/// which the range cleaning rule would read as "no return"; it is reported as this instead, and
+/// cleaned up to `range_min` (closer than the sensor can see).
+pub const MIN_HIT: f32 = 1e-4;
+/// A pair of independent standard normal draws (Marsaglia's polar method).
+pub fn gaussian_pair(rng: &mut impl rand::Rng) -> (f32, f32) {
+    loop {
+        let u: f32 = rng.random::<f32>() * 2.0 - 1.0;
+        let v: f32 = rng.random::<f32>() * 2.0 - 1.0;
+        let s = u * u + v * v;
+        if s > 0.0 && s < 1.0 {
+            let k = (-2.0 * s.ln() / s).sqrt();
+            return (u * k, v * k);
+        }
     }
 }
 

@@ -54,14 +54,10 @@ use rapier2d::prelude::{
 };
 
 use crate::scenario::{Motion, Scenario};
+use crate::sensor::MIN_HIT;
 
 /// parry's 2D vector and pose types (glam based in rapier 0.36).
 pub use rapier2d::math::{Pose as Pose2, Vector as Vec2};
-
-/// Smallest range reported for a hit. A ray that starts inside a shape has time of impact 0,
-/// which the range cleaning rule would read as "no return"; it is reported as this instead, and
-/// cleaned up to `range_min` (closer than the sensor can see).
-pub const MIN_HIT: f32 = 1e-4;
 
 /// Largest number of shapes the LIDAR sees (walls and cylinders) for which [`RayCaster::Auto`]
 /// uses the brute force; above it, the query pipeline. Measured by `cargo bench -p sim-host
@@ -1058,15 +1054,3 @@ fn wrap_pi(a: f32) -> f32 {
     (a + core::f32::consts::PI).rem_euclid(TAU) - core::f32::consts::PI
 }
 
-/// A pair of independent standard normal draws (Marsaglia's polar method).
-pub fn gaussian_pair(rng: &mut impl rand::Rng) -> (f32, f32) {
-    loop {
-        let u: f32 = rng.random::<f32>() * 2.0 - 1.0;
-        let v: f32 = rng.random::<f32>() * 2.0 - 1.0;
-        let s = u * u + v * v;
-        if s > 0.0 && s < 1.0 {
-            let k = (-2.0 * s.ln() / s).sqrt();
-            return (u * k, v * k);
-        }
-    }
-}

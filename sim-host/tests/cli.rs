@@ -37,6 +37,25 @@ fn png_size(path: &Path) -> (u32, u32) {
     (w, h)
 }
 
+/// The RGB pixels of a PNG, row-major, with its width.
+fn png_pixels(path: &Path) -> (Vec<[u8; 3]>, u32) {
+    let decoder = png::Decoder::new(std::fs::File::open(path).unwrap());
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgb, "{}", path.display());
+    let pixels = buf[..info.buffer_size()]
+        .chunks_exact(3)
+        .map(|p| [p[0], p[1], p[2]])
+        .collect();
+    (pixels, info.width)
+}
+
+/// The first path colour of `render` (`sim-host/src/render.rs`, `PATH_COLORS[0]`): episode 0.
+const FIRST_PATH: [u8; 3] = [110, 40, 190];
+/// The robot's outline and arrow (`render.rs`, `ROBOT`).
+const ROBOT: [u8; 3] = [20, 20, 20];
+
 /// A trajectory CSV (README format, written by the library's helpers) from a greedy "face the
 /// goal" driver, two episodes.
 fn write_trajectory(scenario: &str, path: &Path) {
@@ -108,11 +127,58 @@ fn render_draws_a_trajectory() {
             .success()
     );
     assert_eq!(png_size(&with), png_size(&plain));
-    assert_ne!(
-        std::fs::read(&with).unwrap(),
-        std::fs::read(&plain).unwrap(),
-        "the path changes the picture"
-    );
+    // The first episode's path is drawn in its colour, which the plain map has nowhere.
+    let count = |path: &Path| {
+        let (pixels, _) = png_pixels(path);
+        pixels.iter().filter(|&&p| p == FIRST_PATH).count()
+    };
+    let (on_plain, on_with) = (count(&plain), count(&with));
+    assert_eq!(on_plain, 0, "the plain map has no path pixel");
+    assert!(on_with > 100, "{on_with} pixels of the first path");
+}
+
+#[test]
+fn render_frame_draws_the_robot_where_it_is() {
+    // render_frame maps the scenario's bounds, 0.05 m wider each side, onto the square.
+    let size = 200u32;
+    let mut env = Env::new(Scenario::builtin("static").unwrap(), EnvParams::default());
+    let start = env.reset(0).pose;
+    let (x0, y0, x1, y1) = env.world_scenario().bounds();
+    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    let half = 0.5 * (x1 - x0).max(y1 - y0) + 0.05;
+    let pixel_of = |x: f32, y: f32| {
+        let col = ((x - (cx - half)) / (2.0 * half) * size as f32) as i64;
+        let row = ((1.0 - (y - (cy - half)) / (2.0 * half)) * size as f32) as i64;
+        (col, row)
+    };
+    let robot_near = |pixels: &[u8], (col, row): (i64, i64)| {
+        (-2..=2).any(|dr| {
+            (-2..=2).any(|dc| {
+                let (c, r) = (col + dc, row + dr);
+                let i = 3 * (r * size as i64 + c) as usize;
+                (0..size as i64).contains(&c)
+                    && (0..size as i64).contains(&r)
+                    && pixels[i..i + 3] == ROBOT
+            })
+        })
+    };
+    let at_start = pixel_of(start.x, start.y);
+    let frame = sim_host::render::render_frame(&env, size).unwrap();
+    assert!(robot_near(&frame, at_start), "the robot at its start {at_start:?}");
+    // Driven straight ahead for 2 s (0.3 m, several robot radii at this scale): the robot is
+    // drawn where it went and no longer where it started.
+    let mut now = start;
+    for step in 0..10 {
+        let s = env.step(2);
+        assert!(
+            !(s.terminated || s.info.goal_reached),
+            "step {step}: ten steps ahead without a collision or goal"
+        );
+        now = s.obs.pose;
+    }
+    let frame = sim_host::render::render_frame(&env, size).unwrap();
+    assert!(robot_near(&frame, pixel_of(now.x, now.y)), "the robot where it is now");
+    assert!(!robot_near(&frame, at_start), "nothing of the robot left at its start");
 }
 
 #[test]

@@ -4,7 +4,8 @@
 # states through Model::infer), built static and non-PIE so that nm's addresses are the run's,
 # counted under qemu-aarch64 by the TCG plugin of the Cortex-M7 figures (tools/qemu/insn-count.c:
 # every instruction from entering `infer_once` to returning into `infer_all`, callees included).
-# Usage: tools/aarch64/measure-neon.sh [MODEL]. Prints a Markdown table.
+# Usage: tools/aarch64/measure-neon.sh [MODEL]. Prints a Markdown table (tools/qemu/figures.py, from
+# the JSON lines of the plugin, `insn-count: {...}`, and of the runner: kernel and checksum).
 set -euo pipefail
 # shellcheck source=../lib.sh
 . "$(dirname "${BASH_SOURCE[0]}")/../lib.sh"
@@ -35,14 +36,5 @@ measure() {
 measure portable --features portable-kernel
 measure neon
 
-field() { sed -n "s/.*$2 \([0-9.]*\).*/\1/p" "$work/$1.txt" | head -1; }
-macs=10752
-echo "model: ${model#"$TURTLENAV_ROOT/"}"
-echo
-echo "| kernel | instructions per inference (min / mean / max over $(field neon calls) states) | per multiply-add (mean / $macs) |"
-echo "|---|---|---|"
-for k in neon portable; do
-  mean=$(field $k mean)
-  echo "| $k | $(field $k min) / $mean / $(field $k max) | $(awk -v m="$mean" -v n=$macs 'BEGIN { printf "%.2f", m / n }') |"
-done
-grep -h '^kernel' "$work"/neon.txt "$work"/portable.txt
+# The table and each build's checksum, from the JSON lines of the plugin and the runner.
+python3 tools/qemu/figures.py neon "$work" "$model"

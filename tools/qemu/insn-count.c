@@ -7,7 +7,9 @@
  * that calls it (both from `nm -S`, hex). A call starts when the instruction at fn's LO executes
  * and ends at the next instruction executed inside caller's range; every guest instruction in
  * between is counted, callees (libm, kernels) included. Also counted: instructions executed
- * inside fn's own range ("self"). Printed at exit: calls, min / mean / max per call, self total.
+ * inside fn's own range ("self"). Printed at exit, as `insn-count: ` and one JSON object on a
+ * line: {"calls", "min", "max", "mean" (one decimal) per call, "self" (the total),
+ * "running_at_exit" (true if a call had not returned)}; tools/qemu/figures.py reads it.
  * With `profile=FILE`, also writes "address count" lines for every instruction executed during
  * the calls (addresses below 1 MiB: the firmware's flash), for a per-function breakdown.
  * Single vCPU, no interrupts in the measured code (the firmware enables none).
@@ -74,10 +76,10 @@ static void on_plugin_exit(qemu_plugin_id_t id, void *udata)
     (void)id;
     (void)udata;
     snprintf(line, sizeof line,
-             "insn-count: calls %" PRIu64 " min %" PRIu64 " mean %.1f max %" PRIu64
-             " self %" PRIu64 "%s\n",
+             "insn-count: {\"calls\":%" PRIu64 ",\"min\":%" PRIu64 ",\"mean\":%.1f,"
+             "\"max\":%" PRIu64 ",\"self\":%" PRIu64 ",\"running_at_exit\":%s}\n",
              calls, calls ? min_call : 0, calls ? (double)total / (double)calls : 0.0, max_call,
-             self_total, in_call ? " (a call was still running at exit)" : "");
+             self_total, in_call ? "true" : "false");
     qemu_plugin_outs(line);
     if (profile) {
         FILE *f = fopen(profile_path, "w");

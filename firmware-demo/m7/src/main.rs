@@ -14,7 +14,7 @@ use cortex_m_rt::entry;
 use cortex_m_semihosting::hio;
 use firmware_demo_m7::full_inference;
 use firmware_demo_m7::replay::replay;
-use firmware_demo_m7::vectors::{FrameRecord, Frames, StateRecord, parse_states};
+use firmware_demo_m7::vectors::{FrameRecord, Frames, StateRecord, VectorError, parse_states};
 use policy_core::{Model, StateHistory};
 
 /// A value at a 4-byte-aligned address.
@@ -476,9 +476,86 @@ mod kernel_check {
     }
 }
 
-#[entry]
-fn main() -> ! {
-    let mut console = Console(hio::hstdout().ok());
+/// The firmware's figures, printed once as the line `m7: figures: ` and one JSON object (its
+/// keys: the fields' names), which tools/qemu/measure-m7.sh reads: the model's flash and RAM
+/// against its layout's budget (docs/SPEC.md section 20; the instructions are counted outside,
+/// by the script's TCG plugin), the stack high-water marks and the kernel self-test.
+struct Figures {
+    /// The model's state layout (`StateLayout::name`).
+    layout: &'static str,
+    /// Bytes of the model file (flash).
+    model_bytes: usize,
+    /// Bytes of the `Model` struct.
+    model_struct_bytes: usize,
+    /// The kernel the network runs on: `SMLAD` or `portable`.
+    network_kernel: &'static str,
+    /// States checked by single inferences.
+    inferences: u32,
+    /// Bytes of stack used over the whole run.
+    stack_peak: usize,
+    /// Bytes of stack used up to the end of the replay.
+    stack_peak_replay: usize,
+    /// Bytes of stack below `main` for `check_states` + `full_inference`.
+    stack_inference: usize,
+    /// Bytes of the stack region.
+    stack_region: usize,
+    /// RAM for inference: `stack_inference` + `model_struct_bytes`.
+    inference_ram: usize,
+    /// The layout's budget.
+    budget: policy_core::model::M7Budget,
+    /// Whether `model_bytes` and `inference_ram` are within the budget.
+    within_flash_and_ram: bool,
+    /// Cases of the SMLAD-vs-portable kernel check.
+    kernel_cases: u32,
+    /// Cases where the two kernels differ.
+    kernel_failures: u32,
+}
+
+impl core::fmt::Display for Figures {
+    /// One JSON object. The two strings are names from a fixed set (`paper`, `SMLAD`, ...),
+    /// nothing to escape.
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(
+            f,
+            concat!(
+                r#"{{"layout":"{}","model_bytes":{},"model_struct_bytes":{},"#,
+                r#""network_kernel":"{}","inferences":{},"stack_peak":{},"#,
+                r#""stack_peak_replay":{},"stack_inference":{},"stack_region":{},"#,
+                r#""inference_ram":{},"budget_flash":{},"budget_ram":{},"#,
+                r#""budget_instructions":{},"within_flash_and_ram":{},"#,
+                r#""kernel_cases":{},"kernel_failures":{}}}"#,
+            ),
+            self.layout,
+            self.model_bytes,
+            self.model_struct_bytes,
+            self.network_kernel,
+            self.inferences,
+            self.stack_peak,
+            self.stack_peak_replay,
+            self.stack_inference,
+            self.stack_region,
+            self.inference_ram,
+            self.budget.flash,
+            self.budget.ram,
+            self.budget.instructions,
+            self.within_flash_and_ram,
+            self.kernel_cases,
+            self.kernel_failures,
+        )
+    }
+}
+
+/// The vectors, every record checked (so that the replay can skip none): the bus frames and the
+/// states. Exits with `VECTORS_MALFORMED` on any error.
+// Out of line, as `model` and `check_replay`: main's frame, which stays on the stack under the
+// inferences, then holds none of their locals.
+#[inline(never)]
+fn vectors(
+    console: &mut Console,
+) -> (
+    Frames<'static>,
+    impl Iterator<Item = Result<StateRecord, VectorError>> + 'static,
+) {
     let (frames, states) = match (Frames::parse(FRAMES), parse_states(STATES)) {
         (Ok(f), Ok(s)) => (f, s),
         (Err(e), _) | (_, Err(e)) => {
@@ -486,7 +563,6 @@ fn main() -> ! {
             exit(code::VECTORS_MALFORMED)
         }
     };
-    // Every record is checked before the replay, so that the replay can skip none.
     let mut states_ok = states;
     if !(frames.rx().chain(frames.tx()).all(|r| r.is_ok()) && states_ok.all(|r| r.is_ok())) {
         say!(console, "m7: a vector record is malformed");
@@ -495,6 +571,14 @@ fn main() -> ! {
     let Ok(states) = parse_states(STATES) else {
         exit(code::VECTORS_MALFORMED)
     };
+    (frames, states)
+}
+
+/// The embedded model, printed; exits with `MODEL_REFUSED` if it does not load, and with
+/// `MODEL_NOT_ON_SMLAD` unless the default build runs every layer on SMLAD (an aligned model)
+/// and `portable-kernel` none.
+#[inline(never)]
+fn model(console: &mut Console) -> Model<'static> {
     let model = match Model::from_bytes(MODEL) {
         Ok(m) => m,
         Err(e) => {
@@ -516,8 +600,6 @@ fn main() -> ! {
             "portable"
         }
     );
-    // The default build must run every layer on SMLAD (an aligned model); `portable-kernel`
-    // never does.
     if model.uses_dsp_kernel() == cfg!(feature = "portable-kernel") {
         say!(
             console,
@@ -533,8 +615,22 @@ fn main() -> ! {
         );
         exit(code::MODEL_NOT_ON_SMLAD)
     }
+    model
+}
 
-    // 1. The control loop: every frame the firmware sends must be the host's, byte for byte.
+/// What the replay of the control loop found.
+struct ReplayCheck {
+    /// Frames sent.
+    sent: u32,
+    /// Sent frames that differ from the host's.
+    mismatches: u32,
+    /// Frames the host sent and the firmware did not.
+    missing: u32,
+}
+
+/// The control loop: every frame the firmware sends must be the host's, byte for byte.
+#[inline(never)]
+fn check_replay(console: &mut Console, model: Model<'static>, frames: &Frames<'_>) -> ReplayCheck {
     let mut expected = frames.tx().filter_map(Result::ok);
     let (mut frame_mismatches, mut actions, mut sent) = (0u32, 0u32, 0u32);
     let stats = replay(
@@ -560,6 +656,21 @@ fn main() -> ! {
         frame_mismatches,
         missing
     );
+    ReplayCheck {
+        sent,
+        mismatches: frame_mismatches,
+        missing,
+    }
+}
+
+#[entry]
+fn main() -> ! {
+    let mut console = Console(hio::hstdout().ok());
+    let (frames, states) = vectors(&mut console);
+    let model = model(&mut console);
+
+    // 1. The control loop.
+    let bus = check_replay(&mut console, model, &frames);
 
     // 2. Single inferences (the instruction counter's subject), stack painted just before (the
     //    peak so far is read first: repainting erases it).
@@ -579,41 +690,46 @@ fn main() -> ! {
         stack::top() - stack::bottom()
     );
 
-    // The model's flash and RAM against its layout's budget (docs/SPEC.md section 20); the
-    // instructions are counted outside, by tools/qemu/measure-m7.sh, which reads this line's
-    // `key=value` fields.
+    // The model's flash and RAM against its layout's budget (docs/SPEC.md section 20).
     let budget = policy_core::model::M7Budget::of(model.layout());
     let model_struct = core::mem::size_of::<Model<'static>>();
     let ram = inference_stack + model_struct;
     let over_budget = MODEL.len() > budget.flash || ram > budget.ram;
-    say!(
-        console,
-        "m7: figures: layout={} model_bytes={} inference_ram={ram} budget_flash={} budget_ram={} budget_instructions={} within_flash_and_ram={}",
-        model.layout().name(),
-        MODEL.len(),
-        budget.flash,
-        budget.ram,
-        budget.instructions,
-        !over_budget
-    );
 
     // 3. The SMLAD kernel against the portable one (after the stack figures: its buffers are big).
+    let network_kernel = if cfg!(feature = "portable-kernel") {
+        "portable"
+    } else {
+        "SMLAD"
+    };
     let (kernel_cases, kernel_failures) = kernel_check::run(&mut console);
     say!(
         console,
-        "m7: kernel: SMLAD vs portable on {kernel_cases} cases, {kernel_failures} differ (network runs the {} kernel)",
-        if cfg!(feature = "portable-kernel") {
-            "portable"
-        } else {
-            "SMLAD"
-        }
+        "m7: kernel: SMLAD vs portable on {kernel_cases} cases, {kernel_failures} differ (network runs the {network_kernel} kernel)"
     );
+    let figures = Figures {
+        layout: model.layout().name(),
+        model_bytes: MODEL.len(),
+        model_struct_bytes: model_struct,
+        network_kernel,
+        inferences: n,
+        stack_peak: peak,
+        stack_peak_replay: peak_replay,
+        stack_inference: inference_stack,
+        stack_region: stack::top() - stack::bottom(),
+        inference_ram: ram,
+        budget,
+        within_flash_and_ram: !over_budget,
+        kernel_cases,
+        kernel_failures,
+    };
+    say!(console, "m7: figures: {figures}");
 
     let code = if kernel_failures > 0 || kernel_cases == 0 {
         code::KERNEL_MISMATCH
     } else if over_budget {
         code::OVER_BUDGET
-    } else if frame_mismatches + missing > 0 || sent == 0 {
+    } else if bus.mismatches + bus.missing > 0 || bus.sent == 0 {
         code::FRAME_MISMATCH
     } else if action_mismatches > 0 || n == 0 {
         code::ACTION_MISMATCH

@@ -89,94 +89,128 @@ unsafe fn run<const IN: usize, const OUT: usize, const RELU: bool>(
     }
     let pairs = OUT / 2;
     match layer.width() {
-        // SAFETY: `blob` holds exactly `pairs` row pairs of `pair_stride(IN, I8)` = 16 + 2 IN
-        // bytes, 4-byte aligned: per pair the block reads 8 bytes of bias, IN / 4 groups of
-        // 8 weight bytes and 8 bytes of post words with post-indexed `LDRD`s, in order, so
-        // `pw` never passes the blob's end. `x` is IN i16 (IN * 2 bytes, 4-byte aligned by
-        // `Codes`), read in order by IN / 8 16-byte `LDM`s and IN % 8 / 4 8-byte ones, and
-        // `px` rewound by IN * 2 bytes after each pair (r0-r3 hold the activation words).
-        // `out` is written with one 4-byte `STR` (relu) or 8-byte `STRD` per pair: OUT i16
-        // or OUT i32, what the caller provides. No stack. (SMLAD sets the Q flag on
-        // overflow: not `preserves_flags`.)
-        WeightWidth::I8 => unsafe {
-            core::arch::asm!(
-                "2:",
-                "ldrd {a0}, {a1}, [{pw}], #8",
-                // 8 inputs x 2 rows per repetition: 19 instructions, 16 multiply-adds.
-                ".rept {octets}",
-                "ldm {px}!, {{r0, r1, r2, r3}}",
-                int8_group!("r0", "r1"),
-                int8_group!("r2", "r3"),
-                ".endr",
-                // The last group of 4 inputs, if IN % 8 == 4.
-                ".rept {quads}",
-                "ldm {px}!, {{r0, r1}}",
-                int8_group!("r0", "r1"),
-                ".endr",
-                "ldrd {w0}, {w1}, [{pw}], #8",
-                pair_epilogue!("{w0}", "{w1}"),
-                "sub {px}, {px}, #{xbytes}",
-                "subs {n}, {n}, #1",
-                "bne 2b",
-                octets = const IN / 8,
-                quads = const IN % 8 / 4,
-                xbytes = const IN * 2,
-                relu = const RELU as u32,
-                px = inout(reg) x.0.as_ptr() => _,
-                pw = inout(reg) blob.as_ptr() => _,
-                out = inout(reg) out => _,
-                n = inout(reg) pairs => _,
-                a0 = out(reg) _,
-                a1 = out(reg) _,
-                w0 = out(reg) _,
-                w1 = out(reg) _,
-                t = out(reg) _,
-                out("r0") _,
-                out("r1") _,
-                out("r2") _,
-                out("r3") _,
-                options(nostack),
-            );
-        },
-        // SAFETY: as for I8, with pairs of 16 + 4 IN bytes: per group one 16-byte `LDM`
-        // of both rows' four i16 codes; the post words are read into r0, r1.
-        WeightWidth::I16 => unsafe {
-            core::arch::asm!(
-                "2:",
-                "ldrd {a0}, {a1}, [{pw}], #8",
-                ".set .Lpolicy_core_xoff, 0",
-                ".rept {groups}",
-                "ldrd {x0}, {x1}, [{px}, #.Lpolicy_core_xoff]",
-                ".set .Lpolicy_core_xoff, .Lpolicy_core_xoff + 8",
-                "ldm {pw}!, {{r0, r1, r2, r3}}",
-                "smlad {a0}, r0, {x0}, {a0}",
-                "smlad {a0}, r1, {x1}, {a0}",
-                "smlad {a1}, r2, {x0}, {a1}",
-                "smlad {a1}, r3, {x1}, {a1}",
-                ".endr",
-                "ldrd r0, r1, [{pw}], #8",
-                pair_epilogue!("r0", "r1"),
-                "subs {n}, {n}, #1",
-                "bne 2b",
-                groups = const IN / 4,
-                relu = const RELU as u32,
-                px = in(reg) x.0.as_ptr(),
-                pw = inout(reg) blob.as_ptr() => _,
-                out = inout(reg) out => _,
-                n = inout(reg) pairs => _,
-                a0 = out(reg) _,
-                a1 = out(reg) _,
-                x0 = out(reg) _,
-                x1 = out(reg) _,
-                out("r0") _,
-                out("r1") _,
-                out("r2") _,
-                out("r3") _,
-                options(nostack),
-            );
-        },
+        // SAFETY: `blob` holds `pairs` row pairs of this width (`PackedLayer::new`), aligned
+        // (checked above); OUT > 0, so pairs >= 1; `out` as this function's caller guarantees.
+        WeightWidth::I8 => unsafe { pairs_i8::<IN, RELU>(blob, x, out, pairs) },
+        // SAFETY: as for I8.
+        WeightWidth::I16 => unsafe { pairs_i16::<IN, RELU>(blob, x, out, pairs) },
     }
     Some(())
+}
+
+/// The int8-weight loop of [`run`]: all `pairs` row pairs of `blob` against `x`, into `out`.
+///
+/// # Safety
+/// `blob` holds exactly `pairs` >= 1 row pairs of `pair_stride(IN, I8)` bytes, 4-byte aligned;
+/// `out` is valid for writes of `2 * pairs` elements of the epilogue's type, 4-byte aligned.
+// Always inlined into `run`, so that an inference's instruction count does not change.
+#[inline(always)]
+unsafe fn pairs_i8<const IN: usize, const RELU: bool>(
+    blob: &[u8],
+    x: &Codes<IN>,
+    out: *mut u8,
+    pairs: usize,
+) {
+    // SAFETY: `blob` holds exactly `pairs` row pairs of `pair_stride(IN, I8)` = 16 + 2 IN
+    // bytes, 4-byte aligned: per pair the block reads 8 bytes of bias, IN / 4 groups of
+    // 8 weight bytes and 8 bytes of post words with post-indexed `LDRD`s, in order, so
+    // `pw` never passes the blob's end. `x` is IN i16 (IN * 2 bytes, 4-byte aligned by
+    // `Codes`), read in order by IN / 8 16-byte `LDM`s and IN % 8 / 4 8-byte ones, and
+    // `px` rewound by IN * 2 bytes after each pair (r0-r3 hold the activation words).
+    // `out` is written with one 4-byte `STR` (relu) or 8-byte `STRD` per pair: 2 * pairs i16
+    // or i32, what the caller provides. No stack. (SMLAD sets the Q flag on
+    // overflow: not `preserves_flags`.)
+    unsafe {
+        core::arch::asm!(
+            "2:",
+            "ldrd {a0}, {a1}, [{pw}], #8",
+            // 8 inputs x 2 rows per repetition: 19 instructions, 16 multiply-adds.
+            ".rept {octets}",
+            "ldm {px}!, {{r0, r1, r2, r3}}",
+            int8_group!("r0", "r1"),
+            int8_group!("r2", "r3"),
+            ".endr",
+            // The last group of 4 inputs, if IN % 8 == 4.
+            ".rept {quads}",
+            "ldm {px}!, {{r0, r1}}",
+            int8_group!("r0", "r1"),
+            ".endr",
+            "ldrd {w0}, {w1}, [{pw}], #8",
+            pair_epilogue!("{w0}", "{w1}"),
+            "sub {px}, {px}, #{xbytes}",
+            "subs {n}, {n}, #1",
+            "bne 2b",
+            octets = const IN / 8,
+            quads = const IN % 8 / 4,
+            xbytes = const IN * 2,
+            relu = const RELU as u32,
+            px = inout(reg) x.0.as_ptr() => _,
+            pw = inout(reg) blob.as_ptr() => _,
+            out = inout(reg) out => _,
+            n = inout(reg) pairs => _,
+            a0 = out(reg) _,
+            a1 = out(reg) _,
+            w0 = out(reg) _,
+            w1 = out(reg) _,
+            t = out(reg) _,
+            out("r0") _,
+            out("r1") _,
+            out("r2") _,
+            out("r3") _,
+            options(nostack),
+        );
+    }
+}
+
+/// The 12-bit-weight loop of [`run`]: as [`pairs_i8`], with row pairs of `pair_stride(IN, I16)`
+/// bytes.
+///
+/// # Safety
+/// As for [`pairs_i8`], with `pair_stride(IN, I16)`.
+#[inline(always)]
+unsafe fn pairs_i16<const IN: usize, const RELU: bool>(
+    blob: &[u8],
+    x: &Codes<IN>,
+    out: *mut u8,
+    pairs: usize,
+) {
+    // SAFETY: as in `pairs_i8`, with pairs of 16 + 4 IN bytes: per group one 16-byte `LDM`
+    // of both rows' four i16 codes; the post words are read into r0, r1.
+    unsafe {
+        core::arch::asm!(
+            "2:",
+            "ldrd {a0}, {a1}, [{pw}], #8",
+            ".set .Lpolicy_core_xoff, 0",
+            ".rept {groups}",
+            "ldrd {x0}, {x1}, [{px}, #.Lpolicy_core_xoff]",
+            ".set .Lpolicy_core_xoff, .Lpolicy_core_xoff + 8",
+            "ldm {pw}!, {{r0, r1, r2, r3}}",
+            "smlad {a0}, r0, {x0}, {a0}",
+            "smlad {a0}, r1, {x1}, {a0}",
+            "smlad {a1}, r2, {x0}, {a1}",
+            "smlad {a1}, r3, {x1}, {a1}",
+            ".endr",
+            "ldrd r0, r1, [{pw}], #8",
+            pair_epilogue!("r0", "r1"),
+            "subs {n}, {n}, #1",
+            "bne 2b",
+            groups = const IN / 4,
+            relu = const RELU as u32,
+            px = in(reg) x.0.as_ptr(),
+            pw = inout(reg) blob.as_ptr() => _,
+            out = inout(reg) out => _,
+            n = inout(reg) pairs => _,
+            a0 = out(reg) _,
+            a1 = out(reg) _,
+            x0 = out(reg) _,
+            x1 = out(reg) _,
+            out("r0") _,
+            out("r1") _,
+            out("r2") _,
+            out("r3") _,
+            options(nostack),
+        );
+    }
 }
 
 /// The three layers of a two-hidden-layer network, ReLU, ReLU, accumulate, into `out`; the

@@ -176,29 +176,42 @@ fn session(rng: &mut Rng) -> Result<(Vec<FrameRecord>, Vec<StateRecord>), Box<dy
     Ok((rx, used))
 }
 
-fn run() -> Result<(), Box<dyn Error>> {
-    let mut args = std::env::args().skip(1);
-    let (mut out, mut model_path) = (None, None);
-    while let Some(a) = args.next() {
-        match a.as_str() {
-            "--out" => out = args.next().map(PathBuf::from),
-            "--model" => model_path = args.next().map(PathBuf::from),
-            _ => {
-                return Err(
-                    format!("unknown argument {a}; usage: --out DIR [--model PATH]").into(),
-                );
+/// The command line: `--out DIR [--model PATH]`.
+struct Args {
+    /// Where the three files go (created if missing).
+    out: PathBuf,
+    /// The exported model to embed; without it, the writer's seeded weights.
+    model: Option<PathBuf>,
+}
+
+impl Args {
+    fn parse() -> Result<Self, Box<dyn Error>> {
+        let mut args = std::env::args().skip(1);
+        let (mut out, mut model) = (None, None);
+        while let Some(a) = args.next() {
+            match a.as_str() {
+                "--out" => out = args.next().map(PathBuf::from),
+                "--model" => model = args.next().map(PathBuf::from),
+                _ => {
+                    return Err(
+                        format!("unknown argument {a}; usage: --out DIR [--model PATH]").into(),
+                    );
+                }
             }
         }
+        let out = out.ok_or("--out DIR is required")?;
+        Ok(Self { out, model })
     }
-    let out = out.ok_or("--out DIR is required")?;
-    std::fs::create_dir_all(&out)?;
-    let mut rng = Rng::new(SEED);
+}
 
-    let model_bytes = match &model_path {
+/// The model file: `path`'s bytes, or without it the writer's from seeded weights and
+/// calibration states drawn from `rng`.
+fn model_file(path: Option<&PathBuf>, rng: &mut Rng) -> Result<Vec<u8>, Box<dyn Error>> {
+    Ok(match path {
         Some(p) => std::fs::read(p)?,
         None => {
-            let net = seeded_network(&mut rng);
-            let calibration = random_states(&mut rng, 2000);
+            let net = seeded_network(rng);
+            let calibration = random_states(rng, 2000);
             let meta = ModelMeta {
                 actions: ActionTable::PAPER,
                 control_period: 0.2,
@@ -207,16 +220,14 @@ fn run() -> Result<(), Box<dyn Error>> {
             write_model(&net, &Normalisation::default(), &calibration, &meta)
                 .map_err(|e| format!("writer: {e}"))?
         }
-    };
-    let model = Model::from_bytes(&model_bytes).map_err(|e| format!("model: {e}"))?;
+    })
+}
 
-    let (rx, mut used) = session(&mut rng)?;
-    // The host run of the same replay the firmware does.
-    let mut tx = Vec::new();
-    let stats = replay(model, rx.iter().copied(), |f| tx.push(f));
-    // Independent of the loop: policy-core's own choice for every scan the controller used.
+/// Independent of the loop: policy-core's own choice for every scan the controller used, into
+/// each record's `action`.
+fn label_actions(model: Model<'_>, used: &mut [StateRecord]) -> Result<(), Box<dyn Error>> {
     let mut history = StateHistory::new(model.layout());
-    for s in &mut used {
+    for s in used {
         if s.fresh {
             history.reset();
         }
@@ -226,6 +237,16 @@ fn run() -> Result<(), Box<dyn Error>> {
             .map_err(|e| format!("model: {e}"))?
             .action as u8;
     }
+    Ok(())
+}
+
+/// The wheel commands among the frames the host controller sent, checked against the actions
+/// of `used`: an error unless the policy's commands are exactly those actions, in order.
+/// Returns (stops: commands without a policy action, the histogram of the actions).
+fn check_commands(
+    tx: &[FrameRecord],
+    used: &[StateRecord],
+) -> Result<(usize, [usize; N_ACTIONS]), Box<dyn Error>> {
     let commands: Vec<WheelCommandFrame> = tx
         .iter()
         .filter_map(|r| {
@@ -256,6 +277,26 @@ fn run() -> Result<(), Box<dyn Error>> {
     expected
         .iter()
         .for_each(|&a| histogram[usize::from(a)] += 1);
+    Ok((stops, histogram))
+}
+
+fn run() -> Result<(), Box<dyn Error>> {
+    let Args {
+        out,
+        model: model_path,
+    } = Args::parse()?;
+    std::fs::create_dir_all(&out)?;
+    let mut rng = Rng::new(SEED);
+
+    let model_bytes = model_file(model_path.as_ref(), &mut rng)?;
+    let model = Model::from_bytes(&model_bytes).map_err(|e| format!("model: {e}"))?;
+
+    let (rx, mut used) = session(&mut rng)?;
+    // The host run of the same replay the firmware does.
+    let mut tx = Vec::new();
+    let stats = replay(model, rx.iter().copied(), |f| tx.push(f));
+    label_actions(model, &mut used)?;
+    let (stops, histogram) = check_commands(&tx, &used)?;
 
     let mut frames = frames_header(rx.len().try_into()?, tx.len().try_into()?).to_vec();
     rx.iter().chain(&tx).for_each(|r| frames.extend(r.encode()));
