@@ -48,8 +48,8 @@ use serde::{Deserialize, Serialize};
 use crate::goals::GoalSpawner;
 use crate::reward::{distance_rate, yaw_reward};
 use crate::scenario::Scenario;
-use crate::sensor::{DriveModel, ScanModel, beam_directions};
 use crate::sensor::gaussian_pair;
+use crate::sensor::{DriveModel, ScanModel, beam_directions};
 use crate::world::World;
 
 /// The random generator of an environment: every draw (noise, goals, obstacle headings) comes

@@ -1053,4 +1053,3 @@ fn keep_hit(toi: Option<f32>, range_max: f32, range: &mut f32, hit: &mut bool) {
 fn wrap_pi(a: f32) -> f32 {
     (a + core::f32::consts::PI).rem_euclid(TAU) - core::f32::consts::PI
 }
-

@@ -164,7 +164,10 @@ fn render_frame_draws_the_robot_where_it_is() {
     };
     let at_start = pixel_of(start.x, start.y);
     let frame = sim_host::render::render_frame(&env, size).unwrap();
-    assert!(robot_near(&frame, at_start), "the robot at its start {at_start:?}");
+    assert!(
+        robot_near(&frame, at_start),
+        "the robot at its start {at_start:?}"
+    );
     // Driven straight ahead for 2 s (0.3 m, several robot radii at this scale): the robot is
     // drawn where it went and no longer where it started.
     let mut now = start;
@@ -177,8 +180,14 @@ fn render_frame_draws_the_robot_where_it_is() {
         now = s.obs.pose;
     }
     let frame = sim_host::render::render_frame(&env, size).unwrap();
-    assert!(robot_near(&frame, pixel_of(now.x, now.y)), "the robot where it is now");
-    assert!(!robot_near(&frame, at_start), "nothing of the robot left at its start");
+    assert!(
+        robot_near(&frame, pixel_of(now.x, now.y)),
+        "the robot where it is now"
+    );
+    assert!(
+        !robot_near(&frame, at_start),
+        "nothing of the robot left at its start"
+    );
 }
 
 #[test]
