@@ -52,6 +52,12 @@ echo "$doc_check"
 grep -qE '^[1-9][0-9]* section references, [1-9][0-9]* paths checked, 0 wrong' <<<"$doc_check" ||
   die "tools/check-docs.py checked nothing"
 
+step "code shape: no import circle (tools/module-graph.py), no function over 100 lines (tools/long-functions.py), the wheel built from the workspace's builds (tools/py/check-resolution.py)"
+python3 tools/module-graph.py --self-test
+python3 tools/module-graph.py --check
+python3 tools/long-functions.py --check
+python3 tools/py/check-resolution.py --check
+
 step "cargo fmt --check"
 cargo fmt --all --check
 

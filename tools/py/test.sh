@@ -12,9 +12,9 @@ log_tag="py-tests"
 py=$(python_venv pyvenv-turtlenav py/requirements-test.txt)
 wheel=$(tools/py/wheel.sh dev)
 "$py" -m pip install -q --disable-pip-version-check --force-reinstall --no-deps "$wheel"
-# The same build as the bus tests' (tools/vcan/run-bus-tests.sh): one feature resolution, so
-# torch-sys is built once (`-p trainer-host` alone resolves shared dependencies differently).
-cargo build -q -p firmware-demo -p sim-host -p trainer-host --bins
+# The workspace's binaries: selecting packages (`-p trainer-host`) resolves their dependencies'
+# features apart from the workspace's and builds 18 of them again, tch and rapier2d among them.
+cargo build -q --workspace --bins
 export TURTLENAV_WHEEL=$wheel TURTLENAV_TRAINER_HOST=$TURTLENAV_ROOT/target/debug/trainer-host
 export PYTHONDONTWRITEBYTECODE=1
 # From py/tests, so `import turtlenav` finds the installed wheel, not the source tree.

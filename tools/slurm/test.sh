@@ -20,8 +20,9 @@ set -euo pipefail
 cd "$TURTLENAV_ROOT"
 log_tag="slurm-test"
 
-# The bus tests' build (one feature resolution: torch-sys built once).
-cargo build -q -p firmware-demo -p sim-host -p trainer-host --bins
+# The workspace's binaries: selecting packages (`-p trainer-host`) resolves their dependencies'
+# features apart from the workspace's and builds 18 of them again, tch and rapier2d among them.
+cargo build -q --workspace --bins
 bin=$TURTLENAV_ROOT/target/debug/trainer-host
 
 if tools/slurm/cluster.sh status >/dev/null 2>&1; then

@@ -14,7 +14,9 @@ cd "$TURTLENAV_ROOT"
 log_tag=bus-tests
 
 py=$(tools/vcan/setup-python.sh)
-cargo build -p firmware-demo -p sim-host -p trainer-host --bins
+# The workspace's binaries: selecting packages (`-p trainer-host`) resolves their dependencies'
+# features apart from the workspace's and builds 18 of them again, tch and rapier2d among them.
+cargo build -q --workspace --bins
 out=target/bus-tests
 mkdir -p "$out"
 
