@@ -2,10 +2,11 @@
 # Greedy figures of every committed model (models/README.md's table): `trainer-host eval --json`,
 # int8 runtime, 100 episodes of evaluation seed 1000 (episodes that no model was selected on: the
 # ablation chose them on evaluation seeds 1-3, the generalist's seed was chosen on seed 2000).
-# The specialists (per-d2mqn-*) in the five worlds of the paper and issue 11 with the paper's
-# sensor; the generalist (turtlenav-general) in every builtin with the paper's sensor and the
-# LDS-01 and LDS-02 presets. One Markdown row per model, scenario and sensor, read from eval's JSON
-# report (schema: trainer_host::eval::EvalReport); EVAL_JSONL=FILE keeps the reports themselves.
+# The specialists (per-d2mqn-*) in the five worlds (the paper's three, dynamic-robotis and crowd)
+# with the paper's sensor; the generalist (turtlenav-general) in every builtin with the paper's
+# sensor and the LDS-01 and LDS-02 presets. One Markdown row per model, scenario and sensor, read
+# from eval's JSON report (schema: trainer_host::eval::EvalReport); EVAL_JSONL=FILE keeps the
+# reports themselves.
 # Usage: models/evaluate.sh [EPISODES]   (TRAINER: the trainer-host binary, default the release one)
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -17,6 +17,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 TEXT = (".md", ".rs", ".py", ".sh", ".toml")
 SECTION_REF = re.compile(r"SPEC(?:\.md)?,? sections? ((?:\d+(?:\s*(?:-|,|and|to)\s*)?)+)")
+# A citation of the tracker: "issue 21", "Issue #3", "stop 25", "the issue's", "this issue".
+TRACKER = re.compile(r"\b(?:[Ii]ssues? #?\d+|[Ss]tops? \d+\b|[Tt]he issue\b|[Tt]his issue\b|issue's)")
 PATH_TOKEN = re.compile(r"[A-Za-z0-9_.\-]+(?:/[A-Za-z0-9_.\-]+)+/?")
 
 
@@ -46,6 +48,8 @@ def check(texts, known, sections):
     errors, refs, paths = [], 0, 0
     for f, text in texts.items():
         for line_no, line in enumerate(text.splitlines(), 1):
+            for m in TRACKER.finditer(line):
+                errors.append(f"{f}:{line_no}: cites the issue tracker: {m.group(0)!r}")
             for m in SECTION_REF.finditer(line):
                 for n in numbers(m.group(1)):
                     refs += 1
@@ -80,12 +84,14 @@ def self_test():
         "README.md": "see docs/SPEC.md section 3 and `sim-host/src/env.rs`, `tests/env.rs`;\n"
                      "docs/SPEC.md sections 2-4, runs/RUN/x.csv, sim-host/src/NAME.rs\n"
                      "wrong: docs/SPEC.md section 9, `sim-host/src/gone.rs`",
-        "sim-host/src/env.rs": "// docs/SPEC.md section 7 (not a Markdown file: no paths)",
+        "sim-host/src/env.rs": "// docs/SPEC.md section 7 (not a Markdown file: no paths)\n"
+                               "// the target of issue 21",
     }
     errors, refs, paths = check(texts, known, {1, 2, 3, 4, 7})
     assert refs == 6 and paths == 3, (refs, paths, errors)
     assert errors == ["README.md:3: docs/SPEC.md has no section 9",
-                      "README.md:3: no such path: sim-host/src/gone.rs"], errors
+                      "README.md:3: no such path: sim-host/src/gone.rs",
+                      "sim-host/src/env.rs:2: cites the issue tracker: 'issue 21'"], errors
 
 
 def main():

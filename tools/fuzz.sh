@@ -99,17 +99,27 @@ export RUSTC_BOOTSTRAP=1
 # libFuzzer's value of STAT (a `stat::NAME: VALUE` line of -print_final_stats) in log $1.
 fuzz_stat() { sed -n "s/^stat::$2: *//p" "$1" | tail -1; }
 
-failed=()
+# The targets run side by side (one libFuzzer process each, one core each): the step takes one
+# target's time, not the sum.
 for t in "${targets[@]}"; do
   mkdir -p "$fuzz/corpus/$t" "$fuzz/artifacts/$t"
+  touch "$fuzz/target/$t.started"
+  log "$t: fuzzing for $seconds s"
+  (
+    rc=0
+    (cd policy-core && cargo fuzz run "$t" "fuzz/corpus/$t" "fuzz/seeds/$t" -- \
+      -max_total_time="$seconds" -max_len="${max_len[$t]}" -timeout=10 -print_final_stats=1) \
+      >"$fuzz/target/$t.log" 2>&1 || rc=$?
+    echo "$rc" >"$fuzz/target/$t.rc"
+  ) &
+done
+wait
+
+failed=()
+for t in "${targets[@]}"; do
   log_file=$fuzz/target/$t.log
   stamp=$fuzz/target/$t.started
-  touch "$stamp"
-  log "$t: fuzzing for $seconds s"
-  rc=0
-  (cd policy-core && cargo fuzz run "$t" "fuzz/corpus/$t" "fuzz/seeds/$t" -- \
-    -max_total_time="$seconds" -max_len="${max_len[$t]}" -timeout=10 -print_final_stats=1) \
-    >"$log_file" 2>&1 || rc=$?
+  rc=$(cat "$fuzz/target/$t.rc")
   runs=$(fuzz_stat "$log_file" number_of_executed_units)
   rate=$(fuzz_stat "$log_file" average_exec_per_sec)
   edges=$(sed -nE 's/.*DONE +cov: ([0-9]+).*/\1/p' "$log_file" | tail -1)

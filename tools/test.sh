@@ -19,10 +19,13 @@ step() {
   end_step
   step_name=$* step_start=$SECONDS
   # Free disk beside the time: the suite's build folders are tens of GB, and a full disk fails a
-  # step with a message that names neither (stop 25).
+  # step with a message that names neither (docs/PERFORMANCE.md, "The test suite").
   printf '\n==> %s   (%d s into the suite, %s free)\n' "$*" "$SECONDS" \
     "$(df -h --output=avail . | tail -1 | tr -d ' ')" >&2
 }
+
+# A fresh clone (CI) never reuses incremental caches, and writing them costs compile time and disk.
+if [[ -n ${CI:-} ]]; then export CARGO_INCREMENTAL=0; fi
 
 step "set-up"
 tools/setup.sh

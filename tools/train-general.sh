@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The generalist (issue 21, docs/results/generalist/): PER-D2MQN on `general` (worlds drawn anew
+# The generalist (docs/results/generalist/): PER-D2MQN on `general` (worlds drawn anew
 # each episode with walls, boxes, cylinders, orbiters, random walkers and pedestrians), the LDS-02
 # sensor preset, the state with others' motion, the paper's rewards (unscaled: `--reward-scale
 # 0.01`, the ablation's best flag in the moving worlds, gave more goals and more collisions here,

@@ -23,13 +23,13 @@
 //! direction twice, and a turn in place does not read as motion. Under random actions in the
 //! static world, where nothing else moves, this halves the changes the robot's own motion makes
 //! (mean 0.075 m against 0.142 m compared in the robot's frame; `cargo run --release -p
-//! trainer-host --example history_signal`). The change is 0 on
+//! sim-host --no-default-features --example motion_signal`). The change is 0 on
 //! the first scan and after a reset: the robot's start, a safety stop, or a pose that jumped
 //! farther than [`HISTORY_JUMP_M`] in one period (an episode reset in the simulator, a relocalised
 //! odometry). Eight sectors, not 24 rays, because the model had to stay under 16 KiB of flash
-//! (issue 12's budget; every input costs 128 bytes of 12-bit first-layer weights). Issue 21
-//! lifted it for every layout but the paper's ([`crate::model::M7Budget`]), which the motion
-//! layout's 24 values use.
+//! (the paper state's budget; every input costs 128 bytes of 12-bit first-layer weights). The
+//! generalist lifted it for every layout but the paper's ([`crate::model::M7Budget`]), which the
+//! motion layout's 24 values use.
 //!
 //! # The state with others' motion ([`StateLayout::Motion`], not the paper's)
 //! The history layout's changes are mostly the robot's own motion. The motion layout appends to

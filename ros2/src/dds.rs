@@ -98,6 +98,23 @@ pub fn reliable_qos() -> QosProfile {
         .history(History::KeepLast { depth: 10 })
 }
 
+/// `/tf` as tf2's listener takes it: reliable, volatile, keep last 100.
+pub fn tf_qos() -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 100 })
+}
+
+/// `/tf_static` as tf2's static broadcaster offers it: reliable, transient local (a late joiner
+/// still gets the transforms sent once), keep last 1.
+pub fn tf_static_qos() -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 })
+}
+
 fn topic<M: MsgType>(
     node: &mut Node,
     name: &str,

@@ -6,5 +6,6 @@ pub mod dds;
 pub mod msgs;
 pub mod policy_node;
 pub mod run;
+pub mod tf;
 
 pub use policy_node::{Decision, NodeSettings, PolicyNode, StopReason};

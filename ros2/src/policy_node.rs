@@ -2,14 +2,15 @@
 //! deterministic (the caller passes the time), so every safety rule is a unit test.
 //!
 //! A scan becomes the 24 state ranges by `policy_core::scan::pool_sectors` (any beam count and
-//! direction; NaN, 0 and inf beams are "no return"), the goal is taken in the odometry frame,
-//! the state is assembled as on every other robot front end and the int8 model picks an action,
+//! direction; NaN, 0 and inf beams are "no return"), the goal is carried into the odometry frame
+//! (through `/tf` when it is given in another, [`crate::tf`]), the state is assembled as on every other robot front end and the int8 model picks an action,
 //! whose saturated twist is the command. The robot is told to stop (a zero twist) when:
 //! - no goal is set, or the goal is reached (`d_g < goal_radius`; the goal is then spent until a
 //!   new one arrives);
 //! - the odometry is missing, non-finite or older than `stale_periods` control periods when a
 //!   scan arrives;
 //! - the scan cannot be pooled (no beams, bad angles, a sector without beams);
+//! - the goal's frame can no longer be carried into the odometry frame (a transform went stale);
 //! - no scan has arrived for `stale_periods` periods ([`PolicyNode::on_tick`]);
 //! - the node stops (Ctrl-C).
 //!
@@ -24,6 +25,7 @@ use policy_core::{Model, RobotLimits};
 use serde::Serialize;
 
 use crate::msgs::{LaserScan, Odometry, PoseStamped, Time, Twist};
+use crate::tf::{FrameTree, TfError, TfMessage};
 
 /// The node's rules, each default with its source.
 #[derive(Clone, Debug, PartialEq)]
@@ -33,9 +35,13 @@ pub struct NodeSettings {
     pub stale_periods: u32,
     /// The goal is reached below this distance (m). Default 0.2: docs/SPEC.md section 3.
     pub goal_radius: f32,
-    /// The frame goals must be given in (an empty frame id is taken as this one). Default `odom`:
-    /// the node has no transforms, and the TurtleBot3's odometry is in `odom`.
-    pub goal_frame: String,
+    /// The odometry frame, in which the policy steers; a goal in another frame is carried into it
+    /// through `/tf`, and an empty frame id is taken as this one. Default `odom`: the TurtleBot3's.
+    pub odom_frame: String,
+    /// Seconds a `/tf` transform counts after it arrived (`/tf_static` never expires). Default
+    /// 1.0: Nav2 AMCL's `transform_tolerance`, so a map goal outlives the gaps between
+    /// localisation updates that Nav2 itself accepts.
+    pub tf_timeout: f64,
     /// The state's range limits. Default LDS-01, 0.12-3.5 m: what every model was trained on
     /// (docs/SPEC.md section 1).
     pub lidar: LidarLimits,
@@ -48,7 +54,8 @@ impl Default for NodeSettings {
         Self {
             stale_periods: 3,
             goal_radius: 0.2,
-            goal_frame: "odom".into(),
+            odom_frame: "odom".into(),
+            tf_timeout: 1.0,
             lidar: LidarLimits::LDS01,
             robot: RobotLimits::BURGER,
         }
@@ -71,6 +78,8 @@ pub enum StopReason {
     StaleScan,
     /// The scan could not be pooled into the state.
     BadScan,
+    /// The goal's frame could not be carried into the odometry frame (a stale transform).
+    TfError,
     /// The node is shutting down.
     Shutdown,
 }
@@ -94,7 +103,7 @@ pub struct Decision {
     /// The scan's stamp this answers (none for a tick).
     #[serde(skip)]
     pub stamp: Option<Time>,
-    /// A detail for people (the scan error, the goal frame).
+    /// A detail for people (the scan error, the transform error, why the last goal was refused).
     pub detail: Option<String>,
 }
 
@@ -124,26 +133,36 @@ pub struct Counters {
     pub out_of_order: u64,
     /// Odometry samples with a non-finite pose.
     pub bad_odometry: u64,
-    /// Goals refused (wrong frame, non-finite).
+    /// Goals refused (a frame `/tf` cannot carry into the odometry frame, non-finite).
     pub refused_goals: u64,
+    /// `/tf` transforms refused (non-finite, a frame its own parent).
+    pub bad_transforms: u64,
     /// Samples that did not deserialise (counted by the DDS loop).
     pub undecodable: u64,
 }
 
 /// Why a goal was refused.
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum GoalRefused {
-    /// Not in the goal frame.
-    #[error("goal in frame {got:?}: send goals in {want:?} (the node has no transforms)")]
+    /// Its frame cannot be carried into the odometry frame now.
+    #[error("goal in frame {frame:?}: {reason}")]
     Frame {
         /// The goal's frame.
-        got: String,
-        /// The frame goals must be in.
-        want: String,
+        frame: String,
+        /// Why `/tf` cannot carry it.
+        reason: TfError,
     },
     /// A NaN or infinite position.
     #[error("goal position is not finite")]
     NotFinite,
+}
+
+/// A goal as it was given: its frame and position there.
+#[derive(Clone, Debug, PartialEq)]
+struct Goal {
+    frame: String,
+    x: f64,
+    y: f64,
 }
 
 /// The node's state between messages.
@@ -155,8 +174,12 @@ pub struct PolicyNode<'m> {
     odometry: Option<(Pose, Time, f64)>,
     /// The latest scan's stamp and arrival time (s).
     last_scan: Option<(Time, f64)>,
-    goal: Option<(f32, f32)>,
+    goal: Option<Goal>,
     goal_spent: bool,
+    /// Why the last goal was refused, until one is taken (the status's detail meanwhile).
+    refusal: Option<String>,
+    /// `/tf` and `/tf_static`.
+    frames: FrameTree,
     /// Counters.
     pub counters: Counters,
 }
@@ -166,12 +189,14 @@ impl<'m> PolicyNode<'m> {
     pub fn new(model: Model<'m>, settings: NodeSettings) -> Self {
         Self {
             history: StateHistory::new(model.layout()),
+            frames: FrameTree::new(settings.tf_timeout),
             model,
             settings,
             odometry: None,
             last_scan: None,
             goal: None,
             goal_spent: false,
+            refusal: None,
             counters: Counters::default(),
         }
     }
@@ -211,30 +236,48 @@ impl<'m> PolicyNode<'m> {
         self.odometry = Some((pose, stamp, now));
     }
 
-    /// Takes a goal (in the odometry frame); `Ok(true)` when it differs from the goal held (a
-    /// goal sent again re-arms a reached one, and is not news).
-    pub fn on_goal(&mut self, goal: &PoseStamped) -> Result<bool, GoalRefused> {
-        let frame = &goal.header.frame_id;
-        let result = if !frame.is_empty() && *frame != self.settings.goal_frame {
-            Err(GoalRefused::Frame {
-                got: frame.clone(),
-                want: self.settings.goal_frame.clone(),
-            })
-        } else {
-            let (x, y) = (goal.pose.position.x as f32, goal.pose.position.y as f32);
-            if x.is_finite() && y.is_finite() {
-                let changed = self.goal != Some((x, y));
-                self.goal = Some((x, y));
-                self.goal_spent = false;
-                Ok(changed)
-            } else {
-                Err(GoalRefused::NotFinite)
-            }
+    /// Takes a `/tf` (`is_static` false) or `/tf_static` message that arrived at `now` (s).
+    pub fn on_tf(&mut self, message: &TfMessage, is_static: bool, now: f64) {
+        self.counters.bad_transforms += self.frames.insert(message, is_static, now) as u64;
+    }
+
+    /// Takes a goal that arrived at `now` (s), in the odometry frame or one `/tf` carries into it;
+    /// `Ok(true)` when it differs from the goal held (a goal sent again re-arms a reached one, and
+    /// is not news).
+    pub fn on_goal(&mut self, goal: &PoseStamped, now: f64) -> Result<bool, GoalRefused> {
+        let frame = match goal.header.frame_id.as_str() {
+            "" => self.settings.odom_frame.clone(),
+            f => f.to_owned(),
         };
-        if result.is_err() {
-            self.counters.refused_goals += 1;
+        let (x, y) = (goal.pose.position.x, goal.pose.position.y);
+        let result = if !(x.is_finite() && y.is_finite()) {
+            Err(GoalRefused::NotFinite)
+        } else if let Err(reason) = self.frames.lookup(&self.settings.odom_frame, &frame, now) {
+            Err(GoalRefused::Frame { frame, reason })
+        } else {
+            let goal = Goal { frame, x, y };
+            let changed = self.goal.as_ref() != Some(&goal);
+            self.goal = Some(goal);
+            self.goal_spent = false;
+            Ok(changed)
+        };
+        match &result {
+            Ok(_) => self.refusal = None,
+            Err(e) => {
+                self.counters.refused_goals += 1;
+                self.refusal = Some(e.to_string());
+            }
         }
         result
+    }
+
+    /// The goal in the odometry frame at `now`, as the state takes it.
+    fn goal_in_odom(&self, goal: &Goal, now: f64) -> Result<(f32, f32), TfError> {
+        let odom = self
+            .frames
+            .lookup(&self.settings.odom_frame, &goal.frame, now)?;
+        let (x, y) = odom.apply((goal.x, goal.y));
+        Ok((x as f32, y as f32))
     }
 
     /// The decision for a scan that arrived at `now` (s); `None` for an out-of-order scan (nothing
@@ -276,8 +319,20 @@ impl<'m> PolicyNode<'m> {
         if now - at > self.stale_after() {
             return Decision::stop(StopReason::StaleOdometry);
         }
-        let Some(goal) = self.goal else {
-            return Decision::stop(StopReason::NoGoal);
+        let Some(goal) = &self.goal else {
+            return Decision {
+                detail: self.refusal.clone(),
+                ..Decision::stop(StopReason::NoGoal)
+            };
+        };
+        let goal = match self.goal_in_odom(goal, now) {
+            Ok(g) => g,
+            Err(e) => {
+                return Decision {
+                    detail: Some(e.to_string()),
+                    ..Decision::stop(StopReason::TfError)
+                };
+            }
         };
         let state = assemble_state(&ranges, pose, goal, &self.settings.lidar);
         let (distance, bearing) = (state[IDX_GOAL_DISTANCE], state[IDX_GOAL_BEARING]);

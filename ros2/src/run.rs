@@ -17,6 +17,7 @@ use smol::future::FutureExt;
 use crate::dds::{self, DdsError};
 use crate::msgs::{Header, LaserScan, Odometry, PoseStamped, StringMsg, Time, Twist, TwistStamped};
 use crate::policy_node::{Decision, NodeSettings, PolicyNode};
+use crate::tf::TfMessage;
 
 /// `turtlenav-ros2`'s options.
 #[derive(Clone, Debug, clap::Parser)]
@@ -51,9 +52,13 @@ pub struct NodeArgs {
     /// (the TurtleBot3 bringup of Humble).
     #[arg(long)]
     pub twist_stamped: bool,
-    /// The frame goals are given in (the node has no transforms). Default `odom`.
-    #[arg(long, default_value = "odom")]
-    pub goal_frame: String,
+    /// The odometry frame, in which the policy steers; goals in other frames (`map`) are carried
+    /// into it through `/tf` and `/tf_static`.
+    #[arg(long, default_value = "odom", alias = "goal-frame")]
+    pub odom_frame: String,
+    /// Seconds a `/tf` transform counts after it arrived (Nav2 AMCL's `transform_tolerance`).
+    #[arg(long, default_value_t = 1.0)]
+    pub tf_timeout: f64,
     /// Keep DDS on 127.0.0.1 (a node and a simulated robot on one machine; tests). Also on
     /// with `ROS_LOCALHOST_ONLY=1` in the environment, as in ROS 2 Humble.
     #[arg(long)]
@@ -127,7 +132,8 @@ pub fn run_node(args: &NodeArgs) -> Result<(), NodeError> {
         None => dds::domain_id_from_env()?,
     };
     let settings = NodeSettings {
-        goal_frame: args.goal_frame.clone(),
+        odom_frame: args.odom_frame.clone(),
+        tf_timeout: args.tf_timeout,
         ..NodeSettings::default()
     };
     let mut core = PolicyNode::new(model, settings);
@@ -165,11 +171,13 @@ pub fn run_node(args: &NodeArgs) -> Result<(), NodeError> {
     Ok(())
 }
 
-/// The node's readers: scans, odometry, goals.
+/// The node's readers: scans, odometry, goals, and the transforms of `/tf` and `/tf_static`.
 struct Inputs {
     scans: Subscription<LaserScan>,
     odometry: Subscription<Odometry>,
     goals: Subscription<PoseStamped>,
+    tf: Subscription<TfMessage>,
+    tf_static: Subscription<TfMessage>,
 }
 
 impl Inputs {
@@ -178,15 +186,32 @@ impl Inputs {
             scans: dds::subscription(node, &args.scan_topic, dds::sensor_qos())?,
             odometry: dds::subscription(node, &args.odom_topic, dds::sensor_qos())?,
             goals: dds::subscription(node, &args.goal_topic, dds::reliable_qos())?,
+            tf: dds::subscription(node, "/tf", dds::tf_qos())?,
+            tf_static: dds::subscription(node, "/tf_static", dds::tf_static_qos())?,
         })
     }
 
-    /// Takes every goal, then every odometry sample (each at `now()`), already received: what
-    /// was sent before a scan is decided with it.
+    /// Takes every transform already received: a goal is carried with the transforms sent before
+    /// it, whichever reader the event loop polled first.
+    fn take_transforms(&self, core: &mut PolicyNode<'_>, now: &impl Fn() -> f64) {
+        for (reader, is_static) in [(&self.tf_static, true), (&self.tf, false)] {
+            loop {
+                match reader.take() {
+                    Ok(Some((message, _))) => core.on_tf(&message, is_static, now()),
+                    Ok(None) => break,
+                    Err(_) => core.counters.undecodable += 1,
+                }
+            }
+        }
+    }
+
+    /// Takes every transform, goal, then odometry sample (each at `now()`) already received:
+    /// what was sent before a scan is decided with it.
     fn take_pending(&self, core: &mut PolicyNode<'_>, now: impl Fn() -> f64) {
+        self.take_transforms(core, &now);
         loop {
             match self.goals.take() {
-                Ok(Some((goal, _))) => take_goal(core, &goal),
+                Ok(Some((goal, _))) => take_goal(core, &goal, now()),
                 Ok(None) => break,
                 Err(_) => core.counters.undecodable += 1,
             }
@@ -251,10 +276,11 @@ impl Outputs {
 }
 
 /// What woke the event loop.
-enum Event<S, O, G> {
+enum Event<S, O, G, T> {
     Scan(S),
     Odometry(O),
     Goal(G),
+    Tf(T, bool),
     Tick,
     Stop,
 }
@@ -275,6 +301,8 @@ async fn serve(
         let event = async { Event::Scan(inputs.scans.async_take().await) }
             .or(async { Event::Odometry(inputs.odometry.async_take().await) })
             .or(async { Event::Goal(inputs.goals.async_take().await) })
+            .or(async { Event::Tf(inputs.tf.async_take().await, false) })
+            .or(async { Event::Tf(inputs.tf_static.async_take().await, true) })
             .or(async {
                 Timer::at(next_tick).await;
                 Event::Tick
@@ -292,8 +320,15 @@ async fn serve(
                 }
             }
             Event::Odometry(Ok((odom, _))) => core.on_odometry(&odom, now()),
-            Event::Goal(Ok((goal, _))) => take_goal(core, &goal),
-            Event::Scan(Err(_)) | Event::Odometry(Err(_)) | Event::Goal(Err(_)) => {
+            Event::Goal(Ok((goal, _))) => {
+                inputs.take_transforms(core, &now);
+                take_goal(core, &goal, now());
+            }
+            Event::Tf(Ok((message, _)), is_static) => core.on_tf(&message, is_static, now()),
+            Event::Scan(Err(_))
+            | Event::Odometry(Err(_))
+            | Event::Goal(Err(_))
+            | Event::Tf(Err(_), _) => {
                 core.counters.undecodable += 1;
             }
             Event::Tick => {
@@ -311,10 +346,16 @@ async fn serve(
     }
 }
 
-fn take_goal(core: &mut PolicyNode<'_>, goal: &PoseStamped) {
+fn take_goal(core: &mut PolicyNode<'_>, goal: &PoseStamped, now: f64) {
     let (x, y) = (goal.pose.position.x, goal.pose.position.y);
-    match core.on_goal(goal) {
-        Ok(true) => println!("turtlenav-ros2/goal: ({x:.2}, {y:.2})"),
+    match core.on_goal(goal, now) {
+        Ok(true) => println!(
+            "turtlenav-ros2/goal: ({x:.2}, {y:.2}) in {}",
+            match goal.header.frame_id.as_str() {
+                "" => "the odometry frame",
+                f => f,
+            }
+        ),
         Ok(false) => {}
         Err(e) => println!("turtlenav-ros2/goal refused: {e}"),
     }

@@ -89,7 +89,7 @@ fn it_drives_only_with_a_goal_odometry_and_a_usable_scan() {
         stop(node.on_scan(&scan(360, 2.0, 0.2), 0.2)),
         StopReason::NoGoal
     );
-    node.on_goal(&goal(1.0, 0.5, "odom")).unwrap();
+    node.on_goal(&goal(1.0, 0.5, "odom"), 0.0).unwrap();
     let d = node.on_scan(&scan(360, 2.0, 0.3), 0.3).unwrap();
     assert_eq!(d.status, "driving");
     let action = d.action.unwrap();
@@ -122,7 +122,7 @@ fn nan_and_zero_beams_are_no_return_as_on_the_robot() {
     let mut clean = PolicyNode::new(Model::from_bytes(&bytes).unwrap(), settings);
     for n in [&mut node, &mut clean] {
         n.on_odometry(&odometry(-0.5, 0.2, 0.7, 0.0), 0.0);
-        n.on_goal(&goal(1.2, -0.8, "")).unwrap();
+        n.on_goal(&goal(1.2, -0.8, ""), 0.0).unwrap();
     }
     // An LDS-02 scan of 455 beams: NaN bins, 0.0 invalid returns, a near wall ahead.
     let mut faulty = scan(455, 1.5, 0.1);
@@ -154,7 +154,7 @@ fn stale_odometry_and_missing_scans_stop_the_robot() {
     let mut node = PolicyNode::new(Model::from_bytes(&bytes).unwrap(), NodeSettings::default());
     // Three periods of 0.2 s.
     node.on_odometry(&odometry(0.0, 0.0, 0.0, 0.0), 0.0);
-    node.on_goal(&goal(1.0, 0.0, "odom")).unwrap();
+    node.on_goal(&goal(1.0, 0.0, "odom"), 0.0).unwrap();
     assert_eq!(
         node.on_scan(&scan(360, 2.0, 0.5), 0.59).unwrap().status,
         "driving"
@@ -180,7 +180,7 @@ fn stale_odometry_and_missing_scans_stop_the_robot() {
 fn a_reached_goal_stops_the_robot_until_the_next_goal() {
     let bytes = model_bytes();
     let mut node = PolicyNode::new(Model::from_bytes(&bytes).unwrap(), NodeSettings::default());
-    node.on_goal(&goal(1.0, 1.0, "odom")).unwrap();
+    node.on_goal(&goal(1.0, 1.0, "odom"), 0.0).unwrap();
     node.on_odometry(&odometry(0.9, 0.95, 0.0, 0.0), 0.0);
     let d = node.on_scan(&scan(360, 2.0, 0.0), 0.0).unwrap();
     assert_eq!(d.reason, Some(StopReason::GoalReached));
@@ -190,8 +190,8 @@ fn a_reached_goal_stops_the_robot_until_the_next_goal() {
     let d = node.on_scan(&scan(360, 2.0, 0.1), 0.1).unwrap();
     assert_eq!(d.reason, Some(StopReason::GoalReached));
     // A new goal is news; the same goal sent again is not.
-    assert!(node.on_goal(&goal(-1.0, 0.0, "odom")).unwrap());
-    assert!(!node.on_goal(&goal(-1.0, 0.0, "odom")).unwrap());
+    assert!(node.on_goal(&goal(-1.0, 0.0, "odom"), 0.0).unwrap());
+    assert!(!node.on_goal(&goal(-1.0, 0.0, "odom"), 0.0).unwrap());
     assert_eq!(
         node.on_scan(&scan(360, 2.0, 0.2), 0.2).unwrap().status,
         "driving"
@@ -203,7 +203,7 @@ fn bad_input_is_refused_or_ignored_and_never_drives() {
     let bytes = model_bytes();
     let mut node = PolicyNode::new(Model::from_bytes(&bytes).unwrap(), NodeSettings::default());
     node.on_odometry(&odometry(0.0, 0.0, 0.0, 1.0), 1.0);
-    node.on_goal(&goal(1.0, 0.0, "odom")).unwrap();
+    node.on_goal(&goal(1.0, 0.0, "odom"), 0.0).unwrap();
     // Scans that cannot be pooled: empty, zero increment, NaN angle, half a turn.
     let bad = [
         LaserScan {
@@ -242,12 +242,71 @@ fn bad_input_is_refused_or_ignored_and_never_drives() {
         Some(StopReason::NoOdometry)
     );
     // Goals in another frame, or not finite, are refused and keep the old goal.
-    let e = node.on_goal(&goal(3.0, 3.0, "map")).unwrap_err();
+    let e = node.on_goal(&goal(3.0, 3.0, "map"), 0.0).unwrap_err();
     assert!(e.to_string().contains("\"map\""), "{e}");
-    assert!(node.on_goal(&goal(f64::INFINITY, 0.0, "odom")).is_err());
+    assert!(
+        node.on_goal(&goal(f64::INFINITY, 0.0, "odom"), 0.0)
+            .is_err()
+    );
     assert_eq!(node.counters.refused_goals, 2);
     node.on_odometry(&odometry(0.0, 0.0, 0.0, 1.3), 1.3);
     let d = node.on_scan(&scan(360, 2.0, 1.3), 1.3).unwrap();
     assert_eq!(d.status, "driving");
     assert!((d.goal_distance.unwrap() - 1.0).abs() < 1e-6);
+}
+
+#[test]
+fn a_goal_in_map_is_followed_through_tf_until_the_transform_goes_stale() {
+    use turtlenav_ros2::tf::{Planar, TfMessage};
+    let bytes = model_bytes();
+    let mut node = PolicyNode::new(Model::from_bytes(&bytes).unwrap(), NodeSettings::default());
+    node.on_odometry(&odometry(0.0, 0.0, 0.0, 0.0), 0.0);
+    // No /tf yet: a map goal is refused, and the status says why while the robot waits.
+    let refused = node.on_goal(&goal(2.0, 2.0, "map"), 0.0).unwrap_err();
+    assert!(
+        refused
+            .to_string()
+            .contains("no transform names frame `map`"),
+        "{refused}"
+    );
+    let waiting = node.on_scan(&scan(360, 2.0, 0.1), 0.1).unwrap();
+    assert_eq!(waiting.reason, Some(StopReason::NoGoal));
+    assert!(waiting.detail.unwrap().contains("`map`"));
+    // AMCL's map -> odom: odom at (2, 1) in map, turned a quarter left; map's (2, 2) is odom's
+    // (1, 0), one metre straight ahead of the robot.
+    let header = Header {
+        stamp: stamp(0.2),
+        frame_id: "map".into(),
+    };
+    let odom_in_map = Planar {
+        x: 2.0,
+        y: 1.0,
+        yaw: std::f64::consts::FRAC_PI_2,
+    };
+    node.on_tf(&TfMessage::one(header, "odom", odom_in_map), false, 0.2);
+    assert!(node.on_goal(&goal(2.0, 2.0, "map"), 0.2).unwrap());
+    let d = node.on_scan(&scan(360, 2.0, 0.3), 0.3).unwrap();
+    assert_eq!(d.status, "driving", "{d:?}");
+    assert!((d.goal_distance.unwrap() - 1.0).abs() < 1e-6, "{d:?}");
+    assert!(d.goal_bearing.unwrap().abs() < 1e-6, "{d:?}");
+    // No /tf for longer than the timeout (1 s): stop, and say which transform.
+    node.on_odometry(&odometry(0.0, 0.0, 0.0, 1.3), 1.3);
+    let stale = node.on_scan(&scan(360, 2.0, 1.4), 1.4).unwrap();
+    assert!(stale.twist.is_zero());
+    assert_eq!(stale.reason, Some(StopReason::TfError));
+    assert!(stale.detail.unwrap().contains("map -> odom"));
+    // A fresh one and the robot drives on, to the same goal.
+    node.on_tf(
+        &TfMessage::one(Header::default(), "odom", odom_in_map),
+        false,
+        1.45,
+    );
+    let header = Header {
+        stamp: stamp(1.45),
+        frame_id: "map".into(),
+    };
+    node.on_tf(&TfMessage::one(header, "odom", odom_in_map), false, 1.45);
+    assert_eq!(node.counters.bad_transforms, 1, "the frameless one");
+    let d = node.on_scan(&scan(360, 2.0, 1.5), 1.5).unwrap();
+    assert_eq!(d.status, "driving", "{d:?}");
 }

@@ -381,9 +381,13 @@ fn baseline(a: BaselineArgs) -> anyhow::Result<ExitCode> {
                 f.episodes,
                 100.0 * f.success_rate,
                 f.goals_per_episode,
-                100.0 * f.completion_rate,
-                100.0 * f.stall_rate,
-                if f.mostly_stalls { "stalls" } else { "" },
+                100.0 * f.completion.completion_rate,
+                100.0 * f.completion.stall_rate,
+                if f.completion.mostly_stalls {
+                    "stalls"
+                } else {
+                    ""
+                },
             );
             reports.push(report);
         }

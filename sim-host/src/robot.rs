@@ -18,20 +18,20 @@ use socketcan::{CanFilter, CanFrame, CanSocket, Socket, SocketOptions};
 
 use crate::robot_frames::period_frames;
 pub use crate::robot_loop::RobotClock;
-use crate::robot_loop::{RobotLoopConfig, Transport};
+use crate::robot_loop::{RobotEnvError, RobotLoopConfig, Transport};
 pub use crate::robot_report::{BusEpisode, BusFigures, EpisodeReport, Latency, RobotReport};
 use crate::rollout::Command;
 use crate::sensor::{DriveModel, ScanModel};
 use crate::trajectory::TrajectoryError;
-use crate::{Env, EnvParams, Observation, ScenarioError, load_scenario};
+use crate::{Env, Observation};
 
 /// Why a bus run stopped.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum RobotError {
-    /// The scenario could not be loaded.
+    /// The world could not be made (the scenario, or a sensor or drive option).
     #[error(transparent)]
-    Scenario(#[from] ScenarioError),
+    Env(#[from] RobotEnvError),
     /// The socket (or the console) failed.
     #[error("{0}")]
     Io(#[from] std::io::Error),
@@ -44,9 +44,6 @@ pub enum RobotError {
     /// The config could not be written next to the trajectory.
     #[error("cannot write the config: {0}")]
     Config(#[from] toml::ser::Error),
-    /// A sensor or drive option is out of range.
-    #[error("{0}")]
-    Params(String),
     /// Lock-step: no controller answered.
     #[error("no answer to {scans} scans in a row: is a controller on {iface}?")]
     NoController {
@@ -191,15 +188,7 @@ impl Transport for RobotBus {
 
 /// Runs the robot on the bus; prints goals and collisions as they happen.
 pub fn run(config: &RobotConfig, out: &mut impl Write) -> Result<RobotReport, RobotError> {
-    let scenario = load_scenario(&config.run.scenario)?;
-    let params = EnvParams {
-        max_steps: config.run.max_steps,
-        scan: config.scan,
-        drive: config.drive,
-        ..EnvParams::default()
-    };
-    params.validate().map_err(RobotError::Params)?;
-    let mut env = Env::new(scenario, params);
+    let mut env = config.run.env(config.scan, config.drive)?;
     let mut bus = RobotBus::open(&config.iface)?;
     crate::robot_loop::run(&config.run, config, &mut env, &mut bus, out)
 }

@@ -27,7 +27,7 @@ use policy_core::WheelCommand;
 use crate::robot_report::{EpisodeReport, RobotReport, log_step};
 use crate::rollout::{Command, Event, eval_episode_seed, run_episode_seeing_world};
 use crate::trajectory::{TrajectoryError, TrajectoryWriter};
-use crate::{Env, Observation};
+use crate::{DriveModel, Env, EnvParams, Observation, ScanModel, ScenarioError, load_scenario};
 
 /// How the robot paces its control periods.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -81,6 +81,34 @@ pub struct RobotLoopConfig {
     /// figures under `trainer-host eval --json`'s names). Default: none (text on stdout only).
     #[cfg_attr(feature = "cli", arg(long, value_name = "JSON"))]
     pub report: Option<PathBuf>,
+}
+
+/// Why a robot's world could not be made.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RobotEnvError {
+    /// The scenario could not be loaded.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// A sensor or drive option is out of range.
+    #[error("{0}")]
+    Params(String),
+}
+
+impl RobotLoopConfig {
+    /// The robot's world: this run's scenario and step limit, sensed with `scan` and driven with
+    /// `drive` (each robot's own options: their defaults differ).
+    pub fn env(&self, scan: ScanModel, drive: DriveModel) -> Result<Env, RobotEnvError> {
+        let scenario = load_scenario(&self.scenario)?;
+        let params = EnvParams {
+            max_steps: self.max_steps,
+            scan,
+            drive,
+            ..EnvParams::default()
+        };
+        params.validate().map_err(RobotEnvError::Params)?;
+        Ok(Env::new(scenario, params))
+    }
 }
 
 /// What carries one period's messages between the robot and its controller.

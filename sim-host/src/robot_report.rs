@@ -248,7 +248,10 @@ mod tests {
         // (150 + 70) steps / 4 goals; 0.2 s per step.
         assert_eq!(f.steps_per_goal, Some(55.0));
         assert!((f.seconds_per_goal.unwrap() - 11.0).abs() < 1e-6);
-        assert_eq!((f.completion_goals, f.completion_rate), (3, 0.5));
+        assert_eq!(
+            (f.completion.completion_goals, f.completion.completion_rate),
+            (3, 0.5)
+        );
         assert_eq!(figures.per_episode[1].goals, 1);
         assert!(figures.per_episode[1].collision);
         let latency = figures.latency_us.unwrap();

@@ -222,9 +222,11 @@ impl RolloutStats {
 /// `sim-host baseline --json`, the robots' `--report`), flattened into each report by serde so
 /// that one figure has one name everywhere: rates are shares in 0..=1, a per-goal figure without
 /// goals is `null`. Made by [`RolloutStats::figures`] alone, so the steps-per-goal rule and its
-/// seconds are written once.
+/// seconds are written once. `C`, the completion figures, is [`Completion`] wherever figures
+/// are measured, and `Option<Completion>` in a stored record that may predate them (a compare
+/// run's `compare.json`).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Figures {
+pub struct Figures<C = Completion> {
     /// Episodes run.
     pub episodes: u32,
     /// Share of episodes without a collision.
@@ -238,14 +240,38 @@ pub struct Figures {
     pub seconds_per_goal: Option<f64>,
     /// Mean episode reward.
     pub mean_reward: f64,
+    /// What circling cannot win: completed and stalled episodes.
+    #[serde(flatten)]
+    pub completion: C,
+}
+
+/// The figures that tell reaching goals from circling safely (docs/SPEC.md section 18).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Completion {
     /// The scenario's goals for a completed episode (`Scenario::completion_goals`).
     pub completion_goals: u32,
     /// Share of episodes collision-free with at least `completion_goals` goals.
     pub completion_rate: f64,
     /// Share of episodes collision-free with fewer (circling, wandering).
     pub stall_rate: f64,
-    /// Whether that share is the flag's ([`RolloutStats::mostly_stalls`]).
+    /// Whether that share is the flag's ([`RolloutStats::mostly_stalls`]). Absent from records
+    /// written before it (read as false; nothing stored reads it back).
+    #[serde(default)]
     pub mostly_stalls: bool,
+}
+
+impl From<Figures> for Figures<Option<Completion>> {
+    fn from(f: Figures) -> Self {
+        Figures {
+            episodes: f.episodes,
+            success_rate: f.success_rate,
+            goals_per_episode: f.goals_per_episode,
+            steps_per_goal: f.steps_per_goal,
+            seconds_per_goal: f.seconds_per_goal,
+            mean_reward: f.mean_reward,
+            completion: Some(f.completion),
+        }
+    }
 }
 
 impl RolloutStats {
@@ -260,10 +286,12 @@ impl RolloutStats {
             steps_per_goal,
             seconds_per_goal: steps_per_goal.map(|s| s * f64::from(control_period)),
             mean_reward: self.mean_reward(),
-            completion_goals,
-            completion_rate: self.completion_rate(completion_goals),
-            stall_rate: self.stall_rate(completion_goals),
-            mostly_stalls: self.mostly_stalls(completion_goals),
+            completion: Completion {
+                completion_goals,
+                completion_rate: self.completion_rate(completion_goals),
+                stall_rate: self.stall_rate(completion_goals),
+                mostly_stalls: self.mostly_stalls(completion_goals),
+            },
         }
     }
 }
@@ -321,7 +349,11 @@ mod tests {
         assert_eq!(f.steps_per_goal, Some(55.0));
         assert!((f.seconds_per_goal.unwrap() - 11.0).abs() < 1e-6);
         assert_eq!(
-            (f.completion_goals, f.completion_rate, f.stall_rate),
+            (
+                f.completion.completion_goals,
+                f.completion.completion_rate,
+                f.completion.stall_rate
+            ),
             (3, 0.5, 0.0)
         );
         let none = RolloutStats::default().figures(3, 0.2);

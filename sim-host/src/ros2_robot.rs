@@ -30,24 +30,22 @@ use turtlenav_ros2::msgs::{
     Header, LaserScan, Odometry, Point, Pose, PoseStamped, PoseWithCovariance, Quaternion, Time,
     Twist, TwistStamped,
 };
+use turtlenav_ros2::tf::{Planar, TfMessage};
 
-use crate::robot_loop::{RobotLoopConfig, Transport};
+use crate::robot_loop::{RobotEnvError, RobotLoopConfig, Transport};
 use crate::robot_report::RobotReport;
 use crate::rollout::{Command, eval_episode_seed};
 use crate::sensor::{DriveModel, ScanModel};
 use crate::trajectory::TrajectoryError;
-use crate::{Env, EnvParams, Observation, ScenarioError, load_scenario};
+use crate::{Env, Observation};
 
 /// Why a ROS 2 robot run stopped.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum Ros2RobotError {
-    /// The scenario could not be loaded.
+    /// The world could not be made (the scenario, or a sensor or drive option).
     #[error(transparent)]
-    Scenario(#[from] ScenarioError),
-    /// A sensor or drive option is out of range.
-    #[error("{0}")]
-    Params(String),
+    Env(#[from] RobotEnvError),
     /// DDS could not be set up.
     #[error(transparent)]
     Dds(#[from] DdsError),
@@ -111,10 +109,28 @@ pub struct Ros2RobotConfig {
     /// The command's topic.
     #[cfg_attr(feature = "cli", arg(long, default_value = "/cmd_vel"))]
     pub cmd_vel_topic: String,
+    /// Where the odometry frame sits in a `map` frame, `X,Y,YAW` (m, m, rad): publishes `map` ->
+    /// `odom` on `/tf` each period, as AMCL or SLAM Toolbox would, and the goal in `map`, so
+    /// the controller must carry it through TF. Default: none (the goal in `odom`). `/tf` always
+    /// has `odom` -> `base_footprint`.
+    #[cfg_attr(feature = "cli", arg(long, value_parser = parse_map_offset, allow_hyphen_values = true))]
+    pub map_offset: Option<[f64; 3]>,
     /// Scenario, seed, episodes, clock, trajectory, report.
     #[cfg_attr(feature = "cli", command(flatten))]
     #[serde(flatten)]
     pub run: RobotLoopConfig,
+}
+
+/// `X,Y,YAW` as three finite numbers.
+pub fn parse_map_offset(text: &str) -> Result<[f64; 3], String> {
+    let parts: Vec<f64> = text
+        .split(',')
+        .map(|p| p.trim().parse::<f64>().map_err(|e| format!("{p:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    match parts[..] {
+        [x, y, yaw] if parts.iter().all(|v| v.is_finite()) => Ok([x, y, yaw]),
+        _ => Err(format!("{text:?}: want X,Y,YAW, three finite numbers")),
+    }
 }
 
 /// The command reader of either type.
@@ -167,6 +183,9 @@ struct Ros2Link {
     scans: Publisher<LaserScan>,
     odometry: Publisher<Odometry>,
     goals: Publisher<PoseStamped>,
+    transforms: Publisher<TfMessage>,
+    /// `odom`'s pose in `map` (`--map-offset`).
+    odom_in_map: Option<Planar>,
     commands: CommandReader,
     /// Periods published so far: the next stamp is this many control periods (the wait for a
     /// controller is stamp 0), simulated time over the whole run, so stamps only grow.
@@ -191,6 +210,8 @@ impl Ros2Link {
             scans: dds::publisher(&mut node, &config.scan_topic, qos())?,
             odometry: dds::publisher(&mut node, &config.odom_topic, qos())?,
             goals: dds::publisher(&mut node, &config.goal_topic, qos())?,
+            transforms: dds::publisher(&mut node, "/tf", dds::tf_qos())?,
+            odom_in_map: config.map_offset.map(|[x, y, yaw]| Planar { x, y, yaw }),
             commands,
             periods: 1,
             stamp: Time::default(),
@@ -212,10 +233,32 @@ impl Ros2Link {
             },
             orientation: Quaternion::from_yaw(f64::from(yaw)),
         };
+        // The transforms first: a goal in `map` is taken with the transforms sent before it.
         // A full send window means the controller is gone; the missed answer shows it.
+        let robot = Planar {
+            x: f64::from(obs.odom.x),
+            y: f64::from(obs.odom.y),
+            yaw: f64::from(obs.odom.yaw),
+        };
+        let _ = self
+            .transforms
+            .publish(TfMessage::one(header("odom"), "base_footprint", robot));
+        let goal = (f64::from(obs.goal.0), f64::from(obs.goal.1));
+        let (goal_frame, (x, y)) = match self.odom_in_map {
+            Some(odom) => {
+                let _ = self
+                    .transforms
+                    .publish(TfMessage::one(header("map"), "odom", odom));
+                ("map", odom.apply(goal))
+            }
+            None => ("odom", goal),
+        };
         let _ = self.goals.publish(PoseStamped {
-            header: header("odom"),
-            pose: pose(obs.goal.0, obs.goal.1, 0.0),
+            header: header(goal_frame),
+            pose: Pose {
+                position: Point { x, y, z: 0.0 },
+                orientation: Quaternion::from_yaw(0.0),
+            },
         });
         let _ = self.odometry.publish(Odometry {
             header: header("odom"),
@@ -312,19 +355,11 @@ impl Transport for Ros2Link {
 
 /// Runs the robot over ROS 2; prints goals and collisions as they happen.
 pub fn run(config: &Ros2RobotConfig, out: &mut impl Write) -> Result<RobotReport, Ros2RobotError> {
-    let scenario = load_scenario(&config.run.scenario)?;
-    let params = EnvParams {
-        max_steps: config.run.max_steps,
-        scan: config.scan,
-        drive: config.drive,
-        ..EnvParams::default()
-    };
-    params.validate().map_err(Ros2RobotError::Params)?;
+    let mut env = config.run.env(config.scan, config.drive)?;
     let domain = match config.domain_id {
         Some(d) => dds::parse_domain_id(&d.to_string())?,
         None => dds::domain_id_from_env()?,
     };
-    let mut env = Env::new(scenario, params);
     let mut link = Ros2Link::open(config, domain)?;
     // Wait for a controller that drives: the first episode's first period, stamp 0.
     let first = env.reset(eval_episode_seed(config.run.seed, 0));

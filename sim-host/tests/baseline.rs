@@ -275,7 +275,10 @@ fn the_json_rows_hold_the_tables_figures_under_evals_names() {
     assert_eq!(rows[0].controller, Controller::Circle);
     assert_eq!(rows[0].figures.goals_per_episode, 0.0);
     assert_eq!(
-        (rows[0].figures.success_rate, rows[0].figures.stall_rate),
+        (
+            rows[0].figures.success_rate,
+            rows[0].figures.completion.stall_rate
+        ),
         (1.0, 1.0)
     );
     assert_eq!(

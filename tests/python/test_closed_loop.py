@@ -13,11 +13,13 @@ the present frame by the odometry it receives) among crowd's walkers, sensed by 
 generalist was trained with (`--scan lds02` on both sides: the robot pools its 460 noisy beams,
 with their invalid returns, into the 24 ranges the bus carries).
 """
+import collections
 import csv
 import io
 import json
 import os
 import pathlib
+import re
 import subprocess
 import time
 
@@ -34,8 +36,12 @@ GENERAL_MODEL = ROOT / "models" / "turtlenav-general.postcard"
 TRAINER = pathlib.Path(os.environ.get("TURTLENAV_TRAINER_HOST", TARGET / PROFILE / "trainer-host"))
 # The figures both reports have, by the same names (trainer_host::eval::EvalReport and
 # sim_host::robot::BusFigures).
-SHARED_FIGURES = ("episodes", "seed", "scenario", "success_rate", "goals_per_episode",
-                  "steps_per_goal", "seconds_per_goal")
+def shared_figures(bus, non_bus):
+    """The names both reports have: the episode figures each flattens from one Rust struct
+    (`sim_host::rollout::Figures`), and the scenario and seed; read from the reports, not listed."""
+    shared = sorted(set(bus) & set(non_bus))
+    assert {"episodes", "success_rate", "goals_per_episode", "completion_rate"} <= set(shared), shared
+    return shared
 
 
 @pytest.fixture(scope="module")
@@ -125,9 +131,10 @@ def closed_loop(model_path, kind, tmp_path, scenario, episodes, env_prefix, scan
     assert robot.returncode == 0, robot.stderr
     assert rc == 0, fw.log()
     got = json.loads(report.read_text())
+    shared = shared_figures(got, expected)
     print(f"model: {model_path} ({kind})")
-    print(f"non-bus: {json.dumps({k: expected[k] for k in SHARED_FIGURES})}")
-    print(f"bus:     {json.dumps({k: got[k] for k in SHARED_FIGURES})}")
+    print(f"non-bus: {json.dumps({k: expected[k] for k in shared})}")
+    print(f"bus:     {json.dumps({k: got[k] for k in shared})}")
     print(f"latency: {got['latency_us']}")
     assert got["missed_commands"] == 0, got
     assert got["success_rate"] == expected["success_rate"], "the bus changed the success rate"
@@ -138,7 +145,7 @@ def closed_loop(model_path, kind, tmp_path, scenario, episodes, env_prefix, scan
     print(f"goals per episode, non-bus {eval_goals}, bus {bus_goals}")
     assert sum(bus_goals) > 0, "no goal reached"
     assert bus_goals == eval_goals, "the bus changed an episode"
-    assert {k: got[k] for k in SHARED_FIGURES} == {k: expected[k] for k in SHARED_FIGURES}, \
+    assert {k: got[k] for k in shared} == {k: expected[k] for k in shared}, \
         "the bus changed the figures"
     assert goals_per_episode(trajectory.read_text()) == bus_goals
     assert trajectory.read_text() == eval_trajectory, "the bus changed a path"
@@ -174,8 +181,9 @@ def test_real_time_clock_paces_at_the_control_period(model, tmp_path):
     assert elapsed >= 10 * 0.2, elapsed
 
 
-def test_readme_demo_runs(model, tmp_path):
-    """The README's `tools/vcan/demo.sh`, its bus part (the host part builds and renders)."""
+def test_readme_demo_runs(model, tmp_path, dbc):
+    """The README's `tools/vcan/demo.sh`, its bus part (the host part builds and renders); its
+    candump log is frames of the DBC, each line decoding, both sides' messages in it."""
     model_path, _ = model
     out = ROOT / "target" / "vcan-demo"
     out.mkdir(parents=True, exist_ok=True)
@@ -185,4 +193,17 @@ def test_readme_demo_runs(model, tmp_path):
     assert done.returncode == 0, done.stderr
     assert "robot/bus: episodes 1" in done.stdout
     assert len((out / "trajectory.csv").read_text().splitlines()) > 2
-    assert "#" in (out / "bus.log").read_text()
+    lines = (out / "bus.log").read_text().splitlines()
+    seen = collections.Counter()
+    for line in lines:
+        # `candump -L`: (seconds.micros) iface ID#DATA, the id 3 hex digits, the data 0-8 bytes.
+        m = re.fullmatch(r"\((\d+\.\d{6})\) (\w+) ([0-9A-F]{3})#((?:[0-9A-F]{2}){0,8})", line)
+        assert m, f"not a candump -L line: {line!r}"
+        assert m.group(2) == IFACE
+        message = dbc.get_message_by_frame_id(int(m.group(3), 16))
+        message.decode(bytes.fromhex(m.group(4)))  # raises on a frame the DBC does not describe
+        seen[message.name] += 1
+    # The robot's side (scan, odometry, goal) and the controller's answers, every period.
+    for name in ("LidarSegment", "Odometry", "Goal", "WheelCommand", "ControllerStatus"):
+        assert seen[name] > 0, f"no {name} in bus.log: {dict(seen)}"
+    assert seen["LidarSegment"] >= seen["WheelCommand"], dict(seen)

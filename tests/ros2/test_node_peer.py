@@ -5,12 +5,16 @@ import subprocess
 import time
 
 import pytest
+from cyclonedds.core import Policy, Qos
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.topic import Topic
 
 import ros2_types as m
-from conftest import (MODEL, NODE, NODE_RUNNER, PERIOD, Node, Peer, action_twist, goal, odometry, scan)
+from cyclonedds.util import duration
+
+from conftest import (MODEL, NODE, NODE_RUNNER, PERIOD, RELIABLE, Node, Peer, action_twist, goal,
+                      odometry, scan, stamp)
 
 
 def free(n=360, r=2.0):
@@ -158,6 +162,56 @@ def test_a_goal_that_arrives_late_starts_the_robot_and_a_reached_one_stops_it(pe
     answer, _ = peer.answer(scan(free(), 0.5))
     assert_stop(answer)
     assert peer.decision()["decision"]["reason"] == "goal-reached"
+
+
+def transform(parent, child, x, y, yaw, t):
+    """One transform as a TFMessage: `child`'s pose (x, y, yaw) in `parent`."""
+    return m.TFMessage(transforms=[m.TransformStamped(
+        header=m.Header(stamp=stamp(t), frame_id=parent), child_frame_id=child,
+        transform=m.Transform(translation=m.Vector3(x=x, y=y),
+                              rotation=m.Quaternion(z=math.sin(yaw / 2), w=math.cos(yaw / 2))))])
+
+
+def test_a_goal_in_map_is_carried_through_tf(domain, peer):
+    """RViz's goal in `map`, AMCL's `map` -> `odom` on /tf: refused until the transform is there,
+    followed while it is fresh, a stop when it goes stale, and /tf_static never goes stale."""
+    tf = DataWriter(peer.dp, Topic(peer.dp, "rt/tf", m.TFMessage), qos=RELIABLE)
+    static = DataWriter(peer.dp, Topic(peer.dp, "rt/tf_static", m.TFMessage), qos=Qos(
+        Policy.Reliability.Reliable(duration(milliseconds=100)),
+        Policy.Durability.TransientLocal, Policy.History.KeepLast(1)))
+    time.sleep(0.5)
+    peer.odom.write(odometry(0.0, 0.0, 0.0, 0.0))
+    peer.goals.write(goal(2.0, 2.0, frame="map"))
+    time.sleep(0.1)
+    answer, _ = peer.answer(scan(free(), 0.1))
+    assert_stop(answer)
+    status = peer.decision()["decision"]
+    assert status["reason"] == "no-goal" and "`map`" in status["detail"], status
+    # odom at (2, 1) in map, turned a quarter left: map's (2, 2) is 1 m straight ahead.
+    tf.write(transform("map", "odom", 2.0, 1.0, math.pi / 2, 0.2))
+    time.sleep(0.05)
+    peer.goals.write(goal(2.0, 2.0, frame="map"))
+    time.sleep(0.1)
+    answer, _ = peer.answer(scan(free(), 0.3))
+    assert_drives(answer)
+    status = peer.decision()["decision"]
+    assert abs(status["goal_distance"] - 1.0) < 1e-5 and abs(status["goal_bearing"]) < 1e-5, status
+    # No /tf for longer than the node's 1 s: a stop that names the transform.
+    time.sleep(1.2)
+    peer.odom.write(odometry(0.0, 0.0, 0.0, 1.5))
+    time.sleep(0.05)
+    answer, _ = peer.answer(scan(free(), 1.6))
+    assert_stop(answer)
+    status = peer.decision()["decision"]
+    assert status["reason"] == "tf-error" and "map -> odom" in status["detail"], status
+    # The same transform as static: followed again, and still after the timeout.
+    static.write(transform("map", "odom", 2.0, 1.0, math.pi / 2, 1.7))
+    for t in (1.8, 3.2):
+        time.sleep(0.05 if t < 2 else 1.3)
+        peer.odom.write(odometry(0.0, 0.0, 0.0, t))
+        time.sleep(0.05)
+        answer, _ = peer.answer(scan(free(), t + 0.05))
+        assert_drives(answer)
 
 
 def test_a_node_on_another_domain_hears_nothing(domain, node, peer):

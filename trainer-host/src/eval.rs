@@ -146,10 +146,10 @@ impl std::fmt::Display for EvalReport {
             f.steps_per_goal.unwrap_or(f64::NAN),
             f.seconds_per_goal.unwrap_or(f64::NAN),
             f.mean_reward,
-            f.completion_goals,
-            100.0 * f.completion_rate,
-            100.0 * f.stall_rate,
-            if f.mostly_stalls {
+            f.completion.completion_goals,
+            100.0 * f.completion.completion_rate,
+            100.0 * f.completion.stall_rate,
+            if f.completion.mostly_stalls {
                 " (mostly stalls: collision-free without its goals)"
             } else {
                 ""

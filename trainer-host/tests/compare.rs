@@ -444,7 +444,7 @@ fn compare_takes_training_options_and_its_figures_are_evals() {
         );
         assert_eq!(
             got["stall_rate"].as_f64().unwrap(),
-            report.figures.stall_rate,
+            report.figures.completion.stall_rate,
             "{key}"
         );
     }

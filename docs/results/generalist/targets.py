@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The generalist against issue 21's targets, from the eval reports `models/evaluate.sh` keeps
+"""The generalist against its targets, from the eval reports `models/evaluate.sh` keeps
 (`EVAL_JSONL=FILE models/evaluate.sh`; schema trainer_host::eval::EvalReport, one per line):
 
     python3 docs/results/generalist/targets.py FILE [--json OUT]

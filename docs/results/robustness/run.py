@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Robustness of the generalist and the static specialist to the real LIDAR's faults and to
-command latency (issue 21, point 6): greedy int8 `trainer-host eval --json`, 50 episodes of eval
+command latency: greedy int8 `trainer-host eval --json`, 50 episodes of eval
 seed 3000 (episodes no model was chosen on) per point, in `static` (both models' home ground)
 and `crowd` (moving walkers). One knob moves at a time from the LDS-02 preset (docs/SPEC.md
 section 22): the range noise's relative sd `noise_rel` (the preset: 0.03), the share of invalid

@@ -91,8 +91,8 @@ pub fn run_one(args: &CompareArgs, spec: &RunSpec) -> Result<(RunResult, RunStar
         transfer_from: spec.transfer_from.as_ref().map(|(s, _)| s.clone()),
         train_wall_s: episodes.last().map_or(0.0, |e| e.wall_s),
         export_eval_wall_s: after_train.elapsed().as_secs_f64(),
-        eval_int8: EvalFigures::from(&int8),
-        eval_f32: EvalFigures::from(&f32),
+        eval_int8: EvalFigures::from(int8.figures),
+        eval_f32: EvalFigures::from(f32.figures),
     };
     write_result(&spec.dir, &result)?;
     Ok((result, start))

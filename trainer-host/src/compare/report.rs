@@ -143,7 +143,7 @@ fn greedy_table(out: &mut String, args: &CompareArgs, runs: &[&FinishedRun]) {
     // `completion_goals` existed have none: their column shows "-").
     let completion = runs
         .iter()
-        .find_map(|r| r.result.eval_int8.completion_goals)
+        .find_map(|r| r.result.eval_int8.completion.map(|c| c.completion_goals))
         .map_or_else(|| "N".to_string(), |n| n.to_string());
     let _ = writeln!(
         out,
@@ -172,12 +172,18 @@ fn greedy_table(out: &mut String, args: &CompareArgs, runs: &[&FinishedRun]) {
             pm(&get(&|r| r.eval_int8.steps_per_goal), 1),
             pm(&get(&|r| r.eval_int8.seconds_per_goal), 1),
             pm(&get(&|r| Some(r.eval_int8.mean_reward)), 0),
-            pm(&get(&|r| r.eval_int8.completion_rate.map(|x| 100.0 * x)), 1),
-            pm(&get(&|r| r.eval_int8.stall_rate.map(|x| 100.0 * x)), 1),
+            pm(
+                &get(&|r| r.eval_int8.completion.map(|c| 100.0 * c.completion_rate)),
+                1
+            ),
+            pm(
+                &get(&|r| r.eval_int8.completion.map(|c| 100.0 * c.stall_rate)),
+                1
+            ),
         );
         let stalls: Vec<f64> = mine
             .iter()
-            .filter_map(|r| r.result.eval_int8.stall_rate)
+            .filter_map(|r| r.result.eval_int8.completion.map(|c| c.stall_rate))
             .collect();
         if let Some((mean, _)) = mean_std(&stalls)
             && mean >= sim_host::rollout::STALL_FLAG_SHARE

@@ -5,12 +5,12 @@
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
+use sim_host::rollout::{Completion, Figures};
 
 use super::args::{CompareArgs, CompareError, file_err, run_err};
 use super::stats::{TrainStats, train_stats};
 use crate::checkpoint::write_atomically;
 use crate::config::Algo;
-use crate::eval::EvalReport;
 use crate::metrics::EpisodeMetrics;
 use crate::run::read_metrics;
 
@@ -129,48 +129,9 @@ pub fn plan(args: &CompareArgs) -> (Vec<RunSpec>, Vec<RunSpec>) {
     (matrix, transfer)
 }
 
-/// A greedy evaluation's figures (from [`EvalReport`]).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct EvalFigures {
-    /// Episodes.
-    pub episodes: u32,
-    /// Share of episodes without a collision.
-    pub success_rate: f64,
-    /// Goals per episode.
-    pub goals_per_episode: f64,
-    /// Mean steps per goal reached (null with no goal).
-    pub steps_per_goal: Option<f64>,
-    /// Mean simulated seconds per goal reached (null with no goal).
-    pub seconds_per_goal: Option<f64>,
-    /// Mean episode reward.
-    pub mean_reward: f64,
-    /// The scenario's goals for a completed episode (null in runs finished before
-    /// `completion_goals` existed).
-    #[serde(default)]
-    pub completion_goals: Option<u32>,
-    /// Share of episodes collision-free with at least `completion_goals` goals (null: as above).
-    #[serde(default)]
-    pub completion_rate: Option<f64>,
-    /// Share of episodes collision-free with fewer goals (null: as above).
-    #[serde(default)]
-    pub stall_rate: Option<f64>,
-}
-
-impl From<&EvalReport> for EvalFigures {
-    fn from(r: &EvalReport) -> Self {
-        Self {
-            episodes: r.figures.episodes,
-            success_rate: r.figures.success_rate,
-            goals_per_episode: r.figures.goals_per_episode,
-            steps_per_goal: r.figures.steps_per_goal,
-            seconds_per_goal: r.figures.seconds_per_goal,
-            mean_reward: r.figures.mean_reward,
-            completion_goals: Some(r.figures.completion_goals),
-            completion_rate: Some(r.figures.completion_rate),
-            stall_rate: Some(r.figures.stall_rate),
-        }
-    }
-}
+/// A greedy evaluation's figures as `compare.json` keeps them: [`crate::eval::EvalReport`]'s, whose
+/// completion figures are absent in runs finished before they existed.
+pub type EvalFigures = Figures<Option<Completion>>;
 
 /// What `compare.json` holds: a finished run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -192,9 +192,9 @@ impl From<&FinishedRun> for RunRecord {
             f32_goals_per_episode: f.goals_per_episode,
             f32_steps_per_goal: f.steps_per_goal,
             f32_mean_reward: f.mean_reward,
-            int8_completion_goals: i.completion_goals,
-            int8_completion_rate: i.completion_rate,
-            int8_stall_rate: i.stall_rate,
+            int8_completion_goals: i.completion.map(|c| c.completion_goals),
+            int8_completion_rate: i.completion.map(|c| c.completion_rate),
+            int8_stall_rate: i.completion.map(|c| c.stall_rate),
         }
     }
 }
