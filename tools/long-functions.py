@@ -40,16 +40,25 @@ def functions(path):
     """(name, first line, lines) of each function with a body in `path`, test modules aside."""
     text = blank(path.read_text())
     skip = []
-    for m in re.finditer(r"#\[cfg\(test\)\]\s*mod \w+\s*\{", text):
+    for m in re.finditer(r"#\[cfg\(test\)\]\s*(?:#\[[^\]]*\]\s*)*mod \w+\s*\{", text):
         skip.append((m.start(), close(text, m.end() - 1)))
     out = []
     for m in FN.finditer(text):
         if any(a <= m.start() <= b for a, b in skip):
             continue
-        # The body's brace: the first `{` after the signature, unless a `;` ends it first
-        # (a trait method without a body).
-        brace, semi = text.find("{", m.end()), text.find(";", m.end())
-        if brace < 0 or (0 <= semi < brace and "where" not in text[m.end():semi]):
+        # The body's brace: the first `{` outside the signature's brackets, unless a `;` there
+        # ends it first (a trait method without a body; `[f32; 24]` is inside brackets).
+        brace, depth = None, 0
+        for j in range(m.end(), len(text)):
+            ch = text[j]
+            if ch in "([":
+                depth += 1
+            elif ch in ")]":
+                depth -= 1
+            elif depth == 0 and ch in "{;":
+                brace = j if ch == "{" else None
+                break
+        if brace is None:
             continue
         end = close(text, brace)
         first = text.count("\n", 0, m.start()) + 1

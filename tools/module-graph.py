@@ -21,8 +21,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 CRATES = ["policy-core", "sim-host", "trainer-host", "firmware-demo", "ros2", "firmware-demo/m7"]
 BEGIN, END = "<!-- module graph: tools/module-graph.py -->", "<!-- end of module graph -->"
-COMMENT = re.compile(r"//[^\n]*|/\*.*?\*/", re.S)
-STRING = re.compile(r'r#*"(?:.|\n)*?"#*|"(?:\\.|[^"\\])*"|\'(?:\\.|[^\'\\])\'')
+# Comments and strings in one left-to-right pass (a `//` inside a string is not a comment, and a
+# string may span lines); char literals too, so `'"'` opens nothing.
+BLANK = re.compile(r'//[^\n]*|/\*.*?\*/|r(#*)".*?"\1|"(?:\\.|[^"\\])*"|\'(?:\\.|[^\'\\])\'', re.S)
+TEST_MODULE = re.compile(r"#\[cfg\(test\)\]\s*(?:#\[[^\]]*\]\s*)*mod \w+\s*([{;])")
 IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
@@ -55,8 +57,11 @@ def library_files(src):
 def code(path):
     """The file's code without comments, string contents and `#[cfg(test)]` modules: a test
     module is a child that nothing names, so it cannot close a circle."""
-    text = STRING.sub('""', COMMENT.sub("", path.read_text()))
-    while (m := re.search(r"#\[cfg\(test\)\]\s*mod \w+\s*\{", text)):
+    text = BLANK.sub(lambda m: '""' if m.group(0)[:1] in "r\"'" else " ", path.read_text())
+    while (m := TEST_MODULE.search(text)):
+        if m.group(1) == ";":  # a test module in a file of its own: not the library's
+            text = text[:m.start()] + text[m.end():]
+            continue
         depth, j = 0, m.end() - 1
         while True:
             depth += {"{": 1, "}": -1}.get(text[j], 0)
@@ -110,11 +115,16 @@ def crate_graph(crate):
     files = library_files(src)
     modules = set(files) - {"lib"}
     # What the crate root re-exports: `pub use a::{X, b::Y}` makes `crate::X` a path into `a`.
+    # `use` in the root, public or not (`crate::Y` reaches it either way), `self::` dropped;
+    # `Y as Z` exports Z. A glob (`a::*`) is not followed: no name of it is known here.
     reexports = {}
-    for segs in path_heads("crate::" + "\ncrate::".join(
-            m.group(1) for m in re.finditer(r"pub use ([^;]+);", code(files["lib"]))), "crate"):
-        if segs and segs[0] in modules:
-            reexports[segs[-1]] = segs[0]
+    root = code(files["lib"])
+    for m in re.finditer(r"\buse ([^;]+);", root):
+        body = re.sub(r"\bself::", "", m.group(1))
+        body = re.sub(r"\b(\w+) as (\w+)", lambda a: a.group(2) + "@" + a.group(1), body)
+        for segs in expand("crate::" + body, len("crate::")):
+            if segs and segs[0] in modules:
+                reexports[segs[-1].split("@")[0]] = segs[0]
 
     def resolve(segs):
         """The longest module that `segs` (a path from the crate root) names."""
@@ -239,6 +249,12 @@ def self_test():
                               "a/c.rs": "use super::Y;"}, False),
         "only in tests": ({"lib.rs": "mod a; mod b;", "a.rs": "use crate::b::X;",
                            "b.rs": "#[cfg(test)]\nmod tests { use crate::a::Y; }"}, False),
+        "after a string over two lines": ({"lib.rs": "mod a; mod b;",
+                                            "a.rs": "const S: &str = \"x\\\n y\";\nuse crate::b::X;",
+                                            "b.rs": "use crate::a::Y;"}, True),
+        "through a renamed re-export": ({"lib.rs": "pub mod a; pub mod b; pub use self::a::{Y as Z};",
+                                         "a.rs": "use crate::b::X;", "b.rs": "use crate::Z;"},
+                                        True),
         "only in comments": ({"lib.rs": "mod a; mod b;", "a.rs": "use crate::b::X;",
                               "b.rs": "/// [`crate::a::Y`]\nconst S: &str = \"crate::a\";"},
                              False),

@@ -106,13 +106,14 @@ pub fn tf_qos() -> QosProfile {
         .history(History::KeepLast { depth: 100 })
 }
 
-/// `/tf_static` as tf2's static broadcaster offers it: reliable, transient local (a late joiner
-/// still gets the transforms sent once), keep last 1.
+/// `/tf_static` as tf2's static listener takes it: reliable, transient local (a late joiner still
+/// gets the transforms sent once), keep last 100: a message has no key, so the depth is shared by
+/// every static broadcaster a late joiner hears at once.
 pub fn tf_static_qos() -> QosProfile {
     QosProfile::subscription_default()
         .reliability_reliable(WhenFull::DEFAULT)
         .durability(Durability::TransientLocal)
-        .history(History::KeepLast { depth: 1 })
+        .history(History::KeepLast { depth: 100 })
 }
 
 fn topic<M: MsgType>(

@@ -255,7 +255,23 @@ impl<'m> PolicyNode<'m> {
         } else if let Err(reason) = self.frames.lookup(&self.settings.odom_frame, &frame, now) {
             Err(GoalRefused::Frame { frame, reason })
         } else {
-            let goal = Goal { frame, x, y };
+            let odom = &self.settings.odom_frame;
+            // A goal in one of the robot's own frames ("1 m ahead") is a place: carried into the
+            // odometry frame once, here, or it would move ahead with the robot for ever.
+            let goal = if self.frames.is_below(&frame, odom, now) {
+                let carry = self
+                    .frames
+                    .lookup(odom, &frame, now)
+                    .expect("looked up above");
+                let (x, y) = carry.apply((x, y));
+                Goal {
+                    frame: odom.clone(),
+                    x,
+                    y,
+                }
+            } else {
+                Goal { frame, x, y }
+            };
             let changed = self.goal.as_ref() != Some(&goal);
             self.goal = Some(goal);
             self.goal_spent = false;

@@ -118,6 +118,9 @@ pub enum TfError {
         /// The odometry frame.
         to: String,
     },
+    /// The transforms above a frame name each other in a circle (bad data).
+    #[error("the transforms above frame `{0}` form a cycle")]
+    Cycle(String),
     /// A dynamic transform on the way is too old.
     #[error("transform {parent} -> {child} is {age:.2} s old (limit {limit:.2} s)")]
     Stale {
@@ -177,28 +180,31 @@ impl FrameTree {
         refused
     }
 
-    /// The chain from `frame` up to its root: each frame's pose in the next, oldest first is the
-    /// frame itself. Bounded by the edge count (a cycle in bad data ends the walk).
-    fn to_root(&self, frame: &str, now: f64) -> Result<(String, Planar), TfError> {
+    /// The chain from `frame` up to its root: each frame on the way with its edge to its parent
+    /// (pose in the parent, and the error the edge would give if used: stale).
+    fn chain(
+        &self,
+        frame: &str,
+        now: f64,
+    ) -> Result<Vec<(String, Planar, Option<TfError>)>, TfError> {
+        let mut out = Vec::new();
         let mut at = frame.to_owned();
-        let mut pose = Planar::IDENTITY;
-        for _ in 0..=self.edges.len() {
-            let Some((parent, edge, arrived, is_static)) = self.edges.get(&at) else {
-                return Ok((at, pose));
-            };
-            let age = now - arrived;
-            if !is_static && age > self.max_age {
-                return Err(TfError::Stale {
-                    parent: parent.clone(),
-                    child: at,
-                    age,
-                    limit: self.max_age,
-                });
+        while let Some((parent, edge, arrived, is_static)) = self.edges.get(&at) {
+            if out.len() > self.edges.len() {
+                return Err(TfError::Cycle(frame.to_owned()));
             }
-            pose = edge.then(&pose);
+            let age = now - arrived;
+            let stale = (!is_static && age > self.max_age).then(|| TfError::Stale {
+                parent: parent.clone(),
+                child: at.clone(),
+                age,
+                limit: self.max_age,
+            });
+            out.push((at, *edge, stale));
             at = parent.clone();
         }
-        Ok((at, pose))
+        out.push((at, Planar::IDENTITY, None));
+        Ok(out)
     }
 
     fn knows(&self, frame: &str) -> bool {
@@ -206,7 +212,8 @@ impl FrameTree {
     }
 
     /// The pose of frame `from` in frame `to` at `now` (s): the transform that carries a point
-    /// given in `from` into `to`.
+    /// given in `from` into `to`. Only the edges below the two frames' nearest common ancestor
+    /// are used, so only their age counts.
     pub fn lookup(&self, to: &str, from: &str, now: f64) -> Result<Planar, TfError> {
         let (to, from) = (key(to), key(from));
         if to == from {
@@ -217,15 +224,41 @@ impl FrameTree {
                 return Err(TfError::UnknownFrame(frame.to_owned()));
             }
         }
-        let (root_from, from_in_root) = self.to_root(from, now)?;
-        let (root_to, to_in_root) = self.to_root(to, now)?;
-        if root_from != root_to {
+        let (up_from, up_to) = (self.chain(from, now)?, self.chain(to, now)?);
+        let Some((i, j)) = up_from
+            .iter()
+            .enumerate()
+            .find_map(|(i, (f, ..))| up_to.iter().position(|(t, ..)| t == f).map(|j| (i, j)))
+        else {
             return Err(TfError::NotConnected {
                 from: from.to_owned(),
                 to: to.to_owned(),
             });
-        }
-        Ok(to_in_root.inverse().then(&from_in_root))
+        };
+        // Each side's pose in the common ancestor, from the edges below it.
+        let in_ancestor = |up: &[(String, Planar, Option<TfError>)]| -> Result<Planar, TfError> {
+            let mut pose = Planar::IDENTITY;
+            for (_, edge, stale) in up.iter().rev() {
+                if let Some(e) = stale {
+                    return Err(e.clone());
+                }
+                pose = pose.then(edge);
+            }
+            Ok(pose)
+        };
+        let from_in = in_ancestor(&up_from[..i])?;
+        let to_in = in_ancestor(&up_to[..j])?;
+        Ok(to_in.inverse().then(&from_in))
+    }
+
+    /// Whether `frame` hangs below `ancestor` (the robot's own frames hang below `odom`): a point
+    /// given there moves with the robot.
+    pub fn is_below(&self, frame: &str, ancestor: &str, now: f64) -> bool {
+        let (frame, ancestor) = (key(frame), key(ancestor));
+        frame != ancestor
+            && self
+                .chain(frame, now)
+                .is_ok_and(|up| up.iter().any(|(f, ..)| f == ancestor))
     }
 }
 
@@ -308,7 +341,29 @@ mod tests {
         );
         tree.insert(&message("a", "b", Planar::IDENTITY), false, 0.0);
         tree.insert(&message("b", "a", Planar::IDENTITY), false, 0.0);
-        // a and b name each other: the walk ends, and the answer is some transform, not a hang.
-        let _ = tree.lookup("a", "b", 0.0);
+        tree.insert(&message("a", "x", Planar::IDENTITY), false, 0.0);
+        // a and b name each other: an error, not a hang nor a made-up transform.
+        assert_eq!(tree.lookup("a", "x", 0.0), Err(TfError::Cycle("x".into())));
+    }
+
+    #[test]
+    fn only_the_edges_below_the_common_ancestor_count() {
+        // earth -> map goes stale; a map goal in odom uses map -> odom alone.
+        let mut tree = FrameTree::new(1.0);
+        tree.insert(&message("earth", "map", Planar::IDENTITY), false, 0.0);
+        tree.insert(&message("map", "odom", Planar::IDENTITY), false, 1.5);
+        tree.insert(
+            &message("odom", "base_footprint", Planar::IDENTITY),
+            false,
+            1.5,
+        );
+        assert!(tree.lookup("odom", "map", 2.0).is_ok());
+        assert!(matches!(
+            tree.lookup("odom", "earth", 2.0),
+            Err(TfError::Stale { .. })
+        ));
+        // The robot's frame hangs below odom; map does not.
+        assert!(tree.is_below("base_footprint", "odom", 2.0));
+        assert!(!tree.is_below("map", "odom", 2.0) && !tree.is_below("odom", "odom", 2.0));
     }
 }

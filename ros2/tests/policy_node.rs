@@ -310,3 +310,31 @@ fn a_goal_in_map_is_followed_through_tf_until_the_transform_goes_stale() {
     let d = node.on_scan(&scan(360, 2.0, 1.5), 1.5).unwrap();
     assert_eq!(d.status, "driving", "{d:?}");
 }
+
+#[test]
+fn a_goal_in_the_robots_own_frame_is_a_place_not_a_carrot() {
+    use turtlenav_ros2::tf::{Planar, TfMessage};
+    let bytes = model_bytes();
+    let mut node = PolicyNode::new(Model::from_bytes(&bytes).unwrap(), NodeSettings::default());
+    let robot_at = |node: &mut PolicyNode<'_>, x: f64, t: f64| {
+        node.on_odometry(&odometry(x, 0.0, 0.0, t), t);
+        let header = Header {
+            stamp: stamp(t),
+            frame_id: "odom".into(),
+        };
+        let pose = Planar {
+            x,
+            ..Planar::IDENTITY
+        };
+        node.on_tf(&TfMessage::one(header, "base_footprint", pose), false, t);
+    };
+    robot_at(&mut node, 0.5, 0.0);
+    // "1 m ahead" of the robot at x = 0.5 is odom's x = 1.5, and stays there as it drives.
+    node.on_goal(&goal(1.0, 0.0, "base_footprint"), 0.0)
+        .unwrap();
+    let d = node.on_scan(&scan(360, 2.0, 0.1), 0.1).unwrap();
+    assert!((d.goal_distance.unwrap() - 1.0).abs() < 1e-6, "{d:?}");
+    robot_at(&mut node, 1.0, 0.2);
+    let d = node.on_scan(&scan(360, 2.0, 0.3), 0.3).unwrap();
+    assert!((d.goal_distance.unwrap() - 0.5).abs() < 1e-6, "{d:?}");
+}

@@ -281,19 +281,29 @@ impl ScanModel {
             self.invalid_rate,
             "in [0, 1]",
         )?;
-        // The paper's rays take `noise_sd` only; a field they would ignore is refused, not
-        // dropped in silence.
+        // The paper's rays take `noise_sd` and `range_max` only; a field they would ignore is
+        // refused, not dropped in silence.
         let paper_rule = |value: f32, field: &str| {
             rule(
                 !self.is_paper_rays() || value == 0.0,
                 field,
                 value,
-                "0 with beams = 0 (the paper's 24 rays take noise_sd only; give beams for a real \
-                 sensor)",
+                "0 with beams = 0 (the paper's 24 rays take noise_sd and range_max only; give \
+                 beams for a real sensor)",
             )
         };
         paper_rule(self.noise_rel, "noise_rel")?;
-        paper_rule(self.invalid_rate, "invalid_rate")
+        paper_rule(self.invalid_rate, "invalid_rate")?;
+        paper_rule(self.angle_offset, "angle_offset")?;
+        paper_rule(self.range_min, "range_min")?;
+        if self.is_paper_rays() && self.invalid_value != InvalidReturn::RangeMax {
+            return Err(format!(
+                "scan.invalid_value = {:?}: must be range-max with beams = 0 (the paper's rays \
+                 read range_max where nothing is hit)",
+                self.invalid_value
+            ));
+        }
+        Ok(())
     }
 }
 

@@ -408,6 +408,18 @@ fn bad_options_are_refused_with_the_field_named() {
             invalid_rate: 0.01,
             ..ScanModel::PAPER
         },
+        ScanModel {
+            angle_offset: 0.1,
+            ..ScanModel::PAPER
+        },
+        ScanModel {
+            range_min: 0.12,
+            ..ScanModel::PAPER
+        },
+        ScanModel {
+            invalid_value: InvalidReturn::Nan,
+            ..ScanModel::PAPER
+        },
     ] {
         let err = with_scan(scan).validate().unwrap_err();
         assert!(err.contains("with beams = 0"), "{err}");
