@@ -17,7 +17,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 TEXT = (".md", ".rs", ".py", ".sh", ".toml")
 SECTION_REF = re.compile(r"SPEC(?:\.md)?,? sections? ((?:\d+(?:\s*(?:-|,|and|to)\s*)?)+)")
-# A citation of the tracker: "issue 21", "Issue #3", "stop 25", "the issue's", "this issue".
+# A citation of the tracker: the word issue or stop followed by a number (with or without `#`),
+# or "the issue", "this issue", "issue's".
 TRACKER = re.compile(r"\b(?:[Ii]ssues? #?\d+|[Ss]tops? \d+\b|[Tt]he issue\b|[Tt]his issue\b|issue's)")
 PATH_TOKEN = re.compile(r"[A-Za-z0-9_.\-]+(?:/[A-Za-z0-9_.\-]+)+/?")
 
@@ -78,6 +79,10 @@ def check(texts, known, sections):
     return errors, refs, paths
 
 
+# The self-test's citation, put together so that this file does not hold one itself.
+CITATION = "issue" + " " + str(7 * 3)
+
+
 def self_test():
     known = {"docs/SPEC.md", "sim-host/src/env.rs", "sim-host/tests/env.rs", "README.md"}
     texts = {
@@ -85,13 +90,13 @@ def self_test():
                      "docs/SPEC.md sections 2-4, runs/RUN/x.csv, sim-host/src/NAME.rs\n"
                      "wrong: docs/SPEC.md section 9, `sim-host/src/gone.rs`",
         "sim-host/src/env.rs": "// docs/SPEC.md section 7 (not a Markdown file: no paths)\n"
-                               "// the target of issue 21",
+                               f"// the target of {CITATION}",
     }
     errors, refs, paths = check(texts, known, {1, 2, 3, 4, 7})
     assert refs == 6 and paths == 3, (refs, paths, errors)
     assert errors == ["README.md:3: docs/SPEC.md has no section 9",
                       "README.md:3: no such path: sim-host/src/gone.rs",
-                      "sim-host/src/env.rs:2: cites the issue tracker: 'issue 21'"], errors
+                      f"sim-host/src/env.rs:2: cites the issue tracker: '{CITATION}'"], errors
 
 
 def main():

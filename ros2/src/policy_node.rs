@@ -250,33 +250,34 @@ impl<'m> PolicyNode<'m> {
             f => f.to_owned(),
         };
         let (x, y) = (goal.pose.position.x, goal.pose.position.y);
+        let odom = &self.settings.odom_frame;
         let result = if !(x.is_finite() && y.is_finite()) {
             Err(GoalRefused::NotFinite)
-        } else if let Err(reason) = self.frames.lookup(&self.settings.odom_frame, &frame, now) {
-            Err(GoalRefused::Frame { frame, reason })
         } else {
-            let odom = &self.settings.odom_frame;
-            // A goal in one of the robot's own frames ("1 m ahead") is a place: carried into the
-            // odometry frame once, here, or it would move ahead with the robot for ever.
-            let goal = if self.frames.is_below(&frame, odom, now) {
-                let carry = self
-                    .frames
-                    .lookup(odom, &frame, now)
-                    .expect("looked up above");
-                let (x, y) = carry.apply((x, y));
-                Goal {
-                    frame: odom.clone(),
-                    x,
-                    y,
-                }
-            } else {
-                Goal { frame, x, y }
-            };
+            match self.frames.lookup(odom, &frame, now) {
+                Err(reason) => Err(GoalRefused::Frame { frame, reason }),
+                Ok(carry) => Ok(
+                    // A goal in one of the robot's own frames ("1 m ahead") is a place: carried
+                    // into the odometry frame once, here, or it would move ahead with the robot.
+                    if self.frames.is_below(&frame, odom, now) {
+                        let (x, y) = carry.apply((x, y));
+                        Goal {
+                            frame: odom.clone(),
+                            x,
+                            y,
+                        }
+                    } else {
+                        Goal { frame, x, y }
+                    },
+                ),
+            }
+        };
+        let result = result.map(|goal| {
             let changed = self.goal.as_ref() != Some(&goal);
             self.goal = Some(goal);
             self.goal_spent = false;
-            Ok(changed)
-        };
+            changed
+        });
         match &result {
             Ok(_) => self.refusal = None,
             Err(e) => {

@@ -6,7 +6,7 @@
 //! Only the latest transform of each edge is kept: a goal is carried into the odometry frame at
 //! every decision with the transforms of that moment, so a localisation update (a new `map` ->
 //! `odom`) moves the goal where it belongs. A dynamic transform counts until it is
-//! [`FrameTree::max_age`] seconds old (by arrival); a static one never expires. Planar: a
+//! `max_age` seconds old ([`FrameTree::new`]; by arrival); a static one never expires. Planar: a
 //! transform's z, roll and pitch are dropped (a TurtleBot3's frames differ in height only).
 
 use std::collections::HashMap;
@@ -156,11 +156,6 @@ impl FrameTree {
             edges: HashMap::new(),
             max_age,
         }
-    }
-
-    /// Seconds a dynamic transform counts after it arrived.
-    pub fn max_age(&self) -> f64 {
-        self.max_age
     }
 
     /// Takes the transforms of a `/tf` (`is_static` false) or `/tf_static` message arrived at
