@@ -87,10 +87,10 @@ if [[ $(cargo fuzz --version 2>/dev/null) != "cargo-fuzz $cargo_fuzz_version" ]]
   cargo install --locked --quiet cargo-fuzz --version "$cargo_fuzz_version"
   log "installed cargo-fuzz in $((SECONDS - start)) s"
 fi
-# The fuzz workspace is outside the root one, whose fmt and clippy steps do not see it.
+# The fuzz workspace is outside the root one, whose fmt step does not see it; clippy lints its
+# targets in their build (tools/lib.sh lint_builds).
 cargo fmt --check --manifest-path "$fuzz/Cargo.toml"
-cargo clippy --quiet --all-targets --manifest-path "$fuzz/Cargo.toml" --target-dir "$fuzz/target" \
-  -- -D warnings
+lint_builds
 export RUSTC_BOOTSTRAP=1
 # cargo-fuzz's default build: release, debug assertions (overflow checks), AddressSanitizer.
 (cd policy-core && cargo fuzz build) || die "building the fuzz targets failed"

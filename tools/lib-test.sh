@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Tests of tools/lib.sh (tools/test.sh runs them): clean-up at exit on success, failure and
-# signals, waiting for a log line, stopping a process, the default model. About 2 s. Prints
-# `N passed, 0 failed`; exits 1 on any failure.
+# signals, waiting for a log line, stopping a process, lints in builds, the default model. About
+# 3 s. Prints `N passed, 0 failed`; exits 1 on any failure.
 set -euo pipefail
 # shellcheck source=lib.sh
 . "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
@@ -75,6 +75,23 @@ rc=0
 stop_process "$pid" || rc=$?
 check "stop_process reaps an ended process and returns its status (3, got $rc)" test "$rc" = 3
 check "wait_for_line fails after its timeout" fails wait_for_line "$log_file" listening 1
+
+# lint_builds: a build under it fails on a clippy lint and on a compiler warning, and names both;
+# the same crate builds clean without them.
+canary=$scratch/lint-canary
+mkdir -p "$canary/src"
+printf '[package]\nname = "lint-canary"\nversion = "0.1.0"\nedition = "2021"\n[workspace]\n' \
+  >"$canary/Cargo.toml"
+printf 'fn len(v: &Vec<u8>) -> usize { let unused = 1; v.len() }\nfn main() { len(&vec![]); }\n' \
+  >"$canary/src/main.rs"
+lint_output=$(lint_builds && cargo build -q --manifest-path "$canary/Cargo.toml" 2>&1) &&
+  lint_rc=0 || lint_rc=$?
+check "lint_builds: a build with a lint fails" test "$lint_rc" != 0
+check "lint_builds: ... on clippy's ptr_arg" grep -q 'clippy::ptr.arg' <<<"$lint_output"
+check "lint_builds: ... and on rustc's unused_variables" grep -q 'unused.variables' <<<"$lint_output"
+plain_build() { env -u RUSTC_WORKSPACE_WRAPPER -u CLIPPY_ARGS "$@" 2>/dev/null; }
+check "lint_builds: the canary builds without it" \
+  plain_build cargo build -q --manifest-path "$canary/Cargo.toml"
 
 # default_model / describe_model.
 check "default_model: TURTLENAV_MODEL first" \

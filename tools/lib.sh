@@ -1,6 +1,7 @@
 # shellcheck shell=bash
-# What the tools' scripts share: logging, clean-up at exit, Debian packages, the default model,
-# vcan detection and waiting for a condition instead of sleeping. Sourced, never run:
+# What the tools' scripts share: logging, clean-up at exit, Debian packages, lints in builds, the
+# default model, vcan detection and waiting for a condition instead of sleeping. Sourced, never
+# run:
 #
 #   . "$(dirname "${BASH_SOURCE[0]}")/lib.sh"        (tools/*.sh; ../lib.sh one level down)
 #
@@ -111,6 +112,24 @@ need_debian_packages() {
   DEBIAN_FRONTEND=noninteractive apt-get update -qq
   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}" \
     >/dev/null
+}
+
+# --- lints ---------------------------------------------------------------------------------------
+
+# Makes every cargo build of this shell and its children lint the workspace's own crates with
+# clippy, warnings as errors, while it compiles them: clippy-driver (the compiler `cargo clippy`
+# runs) as cargo's RUSTC_WORKSPACE_WRAPPER, given what `cargo clippy -- -D warnings` gives it
+# (CLIPPY_ARGS, each argument followed by __CLIPPY_HACKERY__). A `cargo clippy` beside a build
+# checks every dependency a second time (233 s of the suite cold, docs/PERFORMANCE.md, "The test
+# suite"); dependencies are compiled by plain rustc under both. The wrapper is part of cargo's
+# hash of a crate, so a build with it and one without keep separate copies of our crates. That
+# it still fails on a warning is tested by tools/lib-test.sh.
+lint_builds() {
+  RUSTC_WORKSPACE_WRAPPER="$(rustc --print sysroot)/bin/clippy-driver"
+  [[ -x $RUSTC_WORKSPACE_WRAPPER ]] ||
+    die "no clippy-driver in the toolchain (rustup component add clippy)"
+  CLIPPY_ARGS=-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__
+  export RUSTC_WORKSPACE_WRAPPER CLIPPY_ARGS
 }
 
 # --- Python ------------------------------------------------------------------------------------

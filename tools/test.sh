@@ -26,6 +26,9 @@ step() {
 
 # A fresh clone (CI) never reuses incremental caches, and writing them costs compile time and disk.
 if [[ -n ${CI:-} ]]; then export CARGO_INCREMENTAL=0; fi
+# Clippy, warnings as errors, in every build of our crates below (tools/lib.sh): one compile
+# lints and builds them, where `cargo clippy` beside `cargo test` checked every dependency again.
+lint_builds
 
 step "set-up"
 tools/setup.sh
@@ -64,9 +67,6 @@ python3 tools/py/check-resolution.py --check
 step "cargo fmt --check"
 cargo fmt --all --check
 
-step "cargo clippy"
-cargo clippy --workspace --all-targets -- -D warnings
-
 step "no_std checks"
 tools/check-nostd.sh
 
@@ -79,12 +79,14 @@ if cargo tree -p sim-host --no-default-features -e normal --prefix none |
   die "sim-host's library pulls the CLI, bus or ROS 2 dependencies above"
 fi
 
-step "cargo test"
+step "cargo test (clippy in the build: lib, bins, tests, examples; then the benchmarks built)"
 # Tests that cannot run on this machine record themselves here (trainer-host/tests/common):
 # printed and counted below, not passed in silence.
 skipped_file=target/tmp/skipped-tests.txt
 rm -f "$skipped_file"
 cargo test --workspace
+# `cargo clippy --all-targets` also covered the benchmarks, which `cargo test` does not build.
+cargo test --workspace --benches --no-run --quiet
 if [[ -s $skipped_file ]]; then
   log "$(wc -l <"$skipped_file") test(s) skipped on this machine:"
   sed 's/^/  skipped: /' "$skipped_file" >&2

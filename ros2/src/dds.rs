@@ -116,6 +116,15 @@ pub fn tf_static_qos() -> QosProfile {
         .history(History::KeepLast { depth: 100 })
 }
 
+/// An action's status topic as `rclcpp_action` writes it: reliable, transient local (a late
+/// client still hears the goals' states), keep last 1.
+pub fn action_status_qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 })
+}
+
 fn topic<M: MsgType>(
     node: &mut Node,
     name: &str,

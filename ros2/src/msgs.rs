@@ -262,6 +262,16 @@ pub struct Odometry {
 }
 msg_type!(Odometry, "nav_msgs", "Odometry");
 
+/// `nav_msgs/msg/Path`: what Nav2's planner makes and its `FollowPath` action carries.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Path {
+    /// Stamp and frame (`map` from Nav2's planner); the poses are in this frame.
+    pub header: Header,
+    /// The poses, start to end.
+    pub poses: Vec<PoseStamped>,
+}
+msg_type!(Path, "nav_msgs", "Path");
+
 /// `std_msgs/msg/String`: the node's status, one JSON object per message.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct StringMsg {

@@ -11,11 +11,17 @@
 //!   scan arrives;
 //! - the scan cannot be pooled (no beams, bad angles, a sector without beams);
 //! - the goal's frame can no longer be carried into the odometry frame (a transform went stale);
+//! - a path ([`PolicyNode::on_path`], Nav2's `FollowPath`) ends: reached, no progress within the
+//!   patience time, no valid command for the failure tolerance, a transform error, cancelled;
 //! - no scan has arrived for `stale_periods` periods ([`PolicyNode::on_tick`]);
 //! - the node stops (Ctrl-C).
 //!
 //! A scan or odometry sample stamped before the last one taken is out of order: ignored, and
 //! nothing is published for it. A stop also starts the state with motion over.
+//!
+//! A path is followed by steering the policy to a carrot on it ([`crate::follow_path`]): the
+//! carrot is the goal, in the path's frame, set anew every scan. How a path ended waits in
+//! [`PolicyNode::take_path_end`] for the action server to report it.
 
 use policy_core::scan::{ScanError, ScanGeometry, pool_sectors};
 use policy_core::state::{
@@ -24,7 +30,9 @@ use policy_core::state::{
 use policy_core::{Model, RobotLimits};
 use serde::Serialize;
 
-use crate::msgs::{LaserScan, Odometry, PoseStamped, Time, Twist};
+use crate::follow_path::{FollowSettings, PathFollower, Step};
+use crate::msgs::{LaserScan, Odometry, Path, PoseStamped, Time, Twist};
+use crate::nav2::{Feedback, PathEnd, error_code};
 use crate::tf::{FrameTree, TfError, TfMessage};
 
 /// The node's rules, each default with its source.
@@ -47,6 +55,8 @@ pub struct NodeSettings {
     pub lidar: LidarLimits,
     /// Wheel geometry and saturation. Default: TurtleBot3 Burger (docs/SPEC.md section 1).
     pub robot: RobotLimits,
+    /// How paths are followed (look-ahead, tolerance, patience): [`FollowSettings`]' defaults.
+    pub follow: FollowSettings,
 }
 
 impl Default for NodeSettings {
@@ -58,6 +68,7 @@ impl Default for NodeSettings {
             tf_timeout: 1.0,
             lidar: LidarLimits::LDS01,
             robot: RobotLimits::BURGER,
+            follow: FollowSettings::default(),
         }
     }
 }
@@ -80,6 +91,8 @@ pub enum StopReason {
     BadScan,
     /// The goal's frame could not be carried into the odometry frame (a stale transform).
     TfError,
+    /// The path was given up: no progress within the patience time.
+    NoProgress,
     /// The node is shutting down.
     Shutdown,
 }
@@ -165,6 +178,13 @@ struct Goal {
     y: f64,
 }
 
+/// A path being followed.
+struct ActivePath {
+    follower: PathFollower,
+    /// Since when no valid command could be made (s), while that lasts.
+    failing_since: Option<f64>,
+}
+
 /// The node's state between messages.
 pub struct PolicyNode<'m> {
     model: Model<'m>,
@@ -176,6 +196,12 @@ pub struct PolicyNode<'m> {
     last_scan: Option<(Time, f64)>,
     goal: Option<Goal>,
     goal_spent: bool,
+    /// The path whose carrot `goal` is, while one is followed.
+    path: Option<ActivePath>,
+    /// How the last path ended, until the action server takes it.
+    path_end: Option<PathEnd>,
+    /// The odometry's linear speed (m/s), for the path's feedback.
+    speed: f32,
     /// Why the last goal was refused, until one is taken (the status's detail meanwhile).
     refusal: Option<String>,
     /// `/tf` and `/tf_static`.
@@ -196,6 +222,9 @@ impl<'m> PolicyNode<'m> {
             last_scan: None,
             goal: None,
             goal_spent: false,
+            path: None,
+            path_end: None,
+            speed: 0.0,
             refusal: None,
             counters: Counters::default(),
         }
@@ -234,6 +263,8 @@ impl<'m> PolicyNode<'m> {
             return;
         }
         self.odometry = Some((pose, stamp, now));
+        let v = &odom.twist.twist.linear;
+        self.speed = v.x.hypot(v.y) as f32;
     }
 
     /// Takes a `/tf` (`is_static` false) or `/tf_static` message that arrived at `now` (s).
@@ -273,6 +304,12 @@ impl<'m> PolicyNode<'m> {
             }
         };
         let result = result.map(|goal| {
+            if self.path.is_some() {
+                self.end_path(PathEnd::aborted(
+                    error_code::NONE,
+                    "preempted by a goal on the goal topic",
+                ));
+            }
             let changed = self.goal.as_ref() != Some(&goal);
             self.goal = Some(goal);
             self.goal_spent = false;
@@ -286,6 +323,160 @@ impl<'m> PolicyNode<'m> {
             }
         }
         result
+    }
+
+    /// Takes a path to follow from `now` (s), in the odometry frame or one `/tf` carries into it,
+    /// in place of any goal or path held. A path that cannot be followed (empty, not finite, in a
+    /// frame `/tf` cannot carry) ends at once: the robot stops, and the end is returned (and not
+    /// left for [`Self::take_path_end`]).
+    pub fn on_path(&mut self, path: &Path, now: f64) -> Result<(), PathEnd> {
+        self.path = None;
+        self.goal = None;
+        self.goal_spent = false;
+        let mut path = path.clone();
+        if path.header.frame_id.is_empty() {
+            path.header.frame_id = self.settings.odom_frame.clone();
+        }
+        let refuse = |node: &mut Self, end: PathEnd| {
+            node.counters.refused_goals += 1;
+            node.refusal = Some(end.error_msg.clone());
+            Err(end)
+        };
+        let follower = match PathFollower::new(&path, self.settings.follow.clone(), now) {
+            Ok(f) => f,
+            Err(e) => {
+                return refuse(
+                    self,
+                    PathEnd::aborted(error_code::INVALID_PATH, e.to_string()),
+                );
+            }
+        };
+        if let Err(reason) = self
+            .frames
+            .lookup(&self.settings.odom_frame, follower.frame(), now)
+        {
+            let why = format!("path in frame {:?}: {reason}", follower.frame());
+            return refuse(self, PathEnd::aborted(error_code::TF_ERROR, why));
+        }
+        let (x, y) = follower.end();
+        self.goal = Some(Goal {
+            frame: follower.frame().to_owned(),
+            x,
+            y,
+        });
+        self.path = Some(ActivePath {
+            follower,
+            failing_since: None,
+        });
+        self.refusal = None;
+        Ok(())
+    }
+
+    /// Stops following the path (a cancel): the robot stops at the next decision.
+    pub fn cancel_path(&mut self) {
+        if self.path.take().is_some() {
+            self.goal = None;
+        }
+    }
+
+    /// Whether a path is being followed.
+    pub fn following(&self) -> bool {
+        self.path.is_some()
+    }
+
+    /// How the path ended, once, since the last call.
+    pub fn take_path_end(&mut self) -> Option<PathEnd> {
+        self.path_end.take()
+    }
+
+    /// The feedback of the path being followed, as of the last scan.
+    pub fn path_feedback(&self) -> Option<Feedback> {
+        self.path.as_ref().map(|p| Feedback {
+            distance_to_goal: p.follower.remaining() as f32,
+            speed: self.speed,
+        })
+    }
+
+    fn end_path(&mut self, end: PathEnd) {
+        let Some(path) = self.path.take() else {
+            return;
+        };
+        if end.end == crate::nav2::End::Succeeded {
+            // Held as a reached goal: the robot stays stopped with "goal-reached".
+            let (x, y) = path.follower.end();
+            self.goal = Some(Goal {
+                frame: path.follower.frame().to_owned(),
+                x,
+                y,
+            });
+            self.goal_spent = true;
+        } else {
+            self.goal = None;
+            self.refusal = Some(end.error_msg.clone());
+        }
+        self.path_end = Some(end);
+    }
+
+    /// The path's step for the robot at `pose` (odometry frame): the carrot set as the goal, or
+    /// the stop of its end.
+    fn follow(&mut self, pose: Pose, now: f64) -> Option<Decision> {
+        let path = self.path.as_mut()?;
+        let frame = path.follower.frame().to_owned();
+        let robot = match self.frames.lookup(&frame, &self.settings.odom_frame, now) {
+            Ok(t) => t.apply((f64::from(pose.x), f64::from(pose.y))),
+            Err(e) => {
+                let why = format!("path in frame {frame:?}: {e}");
+                self.end_path(PathEnd::aborted(error_code::TF_ERROR, why.clone()));
+                return Some(Decision {
+                    detail: Some(why),
+                    ..Decision::stop(StopReason::TfError)
+                });
+            }
+        };
+        match path.follower.step(robot, now) {
+            Step::Carrot { x, y } => {
+                self.goal = Some(Goal { frame, x, y });
+                None
+            }
+            Step::Reached => {
+                self.end_path(PathEnd::succeeded());
+                Some(Decision::stop(StopReason::GoalReached))
+            }
+            Step::NoProgress => {
+                let s = &path.follower.settings();
+                let why = format!(
+                    "the path left did not shrink by {} m in {} s",
+                    s.required_progress, s.patience
+                );
+                self.end_path(PathEnd::aborted(error_code::FAILED_TO_MAKE_PROGRESS, why));
+                Some(Decision::stop(StopReason::NoProgress))
+            }
+        }
+    }
+
+    /// Counts a stop that leaves the path without a valid command; ends the path once that has
+    /// lasted the failure tolerance.
+    fn note_failure(&mut self, reason: Option<StopReason>, now: f64) {
+        let Some(path) = self.path.as_mut() else {
+            return;
+        };
+        let Some(reason) = reason.filter(|r| {
+            matches!(
+                r,
+                StopReason::BadScan
+                    | StopReason::NoOdometry
+                    | StopReason::StaleOdometry
+                    | StopReason::StaleScan
+            )
+        }) else {
+            path.failing_since = None;
+            return;
+        };
+        let since = *path.failing_since.get_or_insert(now);
+        if now - since >= path.follower.settings().failure_tolerance {
+            let why = format!("no valid command for {:.1} s ({reason:?})", now - since);
+            self.end_path(PathEnd::aborted(error_code::NO_VALID_CONTROL, why));
+        }
     }
 
     /// The goal in the odometry frame at `now`, as the state takes it.
@@ -308,6 +499,7 @@ impl<'m> PolicyNode<'m> {
         self.last_scan = Some((stamp, now));
         self.counters.scans += 1;
         let mut decision = self.decide(scan, now);
+        self.note_failure(decision.reason, now);
         if decision.reason.is_some() {
             self.history.reset();
         }
@@ -336,6 +528,9 @@ impl<'m> PolicyNode<'m> {
         if now - at > self.stale_after() {
             return Decision::stop(StopReason::StaleOdometry);
         }
+        if let Some(end) = self.follow(pose, now) {
+            return end;
+        }
         let Some(goal) = &self.goal else {
             return Decision {
                 detail: self.refusal.clone(),
@@ -353,7 +548,8 @@ impl<'m> PolicyNode<'m> {
         };
         let state = assemble_state(&ranges, pose, goal, &self.settings.lidar);
         let (distance, bearing) = (state[IDX_GOAL_DISTANCE], state[IDX_GOAL_BEARING]);
-        if self.goal_spent || distance < self.settings.goal_radius {
+        // A path's carrot is never "reached": the follower decides when the path is.
+        if self.goal_spent || (self.path.is_none() && distance < self.settings.goal_radius) {
             self.goal_spent = true;
             return Decision {
                 goal_distance: Some(distance),
@@ -388,12 +584,26 @@ impl<'m> PolicyNode<'m> {
             return None;
         }
         self.history.reset();
+        self.note_failure(Some(StopReason::StaleScan), now);
         Some(Decision::stop(StopReason::StaleScan))
+    }
+
+    /// A stop now, as the next decision would make it without a goal (a cancelled path).
+    pub fn halt(&mut self) -> Decision {
+        self.history.reset();
+        Decision {
+            detail: self.refusal.clone(),
+            ..Decision::stop(StopReason::NoGoal)
+        }
     }
 
     /// The stop the node sends as it shuts down.
     pub fn shutdown(&mut self) -> Decision {
         self.history.reset();
+        self.end_path(PathEnd::aborted(
+            error_code::NONE,
+            "the node is shutting down",
+        ));
         Decision::stop(StopReason::Shutdown)
     }
 }

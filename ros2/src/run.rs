@@ -5,7 +5,8 @@
 //! timer and Ctrl-C. Before a scan is decided, every odometry and goal sample already received is
 //! taken, so a scan sent after its odometry and goal is decided with them (RustDDS hands every
 //! reader its samples from one receive thread, in the order they arrived). A sample that does not
-//! deserialise is counted and dropped; nothing a peer sends ends the loop.
+//! deserialise is counted and dropped; nothing a peer sends ends the loop. Nav2's `FollowPath`
+//! action ([`crate::action_server`]) is polled every [`ACTION_POLL`] and after every event.
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant, SystemTime};
@@ -14,10 +15,25 @@ use ros2_client::{Node, Publisher, Subscription};
 use smol::Timer;
 use smol::future::FutureExt;
 
+use crate::action_server::{EndReport, FollowPathServer};
 use crate::dds::{self, DdsError};
+use crate::follow_path::FollowSettings;
 use crate::msgs::{Header, LaserScan, Odometry, PoseStamped, StringMsg, Time, Twist, TwistStamped};
+use crate::nav2::{Distro, Humble, Jazzy, Layout};
 use crate::policy_node::{Decision, NodeSettings, PolicyNode};
 use crate::tf::TfMessage;
+
+/// How often the action server's requests are read: Nav2's behaviour tree waits 20 ms
+/// (`default_server_timeout`) for a goal to be answered.
+pub const ACTION_POLL: Duration = Duration::from_millis(5);
+
+/// A number > 0 (clap's parser of the path-following options).
+fn positive(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("{text:?} is not a number > 0")),
+    }
+}
 
 /// `turtlenav-ros2`'s options.
 #[derive(Clone, Debug, clap::Parser)]
@@ -59,6 +75,33 @@ pub struct NodeArgs {
     /// Seconds a `/tf` transform counts after it arrived (Nav2 AMCL's `transform_tolerance`).
     #[arg(long, default_value_t = 1.0)]
     pub tf_timeout: f64,
+    /// Nav2's `FollowPath` action, served in place of Nav2's controller server (docs/ROS2.md,
+    /// "Nav2").
+    #[arg(long, default_value = "/follow_path")]
+    pub follow_path_action: String,
+    /// The ROS 2 distribution whose `FollowPath` layout to speak: Jazzy's goal and result have
+    /// fields Humble's do not.
+    #[arg(long, value_enum, default_value_t = Distro::Humble)]
+    pub nav2_distro: Distro,
+    /// Path following: the carrot is the first path pose at least this far (m) from the robot.
+    #[arg(long, value_parser = positive, default_value_t = FollowSettings::default().lookahead)]
+    pub lookahead: f64,
+    /// Path following: success within this distance (m) of the path's last pose.
+    #[arg(long, value_parser = positive,
+          default_value_t = FollowSettings::default().goal_tolerance)]
+    pub goal_tolerance: f64,
+    /// Path following: the path left must shrink by this much (m)...
+    #[arg(long, value_parser = positive,
+          default_value_t = FollowSettings::default().required_progress)]
+    pub required_progress: f64,
+    /// ...within this time (s), or the goal is aborted (FAILED_TO_MAKE_PROGRESS).
+    #[arg(long, value_parser = positive, default_value_t = FollowSettings::default().patience)]
+    pub progress_patience: f64,
+    /// Path following: seconds without a valid command (stale scan or odometry) before the goal
+    /// is aborted (NO_VALID_CONTROL).
+    #[arg(long, value_parser = positive,
+          default_value_t = FollowSettings::default().failure_tolerance)]
+    pub failure_tolerance: f64,
     /// Keep DDS on 127.0.0.1 (a node and a simulated robot on one machine; tests). Also on
     /// with `ROS_LOCALHOST_ONLY=1` in the environment, as in ROS 2 Humble.
     #[arg(long)]
@@ -134,6 +177,13 @@ pub fn run_node(args: &NodeArgs) -> Result<(), NodeError> {
     let settings = NodeSettings {
         odom_frame: args.odom_frame.clone(),
         tf_timeout: args.tf_timeout,
+        follow: FollowSettings {
+            lookahead: args.lookahead,
+            goal_tolerance: args.goal_tolerance,
+            required_progress: args.required_progress,
+            patience: args.progress_patience,
+            failure_tolerance: args.failure_tolerance,
+        },
         ..NodeSettings::default()
     };
     let mut core = PolicyNode::new(model, settings);
@@ -163,7 +213,23 @@ pub fn run_node(args: &NodeArgs) -> Result<(), NodeError> {
         core.period(),
     );
 
-    smol::block_on(serve(&mut core, &inputs, &mut outputs, period, &stop_rx));
+    let mut io = Io {
+        inputs: &inputs,
+        outputs: &mut outputs,
+        period,
+        stop: &stop_rx,
+    };
+    match args.nav2_distro {
+        Distro::Humble => {
+            let mut actions =
+                FollowPathServer::<Humble>::open(&mut node, &args.follow_path_action)?;
+            smol::block_on(serve(&mut core, &mut io, &mut actions));
+        }
+        Distro::Jazzy => {
+            let mut actions = FollowPathServer::<Jazzy>::open(&mut node, &args.follow_path_action)?;
+            smol::block_on(serve(&mut core, &mut io, &mut actions));
+        }
+    }
     println!(
         "turtlenav-ros2: stopped (robot told to stop); {}",
         serde_json::to_string(&core.counters).unwrap_or_default()
@@ -258,6 +324,15 @@ impl Outputs {
         })
     }
 
+    /// Publishes a goal's end on the status topic (`{"follow_path": ...}`) and prints it.
+    fn report(&mut self, report: &EndReport) {
+        let json = serde_json::json!({ "follow_path": report });
+        let _ = self.status.publish(StringMsg {
+            data: json.to_string(),
+        });
+        println!("turtlenav-ros2/follow_path: {json}");
+    }
+
     /// Sends `decision`'s command and status; prints the status when it changed (every one with
     /// `--verbose`).
     fn publish(&mut self, core: &PolicyNode<'_>, decision: &Decision) {
@@ -282,21 +357,29 @@ enum Event<S, O, G, T> {
     Goal(G),
     Tf(T, bool),
     Tick,
+    Poll,
     Stop,
 }
 
-/// The event loop: until `stop` fires, each turn races the next scan, odometry, goal, the period
-/// timer and the stop; ends after publishing the shutdown's stop.
-async fn serve(
-    core: &mut PolicyNode<'_>,
-    inputs: &Inputs,
-    outputs: &mut Outputs,
+/// What the event loop reads and writes, besides the action server.
+struct Io<'a> {
+    inputs: &'a Inputs,
+    outputs: &'a mut Outputs,
     period: Duration,
-    stop: &smol::channel::Receiver<()>,
+    stop: &'a smol::channel::Receiver<()>,
+}
+
+/// The event loop: until `stop` fires, each turn races the next scan, odometry, goal, transform,
+/// the period timer, the action poll and the stop; ends after publishing the shutdown's stop.
+async fn serve<L: Layout>(
+    core: &mut PolicyNode<'_>,
+    io: &mut Io<'_>,
+    actions: &mut FollowPathServer<L>,
 ) {
     let clock = Instant::now();
     let now = || clock.elapsed().as_secs_f64();
-    let mut next_tick = Instant::now() + period;
+    let mut next_tick = Instant::now() + io.period;
+    let inputs = io.inputs;
     loop {
         let event = async { Event::Scan(inputs.scans.async_take().await) }
             .or(async { Event::Odometry(inputs.odometry.async_take().await) })
@@ -308,40 +391,69 @@ async fn serve(
                 Event::Tick
             })
             .or(async {
-                let _ = stop.recv().await;
+                Timer::after(ACTION_POLL).await;
+                Event::Poll
+            })
+            .or(async {
+                let _ = io.stop.recv().await;
                 Event::Stop
             })
             .await;
-        match event {
+        let decision = match event {
             Event::Scan(Ok((scan, _))) => {
                 inputs.take_pending(core, now);
-                if let Some(decision) = core.on_scan(&scan, now()) {
-                    outputs.publish(core, &decision);
-                }
+                core.on_scan(&scan, now())
             }
-            Event::Odometry(Ok((odom, _))) => core.on_odometry(&odom, now()),
+            Event::Odometry(Ok((odom, _))) => {
+                core.on_odometry(&odom, now());
+                None
+            }
             Event::Goal(Ok((goal, _))) => {
                 inputs.take_transforms(core, &now);
                 take_goal(core, &goal, now());
+                None
             }
-            Event::Tf(Ok((message, _)), is_static) => core.on_tf(&message, is_static, now()),
+            Event::Tf(Ok((message, _)), is_static) => {
+                core.on_tf(&message, is_static, now());
+                None
+            }
             Event::Scan(Err(_))
             | Event::Odometry(Err(_))
             | Event::Goal(Err(_))
             | Event::Tf(Err(_), _) => {
                 core.counters.undecodable += 1;
+                None
             }
             Event::Tick => {
-                next_tick += period;
-                if let Some(decision) = core.on_tick(now()) {
-                    outputs.publish(core, &decision);
-                }
+                next_tick += io.period;
+                core.on_tick(now())
             }
+            Event::Poll => None,
             Event::Stop => {
                 let decision = core.shutdown();
-                outputs.publish(core, &decision);
+                io.outputs.publish(core, &decision);
+                if let Some(report) = actions.after_decision(core) {
+                    io.outputs.report(&report);
+                }
                 break;
             }
+        };
+        if let Some(decision) = decision {
+            io.outputs.publish(core, &decision);
+            if let Some(report) = actions.after_decision(core) {
+                io.outputs.report(&report);
+            }
+        }
+        // Goals are carried with the transforms received before them.
+        inputs.take_transforms(core, &now);
+        let ended = actions.poll(core, now());
+        for report in &ended {
+            io.outputs.report(report);
+        }
+        if !ended.is_empty() && !core.following() {
+            // A cancel (or a goal refused as it came) stops the robot now, not at the next scan.
+            let halt = core.halt();
+            io.outputs.publish(core, &halt);
         }
     }
 }

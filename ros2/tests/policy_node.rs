@@ -338,3 +338,194 @@ fn a_goal_in_the_robots_own_frame_is_a_place_not_a_carrot() {
     let d = node.on_scan(&scan(360, 2.0, 0.3), 0.3).unwrap();
     assert!((d.goal_distance.unwrap() - 0.5).abs() < 1e-6, "{d:?}");
 }
+
+/// A path in `frame` through `points`.
+fn path(points: &[(f64, f64)], frame: &str) -> turtlenav_ros2::msgs::Path {
+    turtlenav_ros2::msgs::Path {
+        header: Header {
+            stamp: stamp(0.0),
+            frame_id: frame.into(),
+        },
+        poses: points.iter().map(|&(x, y)| goal(x, y, frame)).collect(),
+    }
+}
+
+/// Drives a unicycle robot from (0, 0) by the node's commands on scans of 2 m all round (the
+/// static model circles where every beam is "no return"), one 0.2 s period a step, until the path
+/// ends or `steps` run out; the robot's last pose and the decisions' stop reasons.
+fn drive(
+    node: &mut PolicyNode<'_>,
+    steps: usize,
+    t0: f64,
+) -> ((f64, f64), Vec<Option<StopReason>>) {
+    let (mut x, mut y, mut yaw) = (0.0f64, 0.0f64, 0.0f64);
+    let mut reasons = Vec::new();
+    for k in 0..steps {
+        let t = t0 + 0.2 * k as f64;
+        node.on_odometry(&odometry(x, y, yaw, t), t);
+        let d = node.on_scan(&scan(360, 2.0, t), t).unwrap();
+        reasons.push(d.reason);
+        if !node.following() {
+            break;
+        }
+        let (v, w) = (d.twist.linear.x, d.twist.angular.z);
+        x += v * yaw.cos() * 0.2;
+        y += v * yaw.sin() * 0.2;
+        yaw += w * 0.2;
+    }
+    ((x, y), reasons)
+}
+
+#[test]
+fn a_path_is_followed_round_a_corner_to_its_end_and_the_robot_then_stays_stopped() {
+    use turtlenav_ros2::nav2::{End, error_code};
+    let bytes = model_bytes();
+    let mut node = PolicyNode::new(Model::from_bytes(&bytes).unwrap(), NodeSettings::default());
+    // 1.5 m ahead, then 1.5 m to the left, a pose every 0.1 m (as Nav2's planners space them).
+    let mut points: Vec<(f64, f64)> = (0..=15).map(|i| (0.1 * f64::from(i), 0.0)).collect();
+    points.extend((1..=15).map(|i| (1.5, 0.1 * f64::from(i))));
+    node.on_odometry(&odometry(0.0, 0.0, 0.0, 0.0), 0.0);
+    node.on_path(&path(&points, "odom"), 0.0).unwrap();
+    assert!(node.following());
+    let ((x, y), reasons) = drive(&mut node, 200, 0.1);
+    let end = node.take_path_end().expect("the path ended");
+    assert_eq!(
+        end.end,
+        End::Succeeded,
+        "{end:?} after {} periods",
+        reasons.len()
+    );
+    assert_eq!(end.error_code, error_code::NONE);
+    assert!((x - 1.5).hypot(y - 1.5) <= 0.25 + 0.03, "({x:.2}, {y:.2})");
+    assert!(
+        reasons[..reasons.len() - 1].iter().all(Option::is_none),
+        "{reasons:?}"
+    );
+    assert_eq!(reasons.last(), Some(&Some(StopReason::GoalReached)));
+    // A straight line to the end is 2.1 m, the path 3 m: 0.15 m/s makes that 100 periods.
+    assert!(reasons.len() < 150, "{} periods", reasons.len());
+    node.on_odometry(&odometry(x, y, 0.0, 60.0), 60.0);
+    let after = node.on_scan(&scan(360, 2.0, 60.0), 60.0).unwrap();
+    assert!(after.twist.is_zero());
+    assert_eq!(after.reason, Some(StopReason::GoalReached));
+}
+
+#[test]
+fn unusable_paths_end_at_once_with_nav2s_codes() {
+    use turtlenav_ros2::nav2::{End, error_code};
+    let bytes = model_bytes();
+    let mut node = PolicyNode::new(Model::from_bytes(&bytes).unwrap(), NodeSettings::default());
+    node.on_odometry(&odometry(0.0, 0.0, 0.0, 0.0), 0.0);
+    let end = node.on_path(&path(&[], "odom"), 0.0).unwrap_err();
+    assert_eq!(
+        (end.end, end.error_code),
+        (End::Aborted, error_code::INVALID_PATH)
+    );
+    let end = node
+        .on_path(&path(&[(0.0, 0.0), (f64::NAN, 1.0)], "odom"), 0.0)
+        .unwrap_err();
+    assert_eq!(end.error_code, error_code::INVALID_PATH);
+    assert!(end.error_msg.contains("pose 1"), "{end:?}");
+    let end = node
+        .on_path(&path(&[(1.0, 0.0)], "nowhere"), 0.0)
+        .unwrap_err();
+    assert_eq!(end.error_code, error_code::TF_ERROR);
+    assert!(end.error_msg.contains("nowhere"), "{end:?}");
+    assert!(!node.following());
+    assert_eq!(
+        node.take_path_end(),
+        None,
+        "returned, not also left for the server"
+    );
+    let d = node.on_scan(&scan(360, 2.0, 0.1), 0.1).unwrap();
+    assert_eq!(d.reason, Some(StopReason::NoGoal));
+    assert!(d.detail.unwrap().contains("nowhere"));
+}
+
+#[test]
+fn a_path_ends_on_a_stale_transform_stale_scans_and_no_progress_and_a_goal_replaces_it() {
+    use turtlenav_ros2::nav2::{End, error_code};
+    use turtlenav_ros2::tf::{Planar, TfMessage};
+    let bytes = model_bytes();
+    let mut node = PolicyNode::new(Model::from_bytes(&bytes).unwrap(), node_settings(10.0));
+    let line = path(&[(0.0, 0.0), (1.0, 0.0), (2.0, 0.0)], "map");
+    // map -> odom once, then never again: the path is taken, and ends when it goes stale (1 s).
+    let map = Header {
+        stamp: stamp(0.0),
+        frame_id: "map".into(),
+    };
+    node.on_tf(&TfMessage::one(map, "odom", Planar::IDENTITY), false, 0.0);
+    node.on_odometry(&odometry(0.0, 0.0, 0.0, 0.0), 0.0);
+    node.on_path(&line, 0.0).unwrap();
+    let ((_, _), reasons) = drive(&mut node, 20, 0.1);
+    assert_eq!(
+        reasons.last(),
+        Some(&Some(StopReason::TfError)),
+        "{reasons:?}"
+    );
+    let end = node.take_path_end().unwrap();
+    assert_eq!(
+        (end.end, end.error_code),
+        (End::Aborted, error_code::TF_ERROR)
+    );
+
+    // A robot that never moves (blocked): no progress within 2 s.
+    let mut node = PolicyNode::new(Model::from_bytes(&bytes).unwrap(), node_settings(2.0));
+    node.on_odometry(&odometry(0.0, 0.0, 0.0, 0.0), 0.0);
+    node.on_path(&path(&[(0.0, 0.0), (2.0, 0.0)], ""), 0.0)
+        .unwrap();
+    let mut last = None;
+    for k in 1..=15 {
+        let t = 0.2 * f64::from(k);
+        node.on_odometry(&odometry(0.0, 0.0, 0.0, t), t);
+        last = node.on_scan(&scan(360, 2.0, t), t);
+        if !node.following() {
+            assert!(t > 2.0, "gave up at {t} s");
+            break;
+        }
+    }
+    let last = last.unwrap();
+    assert!(last.twist.is_zero());
+    assert_eq!(last.reason, Some(StopReason::NoProgress));
+    let end = node.take_path_end().unwrap();
+    assert_eq!(end.error_code, error_code::FAILED_TO_MAKE_PROGRESS);
+
+    // No scan for 3 periods, then the failure tolerance (0.3 s): no valid control.
+    let mut node = PolicyNode::new(Model::from_bytes(&bytes).unwrap(), node_settings(10.0));
+    node.on_odometry(&odometry(0.0, 0.0, 0.0, 0.0), 0.0);
+    node.on_path(&path(&[(0.0, 0.0), (2.0, 0.0)], "odom"), 0.0)
+        .unwrap();
+    node.on_scan(&scan(360, 2.0, 0.1), 0.1).unwrap();
+    let ticks: Vec<_> = (1..=8)
+        .map(|k| node.on_tick(0.1 + 0.2 * f64::from(k)))
+        .collect();
+    assert!(ticks.iter().flatten().all(|d| d.twist.is_zero()));
+    let end = node.take_path_end().expect("ended by the stale scan");
+    assert_eq!(end.error_code, error_code::NO_VALID_CONTROL);
+    assert!(!node.following());
+
+    // A goal on the goal topic replaces a path, which ends aborted (no code: a preemption).
+    let mut node = PolicyNode::new(Model::from_bytes(&bytes).unwrap(), node_settings(10.0));
+    node.on_odometry(&odometry(0.0, 0.0, 0.0, 0.0), 0.0);
+    node.on_path(&path(&[(0.0, 0.0), (2.0, 0.0)], "odom"), 0.0)
+        .unwrap();
+    node.on_goal(&goal(1.0, 1.0, "odom"), 0.1).unwrap();
+    let end = node.take_path_end().unwrap();
+    assert_eq!((end.end, end.error_code), (End::Aborted, error_code::NONE));
+    let d = node.on_scan(&scan(360, 2.0, 0.2), 0.2).unwrap();
+    assert_eq!(d.status, "driving");
+    assert!(
+        (d.goal_distance.unwrap() - 2f32.sqrt()).abs() < 1e-5,
+        "{d:?}"
+    );
+}
+
+fn node_settings(patience: f64) -> NodeSettings {
+    NodeSettings {
+        follow: turtlenav_ros2::follow_path::FollowSettings {
+            patience,
+            ..Default::default()
+        },
+        ..NodeSettings::default()
+    }
+}

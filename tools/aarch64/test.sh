@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The robot's computer (Raspberry Pi 4, aarch64): policy-core (its NEON kernel linted and checked
+# The robot's computer (Raspberry Pi 4, aarch64): policy-core (its NEON kernel linted in its build and checked
 # bit for bit against the portable one) and turtlenav-ros2 built with Debian's cross gcc,
 # policy-core's tests run under qemu-aarch64 (.cargo/config.toml's runner), then the ROS 2 peer
 # tests with the aarch64 node under qemu-aarch64 against CycloneDDS on this machine.
@@ -14,7 +14,7 @@ target=aarch64-unknown-linux-gnu
 # in policy-core's tests), the int8 network on it, and the node running there. The host's
 # `cargo test` already runs turtlenav-ros2's tests and policy-core's property tests in full, so
 # the node is only built here, and the property tests take 32 cases (of 256) under emulation.
-cargo clippy --quiet -p policy-core --all-targets --target "$target" -- -D warnings
+lint_builds # clippy in the builds below (tools/lib.sh)
 PROPTEST_CASES=32 cargo test --quiet -p policy-core --target "$target"
 cargo build --quiet -p turtlenav-ros2 --bin turtlenav-ros2 --target "$target"
 node="target/$target/debug/turtlenav-ros2"

@@ -19,6 +19,7 @@ set -euo pipefail
 # shellcheck source=../lib.sh
 . "$(dirname "${BASH_SOURCE[0]}")/../lib.sh"
 cd "$TURTLENAV_ROOT"
+lint_builds
 m7=firmware-demo/m7
 target=thumbv7em-none-eabihf
 elf=$m7/target/$target/release/firmware-demo-m7
@@ -45,12 +46,8 @@ write_vectors() {
 }
 write_vectors "${models[0]}"
 
-# After the vectors: the firmware embeds them, clippy included.
-log "rustfmt and clippy (firmware and generator)"
+log "rustfmt (firmware and generator); clippy lints both in their builds (tools/lib.sh lint_builds)"
 (cd "$m7" && cargo fmt --check && cd gen && cargo fmt --check)
-(cd "$m7" && cargo clippy --release --quiet -- -D warnings)
-cargo clippy --release --quiet --all-targets --manifest-path "$m7/gen/Cargo.toml" \
-  --target-dir "$m7/target" -- -D warnings
 log "host tests of the vector formats and the in-memory bus"
 cargo test --release --quiet --manifest-path "$m7/gen/Cargo.toml" --target-dir "$m7/target"
 
