@@ -30,7 +30,8 @@ pub mod error_code {
 }
 
 /// The ROS 2 distribution whose `FollowPath` layout the node speaks.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Distro {
     /// ROS 2 Humble (Nav2 1.1): result without an error code. Default: TurtleBot3's LTS.
     #[default]
@@ -164,8 +165,12 @@ pub trait Layout {
     type Result: ros2_client::Message + Serialize + Clone + 'static;
     /// The path a goal carries.
     fn path(goal: &Self::Goal) -> &Path;
+    /// The goal of `path` (the ids empty: Nav2's defaults), as a behaviour tree sends it.
+    fn goal(path: Path) -> Self::Goal;
     /// The result message of an end.
     fn result(end: &PathEnd) -> Self::Result;
+    /// The error code a result carries (none in Humble's).
+    fn error_code(result: &Self::Result) -> Option<u16>;
 }
 
 /// Humble's layout.
@@ -177,8 +182,17 @@ impl Layout for Humble {
     fn path(goal: &HumbleGoal) -> &Path {
         &goal.path
     }
+    fn goal(path: Path) -> HumbleGoal {
+        HumbleGoal {
+            path,
+            ..HumbleGoal::default()
+        }
+    }
     fn result(_: &PathEnd) -> HumbleResult {
         HumbleResult::default()
+    }
+    fn error_code(_: &HumbleResult) -> Option<u16> {
+        None
     }
 }
 
@@ -190,6 +204,15 @@ impl Layout for Jazzy {
     type Result = JazzyResult;
     fn path(goal: &JazzyGoal) -> &Path {
         &goal.path
+    }
+    fn goal(path: Path) -> JazzyGoal {
+        JazzyGoal {
+            path,
+            ..JazzyGoal::default()
+        }
+    }
+    fn error_code(result: &JazzyResult) -> Option<u16> {
+        Some(result.error_code)
     }
     fn result(end: &PathEnd) -> JazzyResult {
         JazzyResult {

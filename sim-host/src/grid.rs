@@ -1,6 +1,6 @@
 //! A square-cell grid and its wavefront (Dijkstra over the free cells, 8-connected): the distance
 //! fields of the scripted controllers (`baseline`'s oracle over the scenario's walls, `dwb`'s
-//! critics over the scan).
+//! critics over the scan), and the weighted one under `planner`'s paths.
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -79,6 +79,32 @@ impl Grid {
     /// Distances (m) from the nearest of `sources` to every cell over the free cells, into `dist`
     /// (infinite where no free path leads; a source is 0 even when blocked).
     pub fn wavefront(&self, sources: impl IntoIterator<Item = usize>, dist: &mut Vec<f32>) {
+        self.propagate(sources, dist, |_, _, step| step);
+    }
+
+    /// As [`Grid::wavefront`], with a step from cell `k` to cell `n` costing its length times the
+    /// mean of `weight[k]` and `weight[n]` (positive; one a cell): the least costs, not the
+    /// distances, from the nearest of `sources`. A weight of 1 everywhere gives the distances.
+    pub fn weighted_wavefront(
+        &self,
+        sources: impl IntoIterator<Item = usize>,
+        weight: &[f32],
+        dist: &mut Vec<f32>,
+    ) {
+        assert_eq!(weight.len(), self.nx * self.ny, "one weight a cell");
+        self.propagate(sources, dist, |k, n, step| {
+            step * 0.5 * (weight[k] + weight[n])
+        });
+    }
+
+    /// Dijkstra from `sources` over the free cells, a step from `k` to `n` of length `step`
+    /// costing `cost(k, n, step)` (positive).
+    fn propagate(
+        &self,
+        sources: impl IntoIterator<Item = usize>,
+        dist: &mut Vec<f32>,
+        cost: impl Fn(usize, usize, f32) -> f32,
+    ) {
         dist.clear();
         dist.resize(self.nx * self.ny, f32::INFINITY);
         let mut heap = BinaryHeap::new();
@@ -94,7 +120,7 @@ impl Grid {
                 if self.blocked[n] {
                     continue;
                 }
-                let nd = d + step;
+                let nd = d + cost(k, n, step);
                 if nd < dist[n] {
                     dist[n] = nd;
                     heap.push(Reverse(nd, n));
@@ -143,5 +169,27 @@ mod tests {
         let expected = 2.0 * core::f32::consts::SQRT_2 + 2.0 * core::f32::consts::SQRT_2;
         assert!((over - expected).abs() < 1e-5, "{over} vs {expected}");
         assert_eq!(g.centre(g.cell_of([3.2, 1.9])), [3.0, 2.0]);
+    }
+
+    #[test]
+    fn the_weighted_wavefront_detours_round_heavy_cells() {
+        // 5 x 3 cells of 1 m: weight 1 everywhere gives the distances; a heavy middle row
+        // sends the way from (0, 1) to (4, 1) along the top or bottom row instead.
+        let g = Grid::covering([0.0, 0.0], [4.0, 2.0], 1.0);
+        let (mut plain, mut weighted) = (Vec::new(), Vec::new());
+        let from = g.cell_of([0.0, 1.0]);
+        g.wavefront([from], &mut plain);
+        g.weighted_wavefront([from], &[1.0; 15], &mut weighted);
+        assert_eq!(plain, weighted);
+        let mut weight = [1.0; 15];
+        for i in 1..4 {
+            weight[5 + i] = 10.0;
+        }
+        g.weighted_wavefront([from], &weight, &mut weighted);
+        let d = 2.0 * core::f32::consts::SQRT_2 + 2.0;
+        assert!((weighted[g.cell_of([4.0, 1.0])] - d).abs() < 1e-5);
+        // Into a heavy cell from above (half its weight over 1 m) beats crossing the row.
+        let into = core::f32::consts::SQRT_2 + 1.0 + 5.5;
+        assert!((weighted[g.cell_of([2.0, 1.0])] - into).abs() < 1e-5);
     }
 }

@@ -9,7 +9,10 @@ pub mod dwb;
 pub mod env;
 pub mod goals;
 pub mod grid;
+#[cfg(feature = "ros2")]
+pub mod mcap_log;
 pub mod pedestrians;
+pub mod planner;
 pub mod render;
 pub mod reward;
 #[cfg(feature = "bus")]
@@ -18,6 +21,10 @@ pub mod robot_frames;
 pub mod robot_loop;
 pub mod robot_report;
 pub mod rollout;
+#[cfg(feature = "ros2")]
+pub mod nav2_tree;
+#[cfg(feature = "ros2")]
+pub mod ros2_period;
 #[cfg(feature = "ros2")]
 pub mod ros2_robot;
 pub mod scenario;

@@ -17,6 +17,10 @@
 //! goal, odometry and scan (stamp 0) every 0.1 s until a twist that moves the robot comes back,
 //! so that discovery is over and the controller holds the goal. Episode `e` of `--seed S` is
 //! `trainer-host eval --seed S`'s episode `e`.
+//!
+//! With `--follow-path` the robot plays Nav2's behaviour tree instead of sending `/goal_pose`
+//! ([`crate::nav2_tree`]): each goal becomes a path planned on the scenario's map, sent to the
+//! controller's `FollowPath` action and re-planned every `--replan-period-s`.
 
 use std::io::Write;
 use std::time::{Duration, Instant};
@@ -26,15 +30,17 @@ use ros2_client::{Publisher, Subscription};
 use smol::Timer;
 use smol::future::FutureExt;
 use turtlenav_ros2::dds::{self, DdsError};
-use turtlenav_ros2::msgs::{
-    Header, LaserScan, Odometry, Point, Pose, PoseStamped, PoseWithCovariance, Quaternion, Time,
-    Twist, TwistStamped,
-};
+use turtlenav_ros2::msgs::{LaserScan, Odometry, PoseStamped, Time, Twist, TwistStamped};
+use turtlenav_ros2::nav2::Distro;
 use turtlenav_ros2::tf::{Planar, TfMessage};
+
+use crate::mcap_log::{McapLog, McapLogError, Topics};
+use crate::nav2_tree::BehaviourTree;
 
 use crate::robot_loop::{RobotEnvError, RobotLoopConfig, Transport};
 use crate::robot_report::RobotReport;
 use crate::rollout::{Command, eval_episode_seed};
+use crate::ros2_period::PeriodMessages;
 use crate::sensor::{DriveModel, ScanModel};
 use crate::trajectory::TrajectoryError;
 use crate::{Env, Observation};
@@ -58,6 +64,9 @@ pub enum Ros2RobotError {
     /// The config could not be written next to the trajectory.
     #[error("cannot write the config: {0}")]
     Config(#[from] toml::ser::Error),
+    /// The MCAP recording (`--mcap`) failed.
+    #[error(transparent)]
+    Mcap(#[from] McapLogError),
     /// No controller answered before the first period.
     #[error(
         "no controller answered on domain {domain} within {seconds} s (is turtlenav-ros2 running on the same ROS_DOMAIN_ID?)"
@@ -115,10 +124,43 @@ pub struct Ros2RobotConfig {
     /// has `odom` -> `base_footprint`.
     #[cfg_attr(feature = "cli", arg(long, value_parser = parse_map_offset, allow_hyphen_values = true))]
     pub map_offset: Option<[f64; 3]>,
+    /// Play Nav2's behaviour tree: send each goal as a path planned on the scenario's map
+    /// (`sim_host::planner`) to the controller's `FollowPath` action, re-planned every
+    /// `--replan-period-s`, instead of publishing it on the goal topic. The controller's goal
+    /// tolerance must be below the scenario's goal radius (0.2 m), or it stops short of it.
+    #[cfg_attr(feature = "cli", arg(long))]
+    #[serde(default)]
+    pub follow_path: bool,
+    /// Seconds between re-plans (`--follow-path`). Default 1.0: the `RateController hz="1.0"`
+    /// of Nav2's `navigate_w_replanning_and_recovery.xml`.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 1.0))]
+    #[serde(default = "default_replan_period")]
+    pub replan_period_s: f32,
+    /// The `FollowPath` action's name (`--follow-path`).
+    #[cfg_attr(feature = "cli", arg(long, default_value = "/follow_path"))]
+    #[serde(default = "default_follow_path_action")]
+    pub follow_path_action: String,
+    /// Record the run as MCAP with ROS 2's message encoding (docs/ROS2.md, "Replaying a run"):
+    /// every period's messages as published, and the command that answered it.
+    #[cfg_attr(feature = "cli", arg(long))]
+    #[serde(default)]
+    pub mcap: Option<std::path::PathBuf>,
+    /// The `FollowPath` layout to speak (`--follow-path`): the controller's `--nav2-distro`.
+    #[cfg_attr(feature = "cli", arg(long, value_enum, default_value_t = Distro::Humble))]
+    #[serde(default)]
+    pub nav2_distro: Distro,
     /// Scenario, seed, episodes, clock, trajectory, report.
     #[cfg_attr(feature = "cli", command(flatten))]
     #[serde(flatten)]
     pub run: RobotLoopConfig,
+}
+
+fn default_replan_period() -> f32 {
+    1.0
+}
+
+fn default_follow_path_action() -> String {
+    "/follow_path".into()
 }
 
 /// `X,Y,YAW` as three finite numbers.
@@ -186,6 +228,10 @@ struct Ros2Link {
     transforms: Publisher<TfMessage>,
     /// `odom`'s pose in `map` (`--map-offset`).
     odom_in_map: Option<Planar>,
+    /// Nav2's behaviour tree (`--follow-path`): goals go as paths, not on the goal topic.
+    tree: Option<BehaviourTree>,
+    /// The recording (`--mcap`).
+    log: Option<McapLog>,
     commands: CommandReader,
     /// Periods published so far: the next stamp is this many control periods (the wait for a
     /// controller is stamp 0), simulated time over the whole run, so stamps only grow.
@@ -197,7 +243,11 @@ struct Ros2Link {
 }
 
 impl Ros2Link {
-    fn open(config: &Ros2RobotConfig, domain: u16) -> Result<Self, DdsError> {
+    fn open(
+        config: &Ros2RobotConfig,
+        domain: u16,
+        control_period: f32,
+    ) -> Result<Self, Ros2RobotError> {
         let mut node = dds::node("turtlenav_sim_robot", domain, config.localhost_only)?;
         // Reliable, so that lock-step loses no period; a best-effort reader matches it too.
         let qos = dds::reliable_qos;
@@ -206,7 +256,32 @@ impl Ros2Link {
         } else {
             CommandReader::Plain(dds::subscription(&mut node, &config.cmd_vel_topic, qos())?)
         };
+        let tree = if config.follow_path {
+            let periods = config.replan_period_s / control_period;
+            Some(BehaviourTree::open(
+                &mut node,
+                &config.follow_path_action,
+                config.nav2_distro,
+                periods.round().max(1.0) as u64,
+            )?)
+        } else {
+            None
+        };
+        let log = match &config.mcap {
+            Some(path) => Some(McapLog::create_with_topics(
+                path,
+                &Topics {
+                    scan: config.scan_topic.clone(),
+                    odom: config.odom_topic.clone(),
+                    goal: config.goal_topic.clone(),
+                    cmd_vel: config.cmd_vel_topic.clone(),
+                },
+            )?),
+            None => None,
+        };
         Ok(Self {
+            tree,
+            log,
             scans: dds::publisher(&mut node, &config.scan_topic, qos())?,
             odometry: dds::publisher(&mut node, &config.odom_topic, qos())?,
             goals: dds::publisher(&mut node, &config.goal_topic, qos())?,
@@ -219,93 +294,18 @@ impl Ros2Link {
         })
     }
 
-    /// Publishes the goal, the odometry and the scan of one period, in that order.
-    fn publish(&self, env: &Env, obs: &Observation, stamp: Time) {
-        let header = |frame: &str| Header {
-            stamp,
-            frame_id: frame.into(),
-        };
-        let pose = |x: f32, y: f32, yaw: f32| Pose {
-            position: Point {
-                x: f64::from(x),
-                y: f64::from(y),
-                z: 0.0,
-            },
-            orientation: Quaternion::from_yaw(f64::from(yaw)),
-        };
-        // The transforms first: a goal in `map` is taken with the transforms sent before it.
-        // A full send window means the controller is gone; the missed answer shows it.
-        let robot = Planar {
-            x: f64::from(obs.odom.x),
-            y: f64::from(obs.odom.y),
-            yaw: f64::from(obs.odom.yaw),
-        };
-        let _ = self
-            .transforms
-            .publish(TfMessage::one(header("odom"), "base_footprint", robot));
-        let goal = (f64::from(obs.goal.0), f64::from(obs.goal.1));
-        let (goal_frame, (x, y)) = match self.odom_in_map {
-            Some(odom) => {
-                let _ = self
-                    .transforms
-                    .publish(TfMessage::one(header("map"), "odom", odom));
-                ("map", odom.apply(goal))
-            }
-            None => ("odom", goal),
-        };
-        let _ = self.goals.publish(PoseStamped {
-            header: header(goal_frame),
-            pose: Pose {
-                position: Point { x, y, z: 0.0 },
-                orientation: Quaternion::from_yaw(0.0),
-            },
-        });
-        let _ = self.odometry.publish(Odometry {
-            header: header("odom"),
-            child_frame_id: "base_footprint".into(),
-            pose: PoseWithCovariance {
-                pose: pose(obs.odom.x, obs.odom.y, obs.odom.yaw),
-                ..PoseWithCovariance::default()
-            },
-            ..Odometry::default()
-        });
-        let _ = self
-            .scans
-            .publish(laser_scan(env, obs, header("base_scan")));
-    }
-}
-
-/// The scan of `obs` as a LaserScan: the sensor's beams, or the paper's 24 rays.
-fn laser_scan(env: &Env, obs: &Observation, header: Header) -> LaserScan {
-    let params = env.params();
-    let (ranges, geometry, range_min, range_max) = if params.scan.is_paper_rays() {
-        let g = policy_core::ScanGeometry::full_turn(obs.ranges.len());
-        (
-            obs.ranges.to_vec(),
-            g,
-            params.lidar.range_min,
-            params.lidar.range_max,
-        )
-    } else {
-        (
-            env.beams().to_vec(),
-            env.scan_geometry(),
-            params.scan.range_min.max(params.lidar.range_min),
-            params.scan.range_max,
-        )
-    };
-    let n = ranges.len();
-    LaserScan {
-        header,
-        angle_min: geometry.angle_min,
-        angle_max: geometry.angle_min + geometry.angle_increment * (n as f32 - 1.0),
-        angle_increment: geometry.angle_increment,
-        time_increment: params.control_period / n as f32,
-        scan_time: params.control_period,
-        range_min,
-        range_max,
-        ranges,
-        intensities: Vec::new(),
+    /// Publishes the transforms, the goal, the odometry and the scan of one period, in that
+    /// order: a goal in `map` is taken with the transforms sent before it. A full send window
+    /// means the controller is gone; the missed answer shows it.
+    fn publish(&self, period: PeriodMessages) {
+        for transform in period.transforms {
+            let _ = self.transforms.publish(transform);
+        }
+        if self.tree.is_none() {
+            let _ = self.goals.publish(period.goal);
+        }
+        let _ = self.odometry.publish(period.odometry);
+        let _ = self.scans.publish(period.scan);
     }
 }
 
@@ -330,18 +330,28 @@ fn command_of(env: &Env, twist: &Twist) -> Command {
 impl Transport for Ros2Link {
     type Error = Ros2RobotError;
 
-    fn send(&mut self, env: &Env, obs: &Observation, _: u8) -> Result<(), Ros2RobotError> {
+    fn send(&mut self, env: &Env, obs: &Observation, goal_id: u8) -> Result<(), Ros2RobotError> {
         self.stamp =
             Time::from_seconds(self.periods as f64 * f64::from(env.params().control_period));
         self.periods += 1;
         self.commands.drain();
-        self.publish(env, obs, self.stamp);
+        if let Some(tree) = &mut self.tree {
+            tree.tick(env, obs, goal_id, self.stamp, self.odom_in_map);
+        }
+        let period = PeriodMessages::of(env, obs, self.stamp, self.odom_in_map);
+        if let Some(log) = &mut self.log {
+            log.period(env, &period)?;
+        }
+        self.publish(period);
         Ok(())
     }
 
     fn answer(&mut self, env: &Env, deadline: Instant) -> Result<Option<Command>, Ros2RobotError> {
         while let Some((twist, answered)) = self.commands.next(deadline) {
             if answered.is_none_or(|s| s == self.stamp) {
+                if let Some(log) = &mut self.log {
+                    log.command(&twist, self.stamp)?;
+                }
                 return Ok(Some(command_of(env, &twist)));
             }
         }
@@ -360,12 +370,27 @@ pub fn run(config: &Ros2RobotConfig, out: &mut impl Write) -> Result<RobotReport
         Some(d) => dds::parse_domain_id(&d.to_string())?,
         None => dds::domain_id_from_env()?,
     };
-    let mut link = Ros2Link::open(config, domain)?;
+    let mut link = Ros2Link::open(config, domain, env.params().control_period)?;
     // Wait for a controller that drives: the first episode's first period, stamp 0.
     let first = env.reset(eval_episode_seed(config.run.seed, 0));
     let waited = Instant::now();
+    let mut tries = 0u64;
     loop {
-        link.publish(&env, &first, Time::default());
+        if let Some(tree) = &mut link.tree {
+            // Each try a new goal: one sent before discovery ended is lost.
+            if tries.is_multiple_of(5) {
+                tree.replan_now();
+            }
+            tree.tick(&env, &first, 0, Time::default(), link.odom_in_map);
+            tries += 1;
+        }
+        // Not recorded: the same stamp-0 period until a controller answers.
+        link.publish(PeriodMessages::of(
+            &env,
+            &first,
+            Time::default(),
+            link.odom_in_map,
+        ));
         let moved = link
             .commands
             .next(Instant::now() + Duration::from_millis(100))
@@ -385,5 +410,16 @@ pub fn run(config: &Ros2RobotConfig, out: &mut impl Write) -> Result<RobotReport
         "robot/ros2: controller answering after {:.1} s; domain {domain}",
         waited.elapsed().as_secs_f32()
     )?;
-    crate::robot_loop::run(&config.run, config, &mut env, &mut link, out)
+    let report = crate::robot_loop::run(&config.run, config, &mut env, &mut link, out)?;
+    if let Some(log) = link.log.take() {
+        log.finish()?;
+    }
+    if let Some(tree) = &link.tree {
+        writeln!(
+            out,
+            "robot/ros2: follow_path {}",
+            serde_json::to_string(&tree.counts).unwrap_or_default()
+        )?;
+    }
+    Ok(report)
 }

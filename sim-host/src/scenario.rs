@@ -12,9 +12,10 @@ use serde::Serialize;
 /// The scenario files that ship with the crate: the paper's Fig. 7 (a), (b), (c) (docs/SPEC.md
 /// section 5), then (b) at the ROBOTIS stage 3 speed, a crowd of random walkers (worlds where
 /// avoiding obstacles whose paths are not known in advance is possible and needed), worlds
-/// drawn anew each episode (`crate::drawn`), and pedestrians who see the robot or not
-/// (`crate::pedestrians`), and the generalist's training ground: drawn worlds with all of these.
-pub const BUILTIN: [(&str, &str); 9] = [
+/// drawn anew each episode (`crate::drawn`), pedestrians who see the robot or not
+/// (`crate::pedestrians`), the generalist's training ground (drawn worlds with all of these), and
+/// a floor of rooms larger than the LIDAR's range, for a planner's paths (`crate::planner`).
+pub const BUILTIN: [(&str, &str); 10] = [
     ("static", include_str!("../scenarios/static.toml")),
     ("dynamic", include_str!("../scenarios/dynamic.toml")),
     ("complex", include_str!("../scenarios/complex.toml")),
@@ -30,6 +31,7 @@ pub const BUILTIN: [(&str, &str); 9] = [
         include_str!("../scenarios/people-invisible.toml"),
     ),
     ("general", include_str!("../scenarios/general.toml")),
+    ("rooms", include_str!("../scenarios/rooms.toml")),
 ];
 
 /// The built-in scenarios' names, comma-separated.
@@ -251,6 +253,15 @@ pub fn wall_corners(w: &Wall) -> [[f32; 2]; 4] {
     let (hx, hy) = (0.5 * w.size[0], 0.5 * w.size[1]);
     [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)]
         .map(|(x, y)| [w.center[0] + c * x - s * y, w.center[1] + s * x + c * y])
+}
+
+/// Signed distance from `p` to a wall's box (m, negative inside).
+pub fn wall_distance(w: &Wall, p: [f32; 2]) -> f32 {
+    let (s, c) = w.yaw.sin_cos();
+    let (dx, dy) = (p[0] - w.center[0], p[1] - w.center[1]);
+    let (qx, qy) = (c * dx + s * dy, -s * dx + c * dy);
+    let (ex, ey) = (qx.abs() - 0.5 * w.size[0], qy.abs() - 0.5 * w.size[1]);
+    ex.max(0.0).hypot(ey.max(0.0)) + ex.max(ey).min(0.0)
 }
 
 /// A range `[min, max]` (inclusive) of counts.

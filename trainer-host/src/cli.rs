@@ -204,6 +204,11 @@ pub struct EvalArgs {
     /// none: eval writes no file unless asked.
     #[arg(long, value_name = "CSV")]
     pub trajectory: Option<PathBuf>,
+    /// Record the run to this MCAP file with ROS 2's message encoding (Foxglove, PlotJuggler,
+    /// `ros2 bag`): each period's /tf, /goal_pose, /odom, /scan and /obstacles as `sim-host
+    /// ros2-robot` publishes them, and the command on /cmd_vel. Default none.
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
     /// Print the figures as one JSON object (`EvalReport`'s fields; rates as shares in 0..=1,
     /// null for a per-goal figure without goals) instead of the text line.
     #[arg(long)]
@@ -457,6 +462,7 @@ fn eval(args: EvalArgs) -> anyhow::Result<()> {
         scan: args.scan,
         drive: args.drive,
         trajectory: args.trajectory.clone(),
+        mcap: args.mcap.clone(),
         bus_codec: args.bus_codec,
     })?;
     if args.json {
@@ -465,6 +471,9 @@ fn eval(args: EvalArgs) -> anyhow::Result<()> {
         println!("{report}");
         if let Some(t) = args.trajectory {
             println!("trajectories: {}", t.display());
+        }
+        if let Some(m) = args.mcap {
+            println!("recording: {}", m.display());
         }
     }
     Ok(())

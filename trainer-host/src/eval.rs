@@ -12,10 +12,15 @@ use firmware_demo::controller::{Controller, ControllerConfig, RxId};
 use policy_core::{
     FloatNetwork, HISTORY_STATE_LEN, MOTION_STATE_LEN, Model, Normalisation, StateLayout,
 };
-use sim_host::Observation;
+use sim_host::mcap_log::{McapLog, McapLogError, Time, Twist};
 use sim_host::robot_frames::period_frames;
-use sim_host::rollout::{Command, Event, Figures, RolloutStats, eval_episode_seed, run_episode};
+use sim_host::rollout::{
+    Command, EpisodeStats, Event, Figures, RolloutStats, eval_episode_seed,
+    run_episode_seeing_world,
+};
+use sim_host::ros2_period::PeriodMessages;
 use sim_host::trajectory::{TrajectoryError, TrajectoryWriter};
+use sim_host::{Env, Observation};
 
 use crate::export::{read_float_safetensors, safetensors_path};
 use crate::input::NetInput;
@@ -54,6 +59,9 @@ pub enum EvalError {
         /// What failed.
         reason: String,
     },
+    /// The MCAP recording could not be written (the message names the file).
+    #[error(transparent)]
+    Mcap(#[from] McapLogError),
 }
 
 /// What to evaluate.
@@ -77,6 +85,12 @@ pub struct EvalOptions {
     pub drive: sim_host::DriveModel,
     /// Where to write trajectories (none: no file).
     pub trajectory: Option<PathBuf>,
+    /// Where to record the run as MCAP with ROS 2's message encoding (none: no file): each
+    /// period the messages `sim-host ros2-robot` publishes for the observation the policy acts
+    /// on (`/tf`, `/goal_pose`, `/odom`, `/scan`) and the world's obstacles (`/obstacles`), then
+    /// the command's twist (`/cmd_vel`), stamped `(periods so far + 1) x control period` over the
+    /// whole run as the robot stamps them ([`Recording`]).
+    pub mcap: Option<PathBuf>,
     /// Run the int8 policy as the robot does over the bus: each observation goes through the CAN
     /// frames `sim-host robot` sends (ranges in mm, odometry, goal) into firmware-demo's
     /// controller, and its wheel command (0.25 mrad/s) drives the world. A bus run of the same
@@ -288,6 +302,109 @@ fn eval_env(options: &EvalOptions) -> Result<sim_host::Env, EvalError> {
     Ok(sim_host::Env::new(scenario, params))
 }
 
+/// The run recorded as MCAP (`eval --mcap`): each period what `sim-host ros2-robot` publishes
+/// for the observation the policy acts on, then the command's twist. Period `k` of the run
+/// (counted from 1 over all episodes, so stamps only grow) is stamped `k x control period`, the
+/// robot's stamps; an episode's last observation, which no one acts on, is not a period (the
+/// robot does not publish it either).
+struct Recording {
+    log: McapLog,
+    /// Periods recorded so far.
+    periods: u64,
+    /// The stamp of the last period.
+    stamp: Time,
+}
+
+impl Recording {
+    /// The messages of the period whose observation is `obs`.
+    fn period(&mut self, env: &Env, obs: &Observation) -> Result<(), McapLogError> {
+        self.periods += 1;
+        let period = f64::from(env.params().control_period);
+        self.stamp = Time::from_seconds(self.periods as f64 * period);
+        let messages = PeriodMessages::of(env, obs, self.stamp, None);
+        self.log.period(env, &messages)
+    }
+
+    /// The twist of `command`, answering the last period: an action's saturated twist, or the
+    /// wheels' (the bus codec's answer).
+    fn command(&mut self, env: &Env, command: Command) -> Result<(), McapLogError> {
+        let p = env.params();
+        let wheels = match command {
+            Command::Action(a) => p.robot.command(&p.actions, a),
+            Command::Wheels(w) => w,
+        };
+        let (v, omega) = p.robot.twist(wheels);
+        self.log.command(&Twist::planar(v, omega), self.stamp)
+    }
+}
+
+/// What an evaluation carries from episode to episode: the policy, its inputs and its outputs.
+struct Episodes<'a, 'p> {
+    options: &'p EvalOptions,
+    policy: Policy<'a>,
+    bus: Option<BusCodec<'a>>,
+    input: NetInput,
+    /// The goal frame's id, as `sim-host robot` counts it: bumped on every goal reached.
+    goal_id: Cell<u8>,
+    trajectory: Option<(
+        TrajectoryWriter<std::io::BufWriter<std::fs::File>>,
+        &'p Path,
+    )>,
+    recording: Option<Recording>,
+}
+
+impl Episodes<'_, '_> {
+    /// Runs episode `episode`.
+    fn run(&mut self, env: &mut Env, episode: u32) -> Result<EpisodeStats, EvalError> {
+        let run_err = |reason| EvalError::Policy {
+            path: self.options.model.display().to_string(),
+            reason,
+        };
+        self.input.reset();
+        let (policy, input, goal_id) = (&self.policy, &mut self.input, &self.goal_id);
+        let (bus, recording) = (&mut self.bus, &mut self.recording);
+        let controller = |env: &Env, obs: &Observation| -> Result<Command, EvalError> {
+            if let Some(r) = recording.as_mut() {
+                r.period(env, obs)?;
+            }
+            let command = match bus {
+                // The firmware's controller builds the model's state itself, from the frames.
+                Some(bus) => bus.command(obs, goal_id.get()).map_err(run_err)?,
+                None => Command::Action(policy.act(input.raw(obs)).map_err(run_err)?),
+            };
+            if let Some(r) = recording.as_mut() {
+                r.command(env, command)?;
+            }
+            Ok(command)
+        };
+        let trajectory = &mut self.trajectory;
+        let observer = |event: Event<'_>| {
+            if let Event::Step(step) = event
+                && step.info.goal_reached
+            {
+                goal_id.set(goal_id.get().wrapping_add(1));
+            }
+            match trajectory {
+                Some((w, path)) => w.record(episode, event).map_err(trajectory_err(path)),
+                None => Ok(()),
+            }
+        };
+        let seed = eval_episode_seed(self.options.seed, episode);
+        run_episode_seeing_world(env, episode, seed, controller, observer)
+    }
+
+    /// Flushes the trajectory file and finishes the recording.
+    fn finish(self) -> Result<(), EvalError> {
+        if let Some((w, path)) = self.trajectory {
+            finish_trajectory(w, path)?;
+        }
+        if let Some(r) = self.recording {
+            r.log.finish()?;
+        }
+        Ok(())
+    }
+}
+
 /// Runs the evaluation.
 pub fn eval(options: &EvalOptions) -> Result<EvalReport, EvalError> {
     let model_err = |reason| EvalError::Model {
@@ -302,56 +419,42 @@ pub fn eval(options: &EvalOptions) -> Result<EvalReport, EvalError> {
             "the bus codec runs the integer model; it cannot be combined with --float".into(),
         ));
     }
-    let mut bus = options.bus_codec.then(|| BusCodec::new(model));
-    let mut input = NetInput::new(model.layout());
-    let policy = if options.float {
-        float_policy(&options.model, model.layout())?
-    } else {
-        Policy::Int8(model)
-    };
     let mut env = eval_env(options)?;
     let period = env.params().control_period;
     let completion_goals = env.scenario().completion_goals;
-    let mut trajectory = match &options.trajectory {
+    let recording = match &options.mcap {
+        Some(path) => Some(Recording {
+            log: McapLog::create(path)?,
+            periods: 0,
+            stamp: Time::default(),
+        }),
+        None => None,
+    };
+    let trajectory = match &options.trajectory {
         Some(path) => Some((
             TrajectoryWriter::create(path).map_err(trajectory_err(path))?,
-            path,
+            path.as_path(),
         )),
         None => None,
     };
-    let mut stats = RolloutStats::default();
-    // The goal frame's id, as `sim-host robot` counts it: bumped on every goal reached.
-    let goal_id = Cell::new(0u8);
-    let run_err = |reason| EvalError::Policy {
-        path: options.model.display().to_string(),
-        reason,
+    let mut episodes = Episodes {
+        options,
+        policy: if options.float {
+            float_policy(&options.model, model.layout())?
+        } else {
+            Policy::Int8(model)
+        },
+        bus: options.bus_codec.then(|| BusCodec::new(model)),
+        input: NetInput::new(model.layout()),
+        goal_id: Cell::new(0),
+        trajectory,
+        recording,
     };
+    let mut stats = RolloutStats::default();
     for episode in 0..options.episodes {
-        input.reset();
-        let controller = |obs: &Observation| match &mut bus {
-            // The firmware's controller builds the model's state itself, from the frames.
-            Some(bus) => bus.command(obs, goal_id.get()).map_err(run_err),
-            None => Ok(Command::Action(
-                policy.act(input.raw(obs)).map_err(run_err)?,
-            )),
-        };
-        let observer = |event: Event<'_>| {
-            if let Event::Step(step) = event
-                && step.info.goal_reached
-            {
-                goal_id.set(goal_id.get().wrapping_add(1));
-            }
-            match &mut trajectory {
-                Some((w, path)) => w.record(episode, event).map_err(trajectory_err(path)),
-                None => Ok(()),
-            }
-        };
-        let seed = eval_episode_seed(options.seed, episode);
-        stats.add(&run_episode(&mut env, episode, seed, controller, observer)?);
+        stats.add(&episodes.run(&mut env, episode)?);
     }
-    if let Some((w, path)) = trajectory {
-        finish_trajectory(w, path)?;
-    }
+    episodes.finish()?;
     Ok(EvalReport {
         model: options.model.display().to_string(),
         scenario: options.scenario.clone(),

@@ -494,6 +494,54 @@ fn bad_input_gets_a_one_line_error_and_loses_nothing() {
     assert!(e.contains("not a policy-core model"), "{e}");
 }
 
+/// `eval --mcap`: a recording where asked, starting with MCAP's magic; a folder that does not
+/// exist is a one-line error naming the file, before any episode runs.
+#[test]
+fn eval_records_mcap_and_names_a_file_it_cannot_create() {
+    let dir = scratch("eval-mcap");
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/per-d2mqn-static.postcard");
+    let model = model.display().to_string();
+    let recording = dir.join("run.mcap");
+    let args = [
+        "eval",
+        "--model",
+        &model,
+        "--episodes",
+        "1",
+        "--max-steps",
+        "20",
+    ];
+    let mut with_mcap = args.to_vec();
+    with_mcap.extend(["--mcap", recording.to_str().unwrap()]);
+    let stdout = ok(&with_mcap);
+    assert!(
+        stdout.contains(&format!("recording: {}", recording.display())),
+        "{stdout}"
+    );
+    let bytes = std::fs::read(&recording).unwrap();
+    assert!(bytes.starts_with(b"\x89MCAP0\r\n"), "not an MCAP file");
+    // Every period's /scan, /odom, ...: far more than a header and an empty summary.
+    assert!(bytes.len() > 20 * 1000, "{} bytes", bytes.len());
+
+    let missing = dir.join("no-such-folder").join("run.mcap");
+    let trajectory = dir.join("t.csv");
+    let mut bad = args.to_vec();
+    bad.extend(["--mcap", missing.to_str().unwrap()]);
+    bad.extend(["--trajectory", trajectory.to_str().unwrap()]);
+    let e = fails(&bad);
+    assert!(
+        e.contains(&format!(
+            "{}: cannot write the MCAP file",
+            missing.display()
+        )),
+        "{e}"
+    );
+    assert!(
+        !trajectory.exists(),
+        "eval wrote a trajectory before failing"
+    );
+}
+
 /// Every file of a run folder and its subfolders (the checkpoint's replay segments), path
 /// inside it -> bytes.
 fn folder_bytes(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {

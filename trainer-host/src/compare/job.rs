@@ -76,6 +76,7 @@ pub fn run_one(args: &CompareArgs, spec: &RunSpec) -> Result<(RunResult, RunStar
             scan: args.base.scan,
             drive: args.base.drive,
             trajectory: None,
+            mcap: None,
             bus_codec: false,
         })
         .map_err(run_err(&spec.dir))
