@@ -11,6 +11,8 @@ pub mod goals;
 pub mod grid;
 #[cfg(feature = "ros2")]
 pub mod mcap_log;
+#[cfg(feature = "ros2")]
+pub mod nav2_tree;
 pub mod pedestrians;
 pub mod planner;
 pub mod render;
@@ -21,8 +23,6 @@ pub mod robot_frames;
 pub mod robot_loop;
 pub mod robot_report;
 pub mod rollout;
-#[cfg(feature = "ros2")]
-pub mod nav2_tree;
 #[cfg(feature = "ros2")]
 pub mod ros2_period;
 #[cfg(feature = "ros2")]
