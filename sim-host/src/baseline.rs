@@ -40,7 +40,7 @@ use crate::rollout::{
     Command, EpisodeStats, Event, Figures, RolloutStats, eval_episode_seed,
     run_episode_seeing_world,
 };
-use crate::scenario::{Motion, Scenario, Wall};
+use crate::scenario::{Motion, Scenario, wall_distance};
 use crate::sensor::gaussian_pair;
 use crate::world::World;
 use crate::{DriveModel, Env, EnvParams, Observation, ScanModel, integrate_unicycle};
@@ -382,15 +382,6 @@ pub fn reactive_action(params: &EnvParams, obs: &Observation, margin: f32) -> us
     best.map_or(2, |b| b.0)
 }
 
-/// Signed distance from `p` to a wall's box (m, negative inside).
-fn wall_distance(w: &Wall, p: [f32; 2]) -> f32 {
-    let (s, c) = w.yaw.sin_cos();
-    let (dx, dy) = (p[0] - w.center[0], p[1] - w.center[1]);
-    let (qx, qy) = (c * dx + s * dy, -s * dx + c * dy);
-    let (ex, ey) = (qx.abs() - 0.5 * w.size[0], qy.abs() - 0.5 * w.size[1]);
-    ex.max(0.0).hypot(ey.max(0.0)) + ex.max(ey).min(0.0)
-}
-
 /// Distances (m) to the goal around the walls and fixed cylinders, on a grid over the scenario.
 #[derive(Clone, Debug)]
 struct DistanceField {
@@ -690,6 +681,7 @@ impl Oracle {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scenario::Wall;
 
     #[test]
     fn wall_distance_is_the_boxs_signed_distance() {

@@ -20,7 +20,7 @@
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::scenario::{GoalRule, Motion, Obstacle, RobotStart, Scenario, Wall};
+use crate::scenario::{GoalRule, Motion, Obstacle, RobotStart, Scenario, Wall, wall_distance};
 use policy_core::state::Pose;
 
 /// Draws of a world before one with goals is taken (see [`DrawnWorlds::draw`]).
@@ -417,7 +417,7 @@ impl DrawnWorlds {
         let static_distance = |p: [f32; 2]| -> f32 {
             let mut d = (hx - p[0].abs()).min(hy - p[1].abs());
             for b in boxes {
-                d = d.min(box_distance(b, p));
+                d = d.min(wall_distance(b, p));
             }
             for o in obstacles {
                 if let Motion::Static = o.motion {
@@ -493,14 +493,4 @@ impl DrawnWorlds {
         }
         points
     }
-}
-
-/// Distance from `p` to a (rotated) box; negative inside.
-fn box_distance(b: &Wall, p: [f32; 2]) -> f32 {
-    let (s, c) = b.yaw.sin_cos();
-    let (dx, dy) = (p[0] - b.center[0], p[1] - b.center[1]);
-    let (lx, ly) = ((c * dx + s * dy).abs(), (-s * dx + c * dy).abs());
-    let (qx, qy) = (lx - 0.5 * b.size[0], ly - 0.5 * b.size[1]);
-    let outside = qx.max(0.0).hypot(qy.max(0.0));
-    outside + qx.max(qy).min(0.0)
 }

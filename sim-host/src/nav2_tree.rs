@@ -37,6 +37,10 @@ pub struct TreeCounts {
     pub feedback: u64,
     /// Plans that found no path (the start or goal too near an obstacle, or no way).
     pub plans_failed: u64,
+    /// From sending a goal to its acceptance (us): the median and the largest.
+    pub accept_median_us: u64,
+    /// See `accept_median_us`.
+    pub accept_max_us: u64,
 }
 
 /// One distribution's `FollowPath` client.
@@ -107,8 +111,9 @@ pub struct BehaviourTree {
     since_plan: u64,
     /// The goal (its id and place) the last path led to.
     last_goal: Option<(u8, (f32, f32))>,
-    /// What the tree sent and heard.
-    pub counts: TreeCounts,
+    counts: TreeCounts,
+    /// Each goal's time to its acceptance (us).
+    accept_us: Vec<u64>,
 }
 
 /// How long a new goal's acceptance is waited for before the period's scan is sent (so that the
@@ -135,6 +140,7 @@ impl BehaviourTree {
             since_plan: 0,
             last_goal: None,
             counts: TreeCounts::default(),
+            accept_us: Vec::new(),
         })
     }
 
@@ -179,9 +185,27 @@ impl BehaviourTree {
         let Some(request) = self.client.send(path) else {
             return;
         };
-        let until = Instant::now() + ACCEPT_WAIT;
-        while !self.client.poll(&mut self.counts, Some(request)) && Instant::now() < until {
-            std::thread::sleep(Duration::from_millis(1));
+        let sent = Instant::now();
+        loop {
+            if self.client.poll(&mut self.counts, Some(request)) {
+                self.accept_us.push(sent.elapsed().as_micros() as u64);
+                break;
+            }
+            if sent.elapsed() > ACCEPT_WAIT {
+                break;
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+    }
+
+    /// What the tree sent and heard so far.
+    pub fn counts(&self) -> TreeCounts {
+        let mut sorted = self.accept_us.clone();
+        sorted.sort_unstable();
+        TreeCounts {
+            accept_median_us: sorted.get(sorted.len() / 2).copied().unwrap_or(0),
+            accept_max_us: sorted.last().copied().unwrap_or(0),
+            ..self.counts
         }
     }
 }

@@ -145,6 +145,11 @@ pub struct Ros2RobotConfig {
     #[cfg_attr(feature = "cli", arg(long))]
     #[serde(default)]
     pub mcap: Option<std::path::PathBuf>,
+    /// Write the behaviour tree's counts (`--follow-path`: goals sent, accepted, results by end,
+    /// plans that failed, the time to each acceptance) to this JSON file at the end.
+    #[cfg_attr(feature = "cli", arg(long))]
+    #[serde(default)]
+    pub tree_report: Option<std::path::PathBuf>,
     /// The `FollowPath` layout to speak (`--follow-path`): the controller's `--nav2-distro`.
     #[cfg_attr(feature = "cli", arg(long, value_enum, default_value_t = Distro::Humble))]
     #[serde(default)]
@@ -415,11 +420,12 @@ pub fn run(config: &Ros2RobotConfig, out: &mut impl Write) -> Result<RobotReport
         log.finish()?;
     }
     if let Some(tree) = &link.tree {
-        writeln!(
-            out,
-            "robot/ros2: follow_path {}",
-            serde_json::to_string(&tree.counts).unwrap_or_default()
-        )?;
+        let counts = serde_json::to_string(&tree.counts()).unwrap_or_default();
+        writeln!(out, "robot/ros2: follow_path {counts}")?;
+        if let Some(path) = &config.tree_report {
+            std::fs::write(path, counts + "\n")
+                .map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", path.display())))?;
+        }
     }
     Ok(report)
 }
