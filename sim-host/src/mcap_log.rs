@@ -161,6 +161,13 @@ pub mod msg_defs {
         "std_msgs/Header header\nPose pose\n"
     );
     def!(
+        PATH,
+        "nav_msgs",
+        "Path",
+        [HEADER, POSE_STAMPED],
+        "std_msgs/Header header\ngeometry_msgs/PoseStamped[] poses\n"
+    );
+    def!(
         POSE_WITH_COVARIANCE,
         "geometry_msgs",
         "PoseWithCovariance",
@@ -418,6 +425,9 @@ pub struct Topics {
     pub goal: String,
     /// The commands (`/cmd_vel`).
     pub cmd_vel: String,
+    /// The paths given to the controller (Nav2's planner publishes them on `/plan`), when there
+    /// are any: a channel only then.
+    pub plan: Option<String>,
 }
 
 impl Default for Topics {
@@ -427,6 +437,7 @@ impl Default for Topics {
             odom: "/odom".into(),
             goal: "/goal_pose".into(),
             cmd_vel: "/cmd_vel".into(),
+            plan: None,
         }
     }
 }
@@ -488,6 +499,8 @@ enum Ch {
     Scan,
     Obstacles,
     CmdVel,
+    /// Last: there only with [`Topics::plan`].
+    Plan,
 }
 
 /// One channel: its id, topic and the next sequence number.
@@ -523,7 +536,7 @@ impl McapLog {
         };
         let options = mcap::WriteOptions::new().compression(None).profile("ros2");
         let mut writer = options.create(BufWriter::new(file)).map_err(mcap_err)?;
-        use msg_defs::{LASER_SCAN, MARKER_ARRAY, ODOMETRY, POSE_STAMPED, TF_MESSAGE, TWIST};
+        use msg_defs::{LASER_SCAN, MARKER_ARRAY, ODOMETRY, PATH, POSE_STAMPED, TF_MESSAGE, TWIST};
         // In `Ch`'s order.
         let channels = [
             (TF_TOPIC, &TF_MESSAGE),
@@ -532,8 +545,10 @@ impl McapLog {
             (topics.scan.as_str(), &LASER_SCAN),
             (OBSTACLES_TOPIC, &MARKER_ARRAY),
             (topics.cmd_vel.as_str(), &TWIST),
-        ];
-        let mut added = Vec::with_capacity(channels.len());
+        ]
+        .into_iter()
+        .chain(topics.plan.as_deref().map(|plan| (plan, &PATH)));
+        let mut added = Vec::new();
         for (topic, def) in channels {
             let data = def.schema_data();
             let schema = writer
@@ -571,6 +586,14 @@ impl McapLog {
         self.write(Ch::Scan, messages.scan.header.stamp, &messages.scan)?;
         let markers = obstacle_markers(env, messages);
         self.write(Ch::Obstacles, stamp, &markers)
+    }
+
+    /// Writes a path given to the controller (the [`Topics::plan`] channel; nothing without it).
+    pub fn plan(&mut self, path: &turtlenav_ros2::msgs::Path) -> Result<(), McapLogError> {
+        if self.channels.len() <= Ch::Plan as usize {
+            return Ok(());
+        }
+        self.write(Ch::Plan, path.header.stamp, path)
     }
 
     /// Writes the command `twist` answering the period stamped `stamp` (`/cmd_vel`).
@@ -792,6 +815,7 @@ mod tests {
             (&QUATERNION, field_names(&Quaternion::default())),
             (&POSE, field_names(&Pose::default())),
             (&POSE_STAMPED, field_names(&PoseStamped::default())),
+            (&PATH, field_names(&turtlenav_ros2::msgs::Path::default())),
             (
                 &POSE_WITH_COVARIANCE,
                 field_names(&PoseWithCovariance::default()),
@@ -823,6 +847,13 @@ mod tests {
             (&LASER_SCAN, (LaserScan::PACKAGE, LaserScan::NAME)),
             (&ODOMETRY, (Odometry::PACKAGE, Odometry::NAME)),
             (&POSE_STAMPED, (PoseStamped::PACKAGE, PoseStamped::NAME)),
+            (
+                &PATH,
+                (
+                    turtlenav_ros2::msgs::Path::PACKAGE,
+                    turtlenav_ros2::msgs::Path::NAME,
+                ),
+            ),
             (&TWIST, (Twist::PACKAGE, Twist::NAME)),
             (&TF_MESSAGE, (TfMessage::PACKAGE, TfMessage::NAME)),
             (&MARKER_ARRAY, (MarkerArray::PACKAGE, MarkerArray::NAME)),

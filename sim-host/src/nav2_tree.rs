@@ -152,7 +152,7 @@ impl BehaviourTree {
 
     /// At each period before its scan: a new path when the goal changed or a re-plan is due,
     /// planned from the robot's true pose (Nav2's localisation) in the episode's world and given
-    /// in `map` (with `odom_in_map`) or `odom`.
+    /// in `map` (with `odom_in_map`) or `odom`; the path sent, if one was.
     pub fn tick(
         &mut self,
         env: &Env,
@@ -160,7 +160,7 @@ impl BehaviourTree {
         goal_id: u8,
         stamp: Time,
         odom_in_map: Option<Planar>,
-    ) {
+    ) -> Option<Path> {
         self.client.poll(&mut self.counts, None);
         if obs.time == 0.0 || self.planner.is_none() {
             let params = PlannerParams::burger(env.params());
@@ -170,7 +170,7 @@ impl BehaviourTree {
         let goal = Some((goal_id, obs.goal));
         self.since_plan += 1;
         if goal == self.last_goal && self.since_plan < self.replan_periods {
-            return;
+            return None;
         }
         self.since_plan = 0;
         self.last_goal = goal;
@@ -178,13 +178,11 @@ impl BehaviourTree {
         let start = [obs.pose.x, obs.pose.y];
         let Ok(points) = planner.plan(start, [obs.goal.0, obs.goal.1]) else {
             self.counts.plans_failed += 1;
-            return;
+            return None;
         };
         let path = path_message(&points, stamp, odom_in_map);
         self.counts.goals_sent += 1;
-        let Some(request) = self.client.send(path) else {
-            return;
-        };
+        let request = self.client.send(path.clone())?;
         let sent = Instant::now();
         loop {
             if self.client.poll(&mut self.counts, Some(request)) {
@@ -196,6 +194,7 @@ impl BehaviourTree {
             }
             std::thread::sleep(Duration::from_micros(200));
         }
+        Some(path)
     }
 
     /// What the tree sent and heard so far.

@@ -280,6 +280,7 @@ impl Ros2Link {
                     odom: config.odom_topic.clone(),
                     goal: config.goal_topic.clone(),
                     cmd_vel: config.cmd_vel_topic.clone(),
+                    plan: config.follow_path.then(|| "/plan".into()),
                 },
             )?),
             None => None,
@@ -340,8 +341,11 @@ impl Transport for Ros2Link {
             Time::from_seconds(self.periods as f64 * f64::from(env.params().control_period));
         self.periods += 1;
         self.commands.drain();
-        if let Some(tree) = &mut self.tree {
-            tree.tick(env, obs, goal_id, self.stamp, self.odom_in_map);
+        if let Some(tree) = &mut self.tree
+            && let Some(path) = tree.tick(env, obs, goal_id, self.stamp, self.odom_in_map)
+            && let Some(log) = &mut self.log
+        {
+            log.plan(&path)?;
         }
         let period = PeriodMessages::of(env, obs, self.stamp, self.odom_in_map);
         if let Some(log) = &mut self.log {
@@ -386,7 +390,7 @@ pub fn run(config: &Ros2RobotConfig, out: &mut impl Write) -> Result<RobotReport
             if tries.is_multiple_of(5) {
                 tree.replan_now();
             }
-            tree.tick(&env, &first, 0, Time::default(), link.odom_in_map);
+            let _ = tree.tick(&env, &first, 0, Time::default(), link.odom_in_map);
             tries += 1;
         }
         // Not recorded: the same stamp-0 period until a controller answers.

@@ -203,3 +203,43 @@ def test_the_robot_over_dds_records_what_eval_records(tmp_path, domain, run):
         assert len(recorded[topic]) == len(messages[topic]), topic
         for mine, theirs in zip(recorded[topic], (m for m, _ in messages[topic])):
             assert (mine.log_time, mine.data) == (theirs.log_time, theirs.data), topic
+
+
+def test_the_behaviour_trees_paths_are_recorded_on_plan(tmp_path, domain):
+    """`sim-host ros2-robot --follow-path --mcap`: every path sent to the node's FollowPath action
+    is on `/plan` (nav_msgs/Path), stamped with its period, from the robot's odometry at that
+    period to that period's goal, poses at most 0.1 m apart."""
+    from conftest import SIM_HOST, Node
+    recording = tmp_path / "plan.mcap"
+    node = Node(domain, "--nav2-distro", "jazzy", "--goal-tolerance", "0.15")
+    try:
+        robot = subprocess.run(
+            [SIM_HOST, "ros2-robot", "--scenario", "rooms", "--episodes", "1", "--seed", "1",
+             "--max-steps", "120", "--clock", "lock-step", "--localhost-only", "--domain-id",
+             str(domain), "--follow-path", "--nav2-distro", "jazzy", "--mcap", recording],
+            capture_output=True, text=True, timeout=600)
+    finally:
+        node.stop()
+    assert robot.returncode == 0, robot.stdout + robot.stderr
+    by_topic = {}
+    with open(recording, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        names = {c.topic: reader.get_summary().schemas[c.schema_id].name
+                 for c in reader.get_summary().channels.values()}
+        for _, channel, message, decoded in reader.iter_decoded_messages():
+            by_topic.setdefault(channel.topic, {})[message.log_time] = decoded
+    assert names["/plan"] == "nav_msgs/msg/Path"
+    plans, odom, goals = by_topic["/plan"], by_topic["/odom"], by_topic["/goal_pose"]
+    # Re-planned every second: 5 periods (plus one per goal reached).
+    assert len(plans) >= 120 // 5, len(plans)
+    for stamp, plan in plans.items():
+        assert plan.header.frame_id == "odom" and ns(plan.header.stamp) == stamp
+        first, last = plan.poses[0].pose.position, plan.poses[-1].pose.position
+        at = odom[stamp].pose.pose.position
+        goal = goals[stamp].pose.position
+        assert math.hypot(first.x - at.x, first.y - at.y) < 1e-3, stamp
+        assert math.hypot(last.x - goal.x, last.y - goal.y) < 1e-3, stamp
+        for a, b in zip(plan.poses, plan.poses[1:]):
+            step = math.hypot(b.pose.position.x - a.pose.position.x,
+                              b.pose.position.y - a.pose.position.y)
+            assert step <= 0.1 + 1e-3, (stamp, step)
