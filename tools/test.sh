@@ -70,10 +70,12 @@ cargo fmt --all --check
 step "no_std checks"
 tools/check-nostd.sh
 
-step "sim-host's library without its CLI and SocketCAN robot (what trainer-host and Python use), and with each robot alone"
-cargo clippy -p sim-host --no-default-features --lib -- -D warnings
-cargo clippy -p sim-host --no-default-features --features bus --lib -- -D warnings
-cargo clippy -p sim-host --no-default-features --features ros2 --lib -- -D warnings
+step "sim-host's library with each robot alone (check-builds/; without either: the wheel's, in the Python step)"
+# Each on the workspace's builds of everything under sim-host (tools/py/check-resolution.py checks
+# that), so only sim-host itself is compiled again, and linted. The library without its CLI and
+# robots is the wheel's sim-host, which the Python step builds and lints.
+cargo build -q -p sim-host-bus-build
+cargo build -q -p sim-host-ros2-build
 if cargo tree -p sim-host --no-default-features -e normal --prefix none |
   grep -E '^(socketcan|clap|anyhow|ros2-client|turtlenav-ros2) '; then
   die "sim-host's library pulls the CLI, bus or ROS 2 dependencies above"

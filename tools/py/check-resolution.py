@@ -1,12 +1,19 @@
-"""Which of the wheel's compile units `cargo test --workspace` has not already built.
+"""Which compile units of the builds that resolve features alone `cargo test --workspace` has not
+already built: the wheel's, and the builds of sim-host with one robot alone.
 
 maturin builds `py/` alone, so cargo resolves features for that package only; a dependency with
 fewer features than the workspace gives it is a second build of it and of everything above it (in
 the cold suite, every dependency of sim-host: 245 s). `py/Cargo.toml` turns the workspace's
-features on, and this check says what is still built twice.
+features on, and this check says what is still built twice. The same for `check-builds/*`:
+`cargo build -p sim-host-bus-build` (and `-ros2-`) builds sim-host with that feature alone
+(tools/test.sh), on the workspace's builds of everything under it.
 
-    python3 tools/py/check-resolution.py           # lists the wheel's units the workspace lacks
+    python3 tools/py/check-resolution.py           # lists the units each build lacks
     python3 tools/py/check-resolution.py --check   # exits 1 when one is not in EXPECTED
+
+The wheel's own sim-host is the library without its CLI and robots (no feature): this check
+fails if it ever has one, since the wheel's build is where that configuration is compiled and
+linted (tools/test.sh).
 
 Cargo's unit graph (`-Z unstable-options --unit-graph`) is unstable: `RUSTC_BOOTSTRAP=1` unlocks it
 on the stable toolchain. A unit is the same build when its package, target, mode, features, profile
@@ -25,6 +32,9 @@ ROOT = Path(__file__).resolve().parents[2]
 # does not link clap, socketcan or DDS), and pyo3's family, which nothing else uses.
 EXPECTED = {"turtlenav-py", "sim-host", "pyo3", "pyo3-ffi", "pyo3-macros", "pyo3-macros-backend",
             "pyo3-build-config", "numpy", "self_cell", "rustc-hash", "target-lexicon"}
+# sim-host with one robot alone: only sim-host and the empty crate that asks for it.
+ROBOT_BUILDS = {"sim-host-bus-build": {"sim-host", "sim-host-bus-build"},
+                "sim-host-ros2-build": {"sim-host", "sim-host-ros2-build"}}
 
 
 def unit_graph(*args):
@@ -62,16 +72,28 @@ def hashes(units):
     return [ident(i) for i in range(len(units))]
 
 
+def alone(build, built, expected, name):
+    """Prints the packages `build` compiles that the workspace's build lacks; the unexpected."""
+    again = sorted({package(u) for u, h in zip(build, hashes(build)) if h not in built})
+    unexpected = [p for p in again if p not in expected]
+    for p in again:
+        print(f"built for {name} only: {p}{'' if p in expected else '  (unexpected)'}")
+    print(f"{len(build)} {name} units, {len(again)} packages built for it alone, "
+          f"{len(unexpected)} unexpected")
+    return unexpected
+
+
 def main():
-    wheel = unit_graph("build", "-p", "turtlenav-py", "--lib")
     workspace = unit_graph("test", "--workspace", "--no-run")
     built = set(hashes(workspace))
-    again = sorted({package(u) for u, h in zip(wheel, hashes(wheel)) if h not in built})
-    unexpected = [p for p in again if p not in EXPECTED]
-    for p in again:
-        print(f"built for the wheel only: {p}{'' if p in EXPECTED else '  (unexpected)'}")
-    print(f"{len(wheel)} wheel units, {len(again)} packages built for it alone, "
-          f"{len(unexpected)} unexpected")
+    wheel = unit_graph("build", "-p", "turtlenav-py", "--lib")
+    unexpected = alone(wheel, built, EXPECTED, "the wheel")
+    features = [u["features"] for u in wheel if package(u) == "sim-host"]
+    print(f"the wheel's sim-host features: {features}")
+    if features != [[]]:
+        unexpected.append("sim-host with features in the wheel")
+    for crate, expected in ROBOT_BUILDS.items():
+        unexpected += alone(unit_graph("build", "-p", crate), built, expected, crate)
     return 1 if "--check" in sys.argv and unexpected else 0
 
 
