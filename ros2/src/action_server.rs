@@ -23,11 +23,11 @@ use ros2_client::action::{
 };
 use ros2_client::action_msgs::{CancelGoalResponseEnum, GoalStatus, GoalStatusArray};
 use ros2_client::builtin_interfaces::Time as RosTime;
-use ros2_client::{ActionTypeName, Name, Node, RmwRequestId, ServiceMapping};
+use ros2_client::{Node, RmwRequestId};
 use serde::Serialize;
 
 use crate::dds::{self, DdsError};
-use crate::nav2::{End, Feedback, Layout, PathEnd};
+use crate::nav2::{self, End, Feedback, Layout, PathEnd};
 use crate::policy_node::PolicyNode;
 
 /// Ended goals kept for late result requests and the status topic (`rclcpp_action` keeps them
@@ -99,10 +99,7 @@ impl<L: Layout> FollowPathServer<L> {
     /// mapping and ROS 2's action QoS (services and feedback reliable, keep last 10; the status
     /// reliable and transient local, keep last 1).
     pub fn open(node: &mut Node, name: &str) -> Result<Self, DdsError> {
-        let parsed = Name::parse(name).map_err(|e| DdsError::TopicName {
-            name: name.to_owned(),
-            reason: format!("{e:?}"),
-        })?;
+        let parsed = dds::parse_name(name)?;
         let qos = ActionServerQosPolicies {
             goal_service: dds::reliable_qos(),
             result_service: dds::reliable_qos(),
@@ -111,12 +108,7 @@ impl<L: Layout> FollowPathServer<L> {
             status_publisher: dds::action_status_qos(),
         };
         let server = node
-            .create_action_server(
-                ServiceMapping::Cyclone,
-                &parsed,
-                &ActionTypeName::new("nav2_msgs", "FollowPath"),
-                qos,
-            )
+            .create_action_server(nav2::SERVICE_MAPPING, &parsed, &nav2::action_type(), qos)
             .map_err(|e| DdsError::Create(format!("{e:?}")))?;
         Ok(Self {
             server,

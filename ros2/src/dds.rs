@@ -125,15 +125,20 @@ pub fn action_status_qos() -> QosProfile {
         .history(History::KeepLast { depth: 1 })
 }
 
+/// A topic's or an action's name, checked as ROS checks it.
+pub fn parse_name(name: &str) -> Result<Name, DdsError> {
+    Name::parse(name).map_err(|e| DdsError::TopicName {
+        name: name.to_owned(),
+        reason: format!("{e:?}"),
+    })
+}
+
 fn topic<M: MsgType>(
     node: &mut Node,
     name: &str,
     qos: &QosProfile,
 ) -> Result<ros2_client::dds::rustdds::Topic, DdsError> {
-    let parsed = Name::parse(name).map_err(|e| DdsError::TopicName {
-        name: name.to_owned(),
-        reason: format!("{e:?}"),
-    })?;
+    let parsed = parse_name(name)?;
     node.create_topic(&parsed, MessageTypeName::new(M::PACKAGE, M::NAME), qos)
         .map_err(create_err)
 }

@@ -29,6 +29,16 @@ pub mod error_code {
     pub const NO_VALID_CONTROL: u16 = 106;
 }
 
+/// The action's type, `nav2_msgs/action/FollowPath`.
+pub fn action_type() -> ros2_client::ActionTypeName {
+    ros2_client::ActionTypeName::new("nav2_msgs", "FollowPath")
+}
+
+/// How the action's services lay out requests and replies: `rmw_cyclonedds`'s (a 16-byte
+/// header of the client's GUID and sequence number before each, echoed in the reply), the one
+/// the CycloneDDS peer tests can speak.
+pub const SERVICE_MAPPING: ros2_client::ServiceMapping = ros2_client::ServiceMapping::Cyclone;
+
 /// The ROS 2 distribution whose `FollowPath` layout the node speaks.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]

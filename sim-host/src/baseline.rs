@@ -36,11 +36,12 @@ use rand_chacha::ChaCha8Rng;
 
 pub use crate::dwb::{DWB_MARGIN, Dwb, DwbParams, Envelope};
 use crate::grid::Grid;
+use crate::planner::static_clearance;
 use crate::rollout::{
     Command, EpisodeStats, Event, Figures, RolloutStats, eval_episode_seed,
     run_episode_seeing_world,
 };
-use crate::scenario::{Motion, Scenario, wall_distance};
+use crate::scenario::{Motion, Scenario};
 use crate::sensor::gaussian_pair;
 use crate::world::World;
 use crate::{DriveModel, Env, EnvParams, Observation, ScanModel, integrate_unicycle};
@@ -396,14 +397,7 @@ impl DistanceField {
         let (x0, y0, x1, y1) = scenario.bounds();
         let mut grid = Grid::covering([x0, y0], [x1, y1], FIELD_CELL);
         for k in 0..grid.blocked.len() {
-            let p = grid.centre(k);
-            let walls = scenario.walls.iter().map(|w| wall_distance(w, p));
-            let fixed = scenario
-                .obstacles
-                .iter()
-                .filter(|o| o.motion == Motion::Static)
-                .map(|o| (p[0] - o.center[0]).hypot(p[1] - o.center[1]) - o.radius);
-            grid.blocked[k] = walls.chain(fixed).any(|d| d < keep);
+            grid.blocked[k] = static_clearance(scenario, grid.centre(k)) < keep;
         }
         Self {
             dist: vec![f32::INFINITY; grid.blocked.len()],
@@ -675,24 +669,5 @@ impl Oracle {
             .filter(|&(_, &p)| p <= fastest + GOOD_PLAN_SLACK)
             .fold(0u8, |m, (a, _)| m | (1 << a));
         self.plan[0]
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::scenario::Wall;
-
-    #[test]
-    fn wall_distance_is_the_boxs_signed_distance() {
-        let w = Wall {
-            center: [1.0, 0.0],
-            size: [2.0, 0.2],
-            yaw: core::f32::consts::FRAC_PI_2,
-        };
-        // The box spans x in [0.9, 1.1], y in [-1, 1].
-        assert!((wall_distance(&w, [0.5, 0.0]) - 0.4).abs() < 1e-6);
-        assert!((wall_distance(&w, [1.0, 1.5]) - 0.5).abs() < 1e-6);
-        assert!((wall_distance(&w, [1.0, 0.0]) + 0.1).abs() < 1e-6);
     }
 }

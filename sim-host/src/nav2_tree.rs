@@ -8,11 +8,11 @@
 use std::time::{Duration, Instant};
 
 use ros2_client::action::{ActionClient, ActionClientQosPolicies, GoalId, GoalStatusEnum};
-use ros2_client::{ActionTypeName, Name, Node, RmwRequestId, ServiceMapping};
+use ros2_client::{Node, RmwRequestId};
 use serde::Serialize;
 use turtlenav_ros2::dds::{self, DdsError};
 use turtlenav_ros2::msgs::{Header, Path, Point, Pose, PoseStamped, Quaternion, Time};
-use turtlenav_ros2::nav2::{Distro, Feedback, Humble, Jazzy, Layout};
+use turtlenav_ros2::nav2::{self, Distro, Feedback, Humble, Jazzy, Layout};
 use turtlenav_ros2::tf::Planar;
 
 use crate::planner::{Planner, PlannerParams};
@@ -213,10 +213,7 @@ fn client<L: Layout>(node: &mut Node, name: &str) -> Result<Client<L>, DdsError>
 where
     L::Goal: Serialize,
 {
-    let parsed = Name::parse(name).map_err(|e| DdsError::TopicName {
-        name: name.to_owned(),
-        reason: format!("{e:?}"),
-    })?;
+    let parsed = dds::parse_name(name)?;
     let qos = ActionClientQosPolicies {
         goal_service: dds::reliable_qos(),
         result_service: dds::reliable_qos(),
@@ -225,12 +222,7 @@ where
         status_subscription: dds::action_status_qos(),
     };
     let actions = node
-        .create_action_client(
-            ServiceMapping::Cyclone,
-            &parsed,
-            &ActionTypeName::new("nav2_msgs", "FollowPath"),
-            qos,
-        )
+        .create_action_client(nav2::SERVICE_MAPPING, &parsed, &nav2::action_type(), qos)
         .map_err(|e| DdsError::Create(format!("{e:?}")))?;
     Ok(Client {
         actions,

@@ -339,3 +339,21 @@ impl Default for DrawnWorlds {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wall_distance_is_the_boxs_signed_distance() {
+        let w = Wall {
+            center: [1.0, 0.0],
+            size: [2.0, 0.2],
+            yaw: core::f32::consts::FRAC_PI_2,
+        };
+        // The box spans x in [0.9, 1.1], y in [-1, 1].
+        assert!((wall_distance(&w, [0.5, 0.0]) - 0.4).abs() < 1e-6);
+        assert!((wall_distance(&w, [1.0, 1.5]) - 0.5).abs() < 1e-6);
+        assert!((wall_distance(&w, [1.0, 0.0]) + 0.1).abs() < 1e-6);
+    }
+}
