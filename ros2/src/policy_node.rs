@@ -532,10 +532,7 @@ impl<'m> PolicyNode<'m> {
             return end;
         }
         let Some(goal) = &self.goal else {
-            return Decision {
-                detail: self.refusal.clone(),
-                ..Decision::stop(StopReason::NoGoal)
-            };
+            return self.no_goal();
         };
         let goal = match self.goal_in_odom(goal, now) {
             Ok(g) => g,
@@ -591,6 +588,11 @@ impl<'m> PolicyNode<'m> {
     /// A stop now, as the next decision would make it without a goal (a cancelled path).
     pub fn halt(&mut self) -> Decision {
         self.history.reset();
+        self.no_goal()
+    }
+
+    /// The stop without a goal, with why the last goal or path was refused or ended, if one was.
+    fn no_goal(&self) -> Decision {
         Decision {
             detail: self.refusal.clone(),
             ..Decision::stop(StopReason::NoGoal)

@@ -648,19 +648,11 @@ impl McapLog {
     }
 }
 
-/// The frame the period's world is shown in and the odometry frame's pose in it: `map` when the
-/// period's transforms have `map` -> `odom`, else `odom` itself.
+/// The frame the period's world is shown in and the odometry frame's pose in it: `map` when
+/// there is one, else `odom` itself.
 fn world_frame(messages: &PeriodMessages) -> (&'static str, Planar) {
-    let map = messages
-        .transforms
-        .iter()
-        .flat_map(|m| &m.transforms)
-        .find(|t| t.header.frame_id == "map" && t.child_frame_id == "odom");
-    match map {
-        Some(t) => (
-            "map",
-            Planar::of(&t.transform.translation, &t.transform.rotation),
-        ),
+    match messages.odom_in_map {
+        Some(odom) => ("map", odom),
         None => ("odom", Planar::IDENTITY),
     }
 }

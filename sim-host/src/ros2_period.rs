@@ -21,6 +21,14 @@ pub struct PeriodMessages {
     pub odometry: Odometry,
     /// The sensor's beams (or the paper's 24 rays as a 24-beam scan), in `base_scan`.
     pub scan: LaserScan,
+    /// Where `odom` sits in `map` (the `map` -> `odom` of `transforms`), when there is a map.
+    pub odom_in_map: Option<Planar>,
+}
+
+/// The stamp of period `k` of a run (counted from 1 over all its episodes, so stamps only grow):
+/// `k` control periods of simulated time, as the simulated robot stamps its messages.
+pub fn period_stamp(k: u64, control_period: f32) -> Time {
+    Time::from_seconds(k as f64 * f64::from(control_period))
 }
 
 fn pose(x: f64, y: f64, yaw: f64) -> Pose {
@@ -68,6 +76,7 @@ impl PeriodMessages {
                 ..Odometry::default()
             },
             scan: laser_scan(env, obs, header("base_scan")),
+            odom_in_map,
         }
     }
 }

@@ -337,8 +337,7 @@ impl Transport for Ros2Link {
     type Error = Ros2RobotError;
 
     fn send(&mut self, env: &Env, obs: &Observation, goal_id: u8) -> Result<(), Ros2RobotError> {
-        self.stamp =
-            Time::from_seconds(self.periods as f64 * f64::from(env.params().control_period));
+        self.stamp = crate::ros2_period::period_stamp(self.periods, env.params().control_period);
         self.periods += 1;
         self.commands.drain();
         if let Some(tree) = &mut self.tree

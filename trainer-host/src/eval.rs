@@ -18,7 +18,7 @@ use sim_host::rollout::{
     Command, EpisodeStats, Event, Figures, RolloutStats, eval_episode_seed,
     run_episode_seeing_world,
 };
-use sim_host::ros2_period::PeriodMessages;
+use sim_host::ros2_period::{PeriodMessages, period_stamp};
 use sim_host::trajectory::{TrajectoryError, TrajectoryWriter};
 use sim_host::{Env, Observation};
 
@@ -319,8 +319,7 @@ impl Recording {
     /// The messages of the period whose observation is `obs`.
     fn period(&mut self, env: &Env, obs: &Observation) -> Result<(), McapLogError> {
         self.periods += 1;
-        let period = f64::from(env.params().control_period);
-        self.stamp = Time::from_seconds(self.periods as f64 * period);
+        self.stamp = period_stamp(self.periods, env.params().control_period);
         let messages = PeriodMessages::of(env, obs, self.stamp, None);
         self.log.period(env, &messages)
     }
