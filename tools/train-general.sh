@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The generalist (docs/results/generalist/): PER-D2MQN on `general` (worlds drawn anew
+# The first generalist (docs/results/generalist/; models/turtlenav-general-per-d2mqn.*: the taught
+# one of tools/train-taught.sh took models/turtlenav-general.*): PER-D2MQN on `general` (worlds drawn anew
 # each episode with walls, boxes, cylinders, orbiters, random walkers and pedestrians), the LDS-02
 # sensor preset, the state with others' motion, the paper's rewards (unscaled: `--reward-scale
 # 0.01`, the ablation's best flag in the moving worlds, gave more goals and more collisions here,
@@ -9,8 +10,8 @@
 #     crowd, people), the committed seed's choice: the largest sum over those worlds of
 #     collision-free share x goals per episode;
 #   - the table's episodes: eval seed 1000, 100 per world, for the recipe's seed mean and spread.
-# The chosen seed's model, safetensors and config go to models/turtlenav-general.*; the figures to
-# $OUT/selection.csv and $OUT/seeds.csv (schemas in docs/results/generalist/README.md).
+# The chosen seed's model, safetensors and config go to models/turtlenav-general-per-d2mqn.*; the
+# figures to $OUT/selection.csv, $OUT/seeds.csv and $OUT/spread.csv (tools/py/seed-choice.py).
 # Resumable: every run goes through `train --resume-if-any`, so a killed call picks up where it
 # stopped; a finished run is not trained again.
 #   tools/train-general.sh            (OUT=runs/general SEEDS="1 2 3" EPISODES=5000 JOBS=2)
@@ -57,46 +58,9 @@ evaluate() { # seed eval_seed episodes -> JSON lines
 for seed in "${seeds[@]}"; do evaluate "$seed" 2000 50; done >"$out/selection.jsonl"
 for seed in "${seeds[@]}"; do evaluate "$seed" 1000 100; done >"$out/table.jsonl"
 
-best=$(python3 - "$out" <<'PY'
-import csv, json, statistics, sys
-from collections import defaultdict
-from pathlib import Path
-
-out = Path(sys.argv[1])
-def rows(name):
-    return [json.loads(l) for l in (out / name).read_text().splitlines() if l.strip()]
-def seed_of(r):
-    return int(Path(r["model"]).parent.name.removeprefix("seed-"))
-score = defaultdict(float)
-with open(out / "selection.csv", "w", newline="") as f:
-    w = csv.writer(f)
-    w.writerow(["seed", "scenario", "episodes", "success_rate", "goals_per_episode", "stall_rate"])
-    for r in rows("selection.jsonl"):
-        score[seed_of(r)] += r["success_rate"] * r["goals_per_episode"]
-        w.writerow([seed_of(r), r["scenario"], r["episodes"], r["success_rate"],
-                    r["goals_per_episode"], r["stall_rate"]])
-by_world = defaultdict(list)
-with open(out / "seeds.csv", "w", newline="") as f:
-    w = csv.writer(f)
-    w.writerow(["seed", "scenario", "episodes", "success_rate", "goals_per_episode", "stall_rate"])
-    for r in rows("table.jsonl"):
-        by_world[r["scenario"]].append(r)
-        w.writerow([seed_of(r), r["scenario"], r["episodes"], r["success_rate"],
-                    r["goals_per_episode"], r["stall_rate"]])
-for world, rs in by_world.items():
-    def ms(key):
-        v = [r[key] for r in rs]
-        return statistics.mean(v), statistics.stdev(v) if len(v) > 1 else 0.0
-    (s, sd), (g, gd) = ms("success_rate"), ms("goals_per_episode")
-    print(f"{world}: {len(rs)} seeds, collision-free {100*s:.1f} +- {100*sd:.1f} %, "
-          f"goals {g:.2f} +- {gd:.2f}", file=sys.stderr)
-for seed, sc in sorted(score.items()):
-    print(f"seed {seed}: selection score {sc:.3f}", file=sys.stderr)
-print(max(score, key=score.get))
-PY
-)
+best=$(python3 tools/py/seed-choice.py "$out")
 log "chosen on the selection episodes: seed $best"
-cp "$out/seed-$best/policy.postcard" models/turtlenav-general.postcard
-cp "$out/seed-$best/policy.safetensors" models/turtlenav-general.safetensors
-cp "$out/seed-$best/config.toml" models/turtlenav-general.config.toml
-log "models/turtlenav-general.{postcard,safetensors,config.toml} from $out/seed-$best"
+cp "$out/seed-$best/policy.postcard" models/turtlenav-general-per-d2mqn.postcard
+cp "$out/seed-$best/policy.safetensors" models/turtlenav-general-per-d2mqn.safetensors
+cp "$out/seed-$best/config.toml" models/turtlenav-general-per-d2mqn.config.toml
+log "models/turtlenav-general-per-d2mqn.{postcard,safetensors,config.toml} from $out/seed-$best"

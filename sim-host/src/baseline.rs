@@ -94,6 +94,12 @@ pub enum Controller {
         position_error: f32,
         /// How it predicts the random walkers.
         futures: Futures,
+        /// How fast its clearance from a mover that neither follows a known path nor gives way
+        /// (a random walker, a pedestrian blind to the robot) grows along a plan, as a fraction
+        /// of that mover's speed: the keep distance at time t of a plan is `collision_distance +
+        /// margin + spread x speed x t`. 0: none (the oracle of `docs/results/baselines/`).
+        #[serde(default)]
+        spread: f32,
     },
     /// The dynamic window controller on the scan.
     Dwb {
@@ -130,10 +136,14 @@ impl Controller {
                 margin,
                 position_error,
                 futures,
+                spread,
             } => {
                 let mut label = format!("oracle (margin {:.0} cm", 100.0 * margin);
                 if position_error > 0.0 {
                     label += &format!(", positions +-{:.0} cm", 100.0 * position_error);
+                }
+                if spread > 0.0 {
+                    label += &format!(", spread {spread:.2} x speed");
                 }
                 if futures == Futures::Simulated {
                     label += ", walkers' futures known";
@@ -279,10 +289,10 @@ impl Scripted {
 
     /// An episode starts in `env` (reset with `episode_seed`): the oracle maps a drawn world.
     pub fn start(&mut self, env: &Env, episode_seed: u64) {
-        if let Controller::Oracle { margin, .. } = self.controller {
+        if let Controller::Oracle { margin, spread, .. } = self.controller {
             // The oracle's map is the world's: a drawn scenario draws a new one each episode.
             if self.planner.is_none() || env.scenario().drawn.is_some() {
-                let oracle = Oracle::new(env.world_scenario(), env.params(), margin);
+                let oracle = Oracle::new(env.world_scenario(), env.params(), margin, spread);
                 self.planner = Some(Box::new(oracle));
             }
         }
@@ -328,6 +338,13 @@ impl Scripted {
     pub fn good_actions(&self) -> Option<u8> {
         self.planner.as_ref().map(|p| p.good)
     }
+
+    /// The oracle's actions at the last [`Scripted::command`] that no plan keeps clear for its
+    /// horizon (bit a: action a; a wrong move there may be a collision); `None` for the other
+    /// controllers.
+    pub fn doomed_actions(&self) -> Option<u8> {
+        self.planner.as_ref().map(|p| p.doomed)
+    }
 }
 
 /// The (v, omega) of every action, as the simulator applies them.
@@ -339,33 +356,10 @@ fn action_twists(params: &EnvParams) -> Vec<(f32, f32)> {
 
 /// The reactive controller's action for one state (module docs).
 pub fn reactive_action(params: &EnvParams, obs: &Observation, margin: f32) -> usize {
-    let s = &obs.state;
-    let points: Vec<(f32, f32)> = (0..N_RAYS)
-        .filter(|&i| s[i] < params.lidar.range_max)
-        .map(|i| {
-            let a = i as f32 * core::f32::consts::TAU / N_RAYS as f32;
-            (s[i] * a.cos(), s[i] * a.sin())
-        })
-        .collect();
-    let (d, b) = (s[IDX_GOAL_DISTANCE], s[IDX_GOAL_BEARING]);
-    let goal = (d * b.cos(), d * b.sin());
     let keep = params.collision_distance + margin;
-    // (clear, clearance, distance to goal at the arc's end) per action.
+    // (action, clear, clearance, distance to goal at the arc's end).
     let mut best: Option<(usize, bool, f32, f32)> = None;
-    for (a, &(v, w)) in action_twists(params).iter().enumerate() {
-        let mut pose = Pose {
-            x: 0.0,
-            y: 0.0,
-            yaw: 0.0,
-        };
-        let mut clearance = f32::INFINITY;
-        for _ in 0..REACTIVE_LOOKAHEAD {
-            pose = integrate_unicycle(pose, v, w, params.control_period);
-            for &(px, py) in &points {
-                clearance = clearance.min((pose.x - px).hypot(pose.y - py));
-            }
-        }
-        let to_goal = (pose.x - goal.0).hypot(pose.y - goal.1);
+    for (a, (clearance, to_goal)) in reactive_arcs(params, obs, ALL_RAYS).into_iter().enumerate() {
         let clear = clearance >= keep;
         let better = match best {
             None => true,
@@ -381,6 +375,94 @@ pub fn reactive_action(params: &EnvParams, obs: &Observation, margin: f32) -> us
         }
     }
     best.map_or(2, |b| b.0)
+}
+
+/// Whether a mover of this motion neither follows a known path nor gives way (a random walker, a
+/// pedestrian blind to the robot): the movers the oracle's spread covers.
+pub fn unforeseeable(motion: &Motion) -> bool {
+    match motion {
+        Motion::RandomWalk { .. } => true,
+        Motion::Pedestrian { sees_robot, .. } => !sees_robot,
+        Motion::Static | Motion::Orbit { .. } => false,
+    }
+}
+
+/// The rays of `obs`'s state whose return lies on an [`unforeseeable`] mover (within 5 cm of its
+/// disc, from the robot's true pose), as a mask for [`clear_actions`]. It reads the world's true
+/// state, as the oracle does.
+pub fn rays_on_unforeseeable(env: &Env, obs: &Observation) -> u32 {
+    const SLACK: f32 = 0.05;
+    let world = env.world();
+    let movers: Vec<([f32; 2], f32)> = env
+        .world_scenario()
+        .obstacles
+        .iter()
+        .enumerate()
+        .filter(|(_, o)| unforeseeable(&o.motion))
+        .map(|(i, _)| (world.obstacle_position(i), world.obstacle_radius(i) + SLACK))
+        .collect();
+    let s = &obs.state;
+    let p = obs.pose;
+    (0..N_RAYS)
+        .filter(|&i| s[i] < env.params().lidar.range_max)
+        .filter(|&i| {
+            let a = p.yaw + i as f32 * policy_core::frame::RAY_STEP;
+            let hit = [p.x + s[i] * a.cos(), p.y + s[i] * a.sin()];
+            movers
+                .iter()
+                .any(|(c, r)| (hit[0] - c[0]).hypot(hit[1] - c[1]) <= *r)
+        })
+        .fold(0u32, |m, i| m | (1 << i))
+}
+
+/// Every ray of the state, as a mask for [`clear_actions`].
+pub const ALL_RAYS: u32 = (1 << N_RAYS) - 1;
+
+/// The actions whose arc (held [`REACTIVE_LOOKAHEAD`] periods) stays `collision_distance +
+/// margin` clear of the 28-value state's scan points on the rays of `rays` (bit i: ray i), as
+/// bits (bit a: action a): with [`ALL_RAYS`], what the reactive controller calls clear, a
+/// judgement the state alone supports.
+pub fn clear_actions(params: &EnvParams, obs: &Observation, margin: f32, rays: u32) -> u8 {
+    let keep = params.collision_distance + margin;
+    reactive_arcs(params, obs, rays)
+        .into_iter()
+        .enumerate()
+        .filter(|&(_, (clearance, _))| clearance >= keep)
+        .fold(0u8, |m, (a, _)| m | (1 << a))
+}
+
+/// Per action, its arc held [`REACTIVE_LOOKAHEAD`] periods from the robot: the least distance to
+/// a scan point of the state (on the rays of `rays`) on the way, and the distance to the goal
+/// where it ends.
+fn reactive_arcs(params: &EnvParams, obs: &Observation, rays: u32) -> Vec<(f32, f32)> {
+    let s = &obs.state;
+    let points: Vec<(f32, f32)> = (0..N_RAYS)
+        .filter(|&i| rays & (1 << i) != 0 && s[i] < params.lidar.range_max)
+        .map(|i| {
+            let a = i as f32 * core::f32::consts::TAU / N_RAYS as f32;
+            (s[i] * a.cos(), s[i] * a.sin())
+        })
+        .collect();
+    let (d, b) = (s[IDX_GOAL_DISTANCE], s[IDX_GOAL_BEARING]);
+    let goal = (d * b.cos(), d * b.sin());
+    action_twists(params)
+        .iter()
+        .map(|&(v, w)| {
+            let mut pose = Pose {
+                x: 0.0,
+                y: 0.0,
+                yaw: 0.0,
+            };
+            let mut clearance = f32::INFINITY;
+            for _ in 0..REACTIVE_LOOKAHEAD {
+                pose = integrate_unicycle(pose, v, w, params.control_period);
+                for &(px, py) in &points {
+                    clearance = clearance.min((pose.x - px).hypot(pose.y - py));
+                }
+            }
+            (clearance, (pose.x - goal.0).hypot(pose.y - goal.1))
+        })
+        .collect()
 }
 
 /// Distances (m) to the goal around the walls and fixed cylinders, on a grid over the scenario.
@@ -439,6 +521,15 @@ struct Oracle {
     /// Predicted centres of the moving obstacles per plan period: `[k][m]`, with `movers[m]`.
     predicted: Vec<Vec<[f32; 2]>>,
     movers: Vec<usize>,
+    /// Per mover, how fast the clearance kept from it grows along a plan (m/s): `spread` x its
+    /// speed for the movers it cannot foresee, 0 for orbits.
+    growth: Vec<f32>,
+    /// `Controller::Oracle::spread`.
+    spread: f32,
+    /// Per mover, whether the spread leaves it out: an orbit (known exactly) or a pedestrian who
+    /// sees the robot (and gives way: a growing clearance from those freezes the robot, 84% of
+    /// `people` episodes stalled at spread 0.5).
+    foreseen: Vec<bool>,
     /// The plan chosen last period, one action per period (its rest is a candidate now, so a
     /// plan found safe stays available while it is followed).
     plan: Vec<usize>,
@@ -446,6 +537,9 @@ struct Oracle {
     /// The actions whose best plan is within [`GOOD_PLAN_SLACK`] of the best plan's, as bits
     /// (bit a: action a), at the last [`Oracle::action`].
     good: u8,
+    /// The actions whose every plan comes too close before the horizon, as bits, at the last
+    /// [`Oracle::action`].
+    doomed: u8,
 }
 
 /// Plans within this many periods to the goal of the best one are as good (a teacher's set of
@@ -461,6 +555,10 @@ fn expand_plan(code: usize, n: usize, out: &mut Vec<usize>) {
         c /= n;
     }
 }
+
+/// [`PlanScore::periods_to_goal`] of a plan that is never safe: every unsafe plan counts this
+/// less the periods it stays safe, more than any safe plan's.
+const UNSAFE_PERIODS: f32 = 1.0e6;
 
 /// How a plan fares: periods it stays safe, the period it reaches the goal (`u32::MAX`: not), the
 /// field's distance to the goal where it ends.
@@ -478,7 +576,7 @@ impl PlanScore {
     /// than any safe one, the sooner unsafe the worse.
     fn periods_to_goal(&self, horizon: u32, per_period: f32) -> f32 {
         if self.safe < horizon {
-            1.0e6 - self.safe as f32
+            UNSAFE_PERIODS - self.safe as f32
         } else if self.reached != u32::MAX {
             self.reached as f32 + self.cost / per_period
         } else {
@@ -505,7 +603,7 @@ impl PlanScore {
 }
 
 impl Oracle {
-    fn new(scenario: &Scenario, params: &EnvParams, margin: f32) -> Self {
+    fn new(scenario: &Scenario, params: &EnvParams, margin: f32, spread: f32) -> Self {
         Self {
             // Walls and fixed cylinders are checked on the grid, with half a cell's diagonal more
             // clearance so that the grid never lets the robot closer than the margin.
@@ -521,9 +619,18 @@ impl Oracle {
                 .filter(|(_, o)| o.motion != Motion::Static)
                 .map(|(i, _)| i)
                 .collect(),
+            growth: Vec::new(),
+            spread,
+            foreseen: scenario
+                .obstacles
+                .iter()
+                .filter(|o| o.motion != Motion::Static)
+                .map(|o| !unforeseeable(&o.motion))
+                .collect(),
             plan: Vec::new(),
             candidate: Vec::new(),
             good: 0,
+            doomed: 0,
         }
     }
 
@@ -555,9 +662,11 @@ impl Oracle {
             let (v, w) = self.twists[a];
             pose = integrate_unicycle(pose, v, w, dt);
             let p = [pose.x, pose.y];
+            let t = (k + 1) as f32 * dt;
             let mut nearest = f32::INFINITY;
-            for (o, &i) in self.predicted[k].iter().zip(&self.movers) {
-                nearest = nearest.min((p[0] - o[0]).hypot(p[1] - o[1]) - world.obstacle_radius(i));
+            for ((o, &i), &g) in self.predicted[k].iter().zip(&self.movers).zip(&self.growth) {
+                let gap = (p[0] - o[0]).hypot(p[1] - o[1]) - world.obstacle_radius(i);
+                nearest = nearest.min(gap - g * t);
             }
             if self.field.blocked(p) || nearest < keep {
                 break;
@@ -604,6 +713,19 @@ impl Oracle {
                     [position_error * a, position_error * b]
                 } else {
                     [0.0, 0.0]
+                }
+            })
+            .collect();
+        self.growth = self
+            .movers
+            .iter()
+            .zip(&self.foreseen)
+            .map(|(&i, &foreseen)| {
+                let [vx, vy] = world.obstacle_velocity(i);
+                if foreseen {
+                    0.0
+                } else {
+                    self.spread * vx.hypot(vy)
                 }
             })
             .collect();
@@ -667,6 +789,11 @@ impl Oracle {
             .iter()
             .enumerate()
             .filter(|&(_, &p)| p <= fastest + GOOD_PLAN_SLACK)
+            .fold(0u8, |m, (a, _)| m | (1 << a));
+        self.doomed = by_first
+            .iter()
+            .enumerate()
+            .filter(|&(_, &p)| p > UNSAFE_PERIODS - horizon as f32)
             .fold(0u8, |m, (a, _)| m | (1 << a));
         self.plan[0]
     }

@@ -141,6 +141,11 @@ struct BaselineArgs {
     /// Default: 0 (exact).
     #[arg(long, value_delimiter = ',', default_values_t = [0.0])]
     position_errors: Vec<f32>,
+    /// How fast the oracle's clearance from a mover that neither follows a known path nor gives
+    /// way (a random walker, a blind pedestrian) grows along a plan, as a fraction of its speed (`sim_host::baseline::Controller::Oracle::spread`), one row
+    /// each. Default: 0 (none).
+    #[arg(long, value_delimiter = ',', default_values_t = [0.0])]
+    spreads: Vec<f32>,
     /// Steps per episode (docs/SPEC.md section 4). Default: 500.
     #[arg(long, default_value_t = 500)]
     max_steps: u32,
@@ -294,11 +299,14 @@ fn baseline_controllers(a: &BaselineArgs) -> Vec<sim_host::baseline::Controller>
                 };
                 for &margin in &a.margins {
                     for &position_error in &a.position_errors {
-                        controllers.push(Controller::Oracle {
-                            margin,
-                            position_error,
-                            futures,
-                        });
+                        for &spread in &a.spreads {
+                            controllers.push(Controller::Oracle {
+                                margin,
+                                position_error,
+                                futures,
+                                spread,
+                            });
+                        }
                     }
                 }
             }

@@ -13,6 +13,7 @@ const ORACLE: Controller = Controller::Oracle {
     margin: 0.02,
     position_error: 0.0,
     futures: Futures::Extrapolated,
+    spread: 0.0,
 };
 
 fn no_observer(_: u32, _: Event<'_>) -> Result<(), ()> {
@@ -47,11 +48,13 @@ const EVERY_CONTROLLER: [Controller; 7] = [
         margin: 0.02,
         position_error: 0.01,
         futures: Futures::Extrapolated,
+        spread: 0.5,
     },
     Controller::Oracle {
         margin: 0.02,
         position_error: 0.0,
         futures: Futures::Simulated,
+        spread: 0.0,
     },
     Controller::Dwb {
         envelope: Envelope::Learner,
@@ -88,6 +91,96 @@ fn every_controller_runs_on_every_builtin() {
         }
     }
     assert!(steps >= sim_host::scenario::BUILTIN.len() * EVERY_CONTROLLER.len() * 2);
+}
+
+/// The oracle's spread widens its berth only around movers that neither follow a known path nor
+/// give way: the same drive where there are none (no movers, orbiters, pedestrians who see the
+/// robot), another among crowd's random walkers.
+#[test]
+fn the_oracles_spread_covers_only_random_walkers_and_blind_pedestrians() {
+    let poses = |name: &str, spread: f32| {
+        let s = Scenario::builtin(name).unwrap();
+        let c = Controller::Oracle {
+            margin: 0.02,
+            position_error: 0.0,
+            futures: Futures::Extrapolated,
+            spread,
+        };
+        let mut poses = Vec::new();
+        run_baseline(&s, &params(60), c, 2, 1, |_, e| {
+            if let Event::Step(step) = e {
+                poses.push((step.info.pose.x, step.info.pose.y));
+            }
+            Ok::<(), ()>(())
+        })
+        .unwrap();
+        poses
+    };
+    for name in ["static", "dynamic-robotis", "people"] {
+        assert_eq!(poses(name, 0.0), poses(name, 1.0), "{name}");
+    }
+    for name in ["crowd", "people-invisible"] {
+        assert_ne!(poses(name, 0.0), poses(name, 1.0), "{name}");
+    }
+}
+
+/// `clear_actions` is the reactive controller's own test: wherever some move is clear, the
+/// reactive controller takes one of them; a wider margin never clears more moves; in a crowd some
+/// states have moves it does not clear and some have none clear. Kept from the walkers' returns
+/// alone, it clears at least the moves it clears kept from every return, and some states show a
+/// walker.
+#[test]
+fn the_clear_moves_are_the_reactive_controllers() {
+    use sim_host::baseline::{ALL_RAYS, clear_actions, rays_on_unforeseeable, reactive_action};
+    use sim_host::rollout::{Command, eval_episode_seed, run_episode_seeing_world};
+    let s = Scenario::builtin("crowd").unwrap();
+    let mut env = sim_host::Env::new(s, params(200));
+    let (mut some_unclear, mut none_clear, mut walkers_seen) = (0, 0, 0);
+    for e in 0..3 {
+        run_episode_seeing_world(
+            &mut env,
+            e,
+            eval_episode_seed(1, e),
+            |env, obs| {
+                let p = env.params();
+                let (narrow, wide) = (
+                    clear_actions(p, obs, 0.05, ALL_RAYS),
+                    clear_actions(p, obs, 0.25, ALL_RAYS),
+                );
+                let walkers = rays_on_unforeseeable(env, obs);
+                let from_walkers = clear_actions(p, obs, 0.25, walkers);
+                assert_eq!(wide & !from_walkers, 0, "{wide:05b} {from_walkers:05b}");
+                walkers_seen += usize::from(walkers != 0);
+                assert_eq!(wide & !narrow, 0, "{narrow:05b} {wide:05b}");
+                let a = reactive_action(p, obs, 0.25);
+                assert!(wide == 0 || wide & (1 << a) != 0, "{wide:05b} {a}");
+                some_unclear += usize::from(wide != 0b11111);
+                none_clear += usize::from(wide == 0);
+                Ok::<_, ()>(Command::Action(a))
+            },
+            |_| Ok(()),
+        )
+        .unwrap();
+    }
+    assert!(
+        some_unclear > 0 && none_clear > 0 && walkers_seen > 0,
+        "{some_unclear} {none_clear} {walkers_seen}"
+    );
+    // Orbiters and pedestrians who see the robot are not unforeseeable: no ray is theirs.
+    for name in ["dynamic-robotis", "people"] {
+        let mut env = sim_host::Env::new(Scenario::builtin(name).unwrap(), params(100));
+        run_episode_seeing_world(
+            &mut env,
+            0,
+            eval_episode_seed(1, 0),
+            |env, obs| {
+                assert_eq!(rays_on_unforeseeable(env, obs), 0, "{name}");
+                Ok::<_, ()>(Command::Action(reactive_action(env.params(), obs, 0.15)))
+            },
+            |_| Ok(()),
+        )
+        .unwrap();
+    }
 }
 
 #[test]
@@ -201,6 +294,7 @@ fn position_error_changes_the_oracle_not_the_world() {
         margin: 0.02,
         position_error: 0.03,
         futures: Futures::Extrapolated,
+        spread: 0.0,
     };
     assert_eq!(first_obs(ORACLE), first_obs(noisy));
 }

@@ -132,6 +132,11 @@ pub struct ImitateArgs {
     /// docs/results/baselines/).
     #[arg(long, default_value_t = 0.02)]
     pub teacher_margin: f32,
+    /// How fast the oracle's clearance from a mover that neither follows a known path nor gives
+    /// way (a random walker, a blind pedestrian) grows along its plans, as a fraction of its speed
+    /// (`sim_host::baseline::Controller::Oracle::spread`). Default 0 (none).
+    #[arg(long, default_value_t = 0.0)]
+    pub teacher_spread: f32,
     /// DAgger rounds; round 0 the teacher drives, then the student. Default 6.
     #[arg(long, default_value_t = 6)]
     pub rounds: u32,
@@ -145,6 +150,37 @@ pub struct ImitateArgs {
     /// `--demo-weight` term uses the same, `trainer_host::learner::DEMO_MARGIN`).
     #[arg(long, default_value_t = trainer_host::learner::DEMO_MARGIN)]
     pub margin: f32,
+    /// Times each training pass takes a state where one of the moves is doomed (no plan of the
+    /// oracle's starting with it stays clear for its 6 s), so that the rare states where a wrong
+    /// move collides weigh more. Default 1 (as often as any other).
+    #[arg(long, default_value_t = 1)]
+    pub critical_weight: u32,
+    /// Where the student's move is one the oracle finds doomed, take the oracle's instead (the
+    /// state is labelled as any other), so that an episode goes on past the mistake and later
+    /// states are gathered too. Default: off (the student's move is always taken).
+    #[arg(long)]
+    pub rescue: bool,
+    /// Narrow the oracle's right answers to those whose 1 s arc keeps this much (m) beyond the
+    /// collision distance from the scan points of --berth-around (the reactive controller's test:
+    /// a judgement the student's state supports); where none does, every move that does.
+    /// Default 0 (off).
+    #[arg(long, default_value_t = 0.0)]
+    pub teacher_berth: f32,
+    /// The scan points the berth is kept from. Default: movers (walls are passed as the oracle
+    /// passes them).
+    #[arg(long, value_enum, default_value_t = trainer_host::imitate::BerthAround::Movers)]
+    pub berth_around: trainer_host::imitate::BerthAround,
+    /// Worlds to play the episodes in, in turn (builtins or scenario files, comma-separated):
+    /// episode k in the k-th modulo their number. Default: --scenario alone, which stays the
+    /// run's scenario (export's calibration, `train --resume`).
+    #[arg(long, value_delimiter = ',', value_name = "WORLD,...")]
+    pub worlds: Vec<String>,
+    /// LIDARs to see the episodes with, in turn within each world (presets or TOML inline
+    /// tables, separated by `;` since a table holds commas; episode k in pair k modulo the
+    /// worlds' and scans' product, world-major). Default: --scan alone, which stays the run's
+    /// (export's calibration).
+    #[arg(long, value_delimiter = ';', value_name = "SCAN;...", value_parser = sim_host::ScanModel::parse_arg)]
+    pub scans: Vec<sim_host::ScanModel>,
     /// TOML file of configuration values (flags given here override it).
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
@@ -394,6 +430,7 @@ fn imitate(args: &ImitateArgs, matches: &clap::ArgMatches) -> anyhow::Result<()>
             margin: args.teacher_margin,
             position_error: 0.0,
             futures: sim_host::baseline::Futures::Extrapolated,
+            spread: args.teacher_spread,
         },
         TeacherName::Reactive => sim_host::baseline::Controller::Reactive {
             margin: args.teacher_margin,
@@ -408,6 +445,12 @@ fn imitate(args: &ImitateArgs, matches: &clap::ArgMatches) -> anyhow::Result<()>
             round_episodes: args.round_episodes,
             epochs: args.epochs,
             margin: args.margin,
+            critical_weight: args.critical_weight,
+            rescue: args.rescue,
+            berth: args.teacher_berth,
+            berth_around: args.berth_around,
+            worlds: args.worlds.clone(),
+            scans: args.scans.clone(),
             progress: !args.quiet,
         },
     )?;

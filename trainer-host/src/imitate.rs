@@ -21,7 +21,7 @@ use std::path::PathBuf;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
-use sim_host::baseline::{Controller, Scripted};
+use sim_host::baseline::{ALL_RAYS, Controller, Scripted, clear_actions, rays_on_unforeseeable};
 use sim_host::rollout::{Command, RolloutStats, episode_seed, run_episode_seeing_world};
 
 use crate::checkpoint::{RowsToSave, SEGMENT_ROWS};
@@ -73,8 +73,44 @@ pub struct ImitateOptions {
     pub epochs: u32,
     /// The large-margin loss's margin (DQfD's 0.8).
     pub margin: f32,
+    /// Times each pass takes a state where one of the moves is doomed (the oracle's
+    /// `Scripted::doomed_actions`: no plan starting with it stays clear for the horizon), so
+    /// that the rare states where a wrong move collides weigh more; 1: as often as any other.
+    pub critical_weight: u32,
+    /// Where the student's move is one of the oracle's doomed ones, the teacher's is taken
+    /// instead (the state labelled as any other): the episode goes on past a mistake that would
+    /// end it, so later rounds gather the states after it too (HG-DAgger's expert takeover,
+    /// Kelly et al. 2019, on the teacher's own judgement).
+    pub rescue: bool,
+    /// Right answers narrowed to the moves the state itself shows clear: of the oracle's, those
+    /// whose 1 s arc keeps this much beyond the collision distance from the scan points of
+    /// [`ImitateOptions::berth_around`] (`sim_host::baseline::clear_actions`, the reactive
+    /// controller's test); where none of them does, every move that does; where no move does,
+    /// the oracle's; 0: off. The oracle's safety near a mover rests on what the scan does not
+    /// carry, and a student copying it without that knowledge collides (docs/results/taught/).
+    pub berth: f32,
+    /// Which scan points the berth is kept from.
+    pub berth_around: BerthAround,
+    /// The worlds the episodes are played in, in turn (episode k in `worlds[k % len]`); empty:
+    /// the config's scenario alone. The run's config keeps its scenario (what `export`
+    /// calibrates on and `train --resume` fine-tunes in).
+    pub worlds: Vec<String>,
+    /// The LIDARs the episodes are seen with, in turn within each world (episode k in pair
+    /// `k % (worlds x scans)` of the worlds' and scans' product, world-major); empty: the
+    /// config's. A student taught with one sensor's returns alone drives another's worse.
+    pub scans: Vec<sim_host::ScanModel>,
     /// Print a line per round on stderr.
     pub progress: bool,
+}
+
+/// The scan points a teacher's berth ([`ImitateOptions::berth`]) is kept from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum BerthAround {
+    /// The returns on movers that neither follow a known path nor give way (random walkers,
+    /// blind pedestrians: `sim_host::baseline::rays_on_unforeseeable`, read from the world).
+    Movers,
+    /// Every return, walls too.
+    Everything,
 }
 
 /// One round, as `imitation.csv` holds it.
@@ -99,6 +135,10 @@ pub struct RoundRecord {
     /// Goals per episode of the round's episodes.
     #[serde(serialize_with = "crate::csvio::fixed::<4, _>")]
     pub goals_per_episode: f64,
+    /// Share of the round's periods where the teacher's move replaced the student's doomed one
+    /// ([`ImitateOptions::rescue`]; 0 without it).
+    #[serde(serialize_with = "crate::csvio::fixed::<4, _>")]
+    pub rescued: f64,
     /// Mean loss of the last training pass.
     #[serde(serialize_with = "crate::csvio::fixed::<6, _>")]
     pub loss: f64,
@@ -114,20 +154,27 @@ pub fn imitate(
     tch::set_num_threads(config.threads as i32);
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
     let mut learner = Learner::new(config, &mut rng);
-    let mut env = make_env(config)?;
-    let mut teacher = Scripted::new(options.teacher, env.params());
+    let mut envs = training_worlds(config, &options.worlds, &options.scans)?;
+    // One teacher per world: the oracle maps a fixed world once, at its first episode.
+    let mut teachers: Vec<Scripted> = envs
+        .iter()
+        .map(|env| Scripted::new(options.teacher, env.params()))
+        .collect();
     let mut input = NetInput::new(config.state);
     let n = config.state.state_len();
     let (mut states, mut labels) = (Vec::<f32>::new(), Vec::<u8>::new());
+    let mut critical = Vec::<bool>::new();
     let mut records = Vec::new();
     for round in 0..options.rounds {
         let student_drives = round > 0;
-        let (mut agree, mut seen) = (0usize, 0usize);
+        let (mut agree, mut seen, mut rescued) = (0usize, 0usize, 0usize);
         let mut stats = RolloutStats::default();
         for k in 0..options.round_episodes {
             let episode = round * options.round_episodes + k;
             let seed = episode_seed(config.seed, episode);
             input.reset();
+            let world = episode as usize % envs.len();
+            let (env, teacher) = (&mut envs[world], &mut teachers[world]);
             let mut started = false;
             let controller = |env: &sim_host::Env, obs: &sim_host::Observation| {
                 if !started {
@@ -141,24 +188,44 @@ pub fn imitate(
                         return Err("the teacher must answer with actions".to_string());
                     }
                 };
-                // The right answers: the oracle's as-good first moves, else its one action.
-                let good = teacher.good_actions().unwrap_or(1 << label);
+                // The right answers: the oracle's as-good first moves, else its one action; with
+                // a berth, those of them the state shows clear, else every move it shows clear.
+                let mut good = teacher.good_actions().unwrap_or(1 << label);
+                if options.berth > 0.0 {
+                    let rays = match options.berth_around {
+                        BerthAround::Movers => rays_on_unforeseeable(env, obs),
+                        BerthAround::Everything => ALL_RAYS,
+                    };
+                    let clear = clear_actions(env.params(), obs, options.berth, rays);
+                    if good & clear != 0 {
+                        good &= clear;
+                    } else if clear != 0 {
+                        good = clear;
+                    }
+                }
                 let own = learner.online.greedy(&x);
                 agree += usize::from(good & (1 << own) != 0);
                 seen += 1;
+                let doomed = teacher.doomed_actions().unwrap_or(0);
                 states.extend_from_slice(&x);
                 labels.push(good);
-                Ok(Command::Action(if student_drives { own } else { label }))
+                critical.push(doomed != 0);
+                let rescue = options.rescue && doomed & (1 << own) != 0;
+                rescued += usize::from(student_drives && rescue);
+                Ok(Command::Action(if student_drives && !rescue {
+                    own
+                } else {
+                    label
+                }))
             };
-            let e = run_episode_seeing_world(&mut env, episode, seed, controller, |_| Ok(()))
+            let e = run_episode_seeing_world(env, episode, seed, controller, |_| Ok(()))
                 .map_err(ImitateError::Options)?;
             stats.add(&e);
         }
         let loss = train_epochs(
             &mut learner,
             config.batch_size,
-            &states,
-            &labels,
+            (&states, &labels, &critical),
             n,
             options,
             &mut rng,
@@ -169,6 +236,7 @@ pub fn imitate(
             episodes: options.round_episodes,
             states: labels.len(),
             agreement: agree as f64 / seen.max(1) as f64,
+            rescued: rescued as f64 / seen.max(1) as f64,
             success_rate: stats.success_rate(),
             goals_per_episode: stats.goals_per_episode(),
             loss,
@@ -190,11 +258,46 @@ pub fn imitate(
     Ok(records)
 }
 
+/// One environment per training world and LIDAR (the config's scenario and scan where the lists
+/// are empty), world-major, each with the config's drive.
+fn training_worlds(
+    config: &TrainConfig,
+    worlds: &[String],
+    scans: &[sim_host::ScanModel],
+) -> Result<Vec<sim_host::Env>, ImitateError> {
+    let worlds = if worlds.is_empty() {
+        std::slice::from_ref(&config.scenario)
+    } else {
+        worlds
+    };
+    let scans = if scans.is_empty() {
+        std::slice::from_ref(&config.scan)
+    } else {
+        scans
+    };
+    let mut envs = Vec::with_capacity(worlds.len() * scans.len());
+    for world in worlds {
+        for &scan in scans {
+            let config = TrainConfig {
+                scenario: world.clone(),
+                scan,
+                ..config.clone()
+            };
+            envs.push(make_env(&config)?);
+        }
+    }
+    Ok(envs)
+}
+
 /// Refuses no rounds, no episodes, no epochs and a margin that is not positive.
 fn check_options(options: &ImitateOptions) -> Result<(), ImitateError> {
-    if options.rounds == 0 || options.round_episodes == 0 || options.epochs == 0 {
+    if options.rounds == 0
+        || options.round_episodes == 0
+        || options.epochs == 0
+        || options.critical_weight == 0
+    {
         return Err(ImitateError::Options(
-            "--rounds, --round-episodes and --epochs must be at least 1".into(),
+            "--rounds, --round-episodes, --epochs and --critical-weight must be at least 1".into(),
         ));
     }
     if !(options.margin.is_finite() && options.margin > 0.0) {
@@ -221,18 +324,27 @@ fn print_round(record: &RoundRecord) {
     );
 }
 
-/// `epochs` shuffled passes of batches over the gathered states; the last pass's mean loss.
+/// `epochs` shuffled passes of batches over the gathered states (a critical one
+/// `critical_weight` times each); the last pass's mean loss.
 fn train_epochs(
     learner: &mut Learner,
     learner_batch: usize,
-    states: &[f32],
-    labels: &[u8],
+    (states, labels, critical): (&[f32], &[u8], &[bool]),
     n: usize,
     options: &ImitateOptions,
     rng: &mut ChaCha8Rng,
 ) -> f64 {
     let batch = learner_batch.min(labels.len()).max(1);
-    let mut order: Vec<usize> = (0..labels.len()).collect();
+    let repeats = |i: usize| {
+        if critical[i] {
+            options.critical_weight
+        } else {
+            1
+        }
+    };
+    let mut order: Vec<usize> = (0..labels.len())
+        .flat_map(|i| std::iter::repeat_n(i, repeats(i) as usize))
+        .collect();
     let (mut x, mut y) = (Vec::with_capacity(batch * n), Vec::with_capacity(batch));
     let mut last = 0.0;
     for _ in 0..options.epochs {

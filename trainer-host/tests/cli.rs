@@ -903,7 +903,7 @@ fn a_taught_run_exports_evaluates_and_fine_tunes() {
     let lines: Vec<&str> = rounds.lines().collect();
     assert_eq!(
         lines[0],
-        "round,driver,episodes,states,agreement,success_rate,goals_per_episode,loss"
+        "round,driver,episodes,states,agreement,success_rate,goals_per_episode,rescued,loss"
     );
     assert!(
         lines[1].starts_with("0,teacher,2,") && lines[2].starts_with("1,student,2,"),
@@ -958,9 +958,66 @@ fn a_taught_run_exports_evaluates_and_fine_tunes() {
         &dir.join("none").display().to_string(),
     ]);
     assert!(
-        e.contains("--rounds, --round-episodes and --epochs must be at least 1"),
+        e.contains("--rounds, --round-episodes, --epochs and --critical-weight must be at least 1"),
         "{e}"
     );
+}
+
+/// `imitate --worlds`: the episodes take the worlds in turn, each with its own teacher (a world
+/// without movers, one with orbiters and a drawn one: an oracle mapped for one world and asked in
+/// another read obstacles that were not there), with the spreading teacher, critical states
+/// weighed three times and the teacher's rescues; an unknown world is
+/// refused by name before anything is written.
+#[test]
+fn imitation_takes_its_episodes_in_several_worlds() {
+    let dir = scratch("imitate-worlds");
+    let run = dir.join("taught");
+    let run_s = run.display().to_string();
+    let stdout = ok(&[
+        "imitate",
+        "--scenario",
+        "general",
+        "--worlds",
+        "static,dynamic-robotis,general,crowd",
+        "--teacher-spread",
+        "0.5",
+        "--critical-weight",
+        "3",
+        "--rescue",
+        "--teacher-berth",
+        "0.25",
+        "--state",
+        "motion",
+        "--rounds",
+        "2",
+        "--round-episodes",
+        "8",
+        "--epochs",
+        "1",
+        "--max-steps",
+        "30",
+        "--buffer-size",
+        "2000",
+        "-q",
+        "--out",
+        &run_s,
+    ]);
+    assert!(stdout.contains("imitate: 2 rounds"), "{stdout}");
+    let rounds = std::fs::read_to_string(run.join("imitation.csv")).unwrap();
+    assert!(
+        rounds.lines().nth(2).unwrap().starts_with("1,student,8,"),
+        "{rounds}"
+    );
+    let missing = dir.join("missing");
+    let e = fails(&[
+        "imitate",
+        "--worlds",
+        "static,nowhere",
+        "--out",
+        &missing.display().to_string(),
+    ]);
+    assert!(e.contains("nowhere"), "{e}");
+    assert!(!missing.exists());
 }
 
 /// Every command that takes a scenario names every builtin in its help (built from

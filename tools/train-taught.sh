@@ -1,0 +1,75 @@
+#!/usr/bin/env bash
+# The generalist taught by the oracle (docs/results/taught/): `trainer-host imitate`, DAgger with
+# the oracle as the teacher (docs/SPEC.md section 19), every builtin target world in turn
+# (static, complex, dynamic-robotis, crowd, people, drawn, general) seen by the paper's sensor and
+# the LDS-02 preset in turn, the state with others' motion. The teacher keeps a berth from
+# random walkers that grows with their speed (spread 0.5) and its right answers are narrowed to
+# the moves the state shows clear by 0.25 m; states with a doomed move weigh 4 times. Every seed
+# of SEEDS is taught (two at a time), exported and evaluated, greedy int8, on
+#   - selection episodes: eval seed 2000, 50 per target world, LDS-02 preset, the committed
+#     seed's choice: the largest sum over those worlds of collision-free share x goals/episode;
+#   - the table's episodes: eval seed 1000, 100 per world, paper sensor and LDS-02 preset, for the
+#     recipe's seed mean and spread.
+# The chosen seed's model, safetensors and config go to models/turtlenav-general.*; the figures to
+# $OUT/selection.csv and $OUT/seeds.csv (schemas in docs/results/taught/README.md).
+# Resumable by seed: a seed whose run holds its checkpoint is not taught again; a run killed before
+# its end (imitate writes its folder when it ends) is taught again from the start.
+#   tools/train-taught.sh            (OUT=runs/taught SEEDS="1 2 3 4 5" JOBS=2)
+set -euo pipefail
+# shellcheck source=lib.sh
+. "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
+cd "$TURTLENAV_ROOT"
+log_tag=train-taught
+
+out=${OUT:-runs/taught}
+read -r -a seeds <<<"${SEEDS:-1 2 3 4 5}"
+jobs=${JOBS:-2}
+targets=(static complex dynamic-robotis crowd people drawn general)
+recipe=(imitate --scenario general --worlds "$(IFS=,; echo "${targets[*]}")"
+  --scans "paper;lds02" --scan lds02 --state motion --lr 0.001
+  --rounds 16 --round-episodes 42 --epochs 10
+  --teacher-margin 0.05 --teacher-spread 0.5 --teacher-berth 0.25 --critical-weight 4)
+
+tools/setup.sh
+cargo build --release -p trainer-host
+bin=target/release/trainer-host
+mkdir -p "$out"
+
+teach_seed() {
+  local seed=$1 run=$out/seed-$1
+  if [[ ! -f $run/checkpoint.safetensors ]]; then
+    rm -rf "$run"
+    "$bin" "${recipe[@]}" --seed "$seed" --out "$run" >"$run.log" 2>&1 ||
+      { cat "$run.log" >&2; return 1; }
+  fi
+  "$bin" export "$run" -o "$run/policy.postcard" >>"$run.log"
+  log "seed $seed: $(tail -1 "$run.log")"
+}
+started=$SECONDS
+for seed in "${seeds[@]}"; do
+  log "teaching seed $seed (${recipe[*]})"
+  teach_seed "$seed" &
+  while (($(jobs -rp | wc -l) >= jobs)); do wait -n; done
+done
+wait
+log "taught ${#seeds[@]} seeds in $((SECONDS - started)) s"
+
+evaluate() { # seed eval_seed episodes scan... -> JSON lines
+  local seed=$1 eval_seed=$2 episodes=$3 scan
+  shift 3
+  for scan in "$@"; do
+    for scenario in "${targets[@]}"; do
+      "$bin" eval --model "$out/seed-$seed/policy.postcard" --scenario "$scenario" \
+        --scan "$scan" --episodes "$episodes" --seed "$eval_seed" --json
+    done
+  done
+}
+for seed in "${seeds[@]}"; do evaluate "$seed" 2000 50 lds02; done >"$out/selection.jsonl"
+for seed in "${seeds[@]}"; do evaluate "$seed" 1000 100 paper lds02; done >"$out/table.jsonl"
+
+best=$(python3 tools/py/seed-choice.py "$out")
+log "chosen on the selection episodes: seed $best"
+cp "$out/seed-$best/policy.postcard" models/turtlenav-general.postcard
+cp "$out/seed-$best/policy.safetensors" models/turtlenav-general.safetensors
+cp "$out/seed-$best/config.toml" models/turtlenav-general.config.toml
+log "models/turtlenav-general.{postcard,safetensors,config.toml} from $out/seed-$best"
