@@ -3,8 +3,9 @@
 # int8 runtime, 100 episodes of evaluation seed 1000 (episodes that no model was selected on: the
 # ablation chose them on evaluation seeds 1-3, the generalist's seed was chosen on seed 2000).
 # The specialists (per-d2mqn-*) in the five worlds (the paper's three, dynamic-robotis and crowd)
-# with the paper's sensor; the generalist (turtlenav-general) in every builtin with the paper's
-# sensor and the LDS-01 and LDS-02 presets. One Markdown row per model, scenario and sensor, read
+# with the paper's sensor; the generalists (turtlenav-general, taught by the oracle, and the first
+# one, turtlenav-general-per-d2mqn) in every builtin with the paper's sensor and the LDS-01 and
+# LDS-02 presets. One Markdown row per model, scenario and sensor, read
 # from eval's JSON report (schema: trainer_host::eval::EvalReport); EVAL_JSONL=FILE keeps the
 # reports themselves.
 # Usage: models/evaluate.sh [EPISODES]   (TRAINER: the trainer-host binary, default the release one)
@@ -22,13 +23,14 @@ eval_one() {
       eval_one "$model" "$scenario" paper
     done
   done
-  if [[ -f models/turtlenav-general.postcard ]]; then
+  for model in models/turtlenav-general.postcard models/turtlenav-general-per-d2mqn.postcard; do
+    [[ -f $model ]] || continue
     for scan in paper lds01 lds02; do
       for scenario in static dynamic complex dynamic-robotis crowd people people-invisible drawn general; do
-        eval_one models/turtlenav-general.postcard "$scenario" "$scan"
+        eval_one "$model" "$scenario" "$scan"
       done
     done
-  fi
+  done
 } | tee "${EVAL_JSONL:-/dev/null}" | python3 -c '
 import json, sys
 from pathlib import Path

@@ -1,6 +1,5 @@
 #!/usr/bin/env bash
-# The first generalist (docs/results/generalist/; models/turtlenav-general-per-d2mqn.*: the taught
-# one of tools/train-taught.sh took models/turtlenav-general.*): PER-D2MQN on `general` (worlds drawn anew
+# The generalist (docs/results/generalist/): PER-D2MQN on `general` (worlds drawn anew
 # each episode with walls, boxes, cylinders, orbiters, random walkers and pedestrians), the LDS-02
 # sensor preset, the state with others' motion, the paper's rewards (unscaled: `--reward-scale
 # 0.01`, the ablation's best flag in the moving worlds, gave more goals and more collisions here,
@@ -10,7 +9,7 @@
 #     crowd, people), the committed seed's choice: the largest sum over those worlds of
 #     collision-free share x goals per episode;
 #   - the table's episodes: eval seed 1000, 100 per world, for the recipe's seed mean and spread.
-# The chosen seed's model, safetensors and config go to models/turtlenav-general-per-d2mqn.*; the
+# The chosen seed's model, safetensors and config go to models/turtlenav-general.*; the
 # figures to $OUT/selection.csv, $OUT/seeds.csv and $OUT/spread.csv (tools/py/seed-choice.py).
 # Resumable: every run goes through `train --resume-if-any`, so a killed call picks up where it
 # stopped; a finished run is not trained again.
@@ -60,7 +59,7 @@ for seed in "${seeds[@]}"; do evaluate "$seed" 1000 100; done >"$out/table.jsonl
 
 best=$(python3 tools/py/seed-choice.py "$out")
 log "chosen on the selection episodes: seed $best"
-cp "$out/seed-$best/policy.postcard" models/turtlenav-general-per-d2mqn.postcard
-cp "$out/seed-$best/policy.safetensors" models/turtlenav-general-per-d2mqn.safetensors
-cp "$out/seed-$best/config.toml" models/turtlenav-general-per-d2mqn.config.toml
-log "models/turtlenav-general-per-d2mqn.{postcard,safetensors,config.toml} from $out/seed-$best"
+cp "$out/seed-$best/policy.postcard" models/turtlenav-general.postcard
+cp "$out/seed-$best/policy.safetensors" models/turtlenav-general.safetensors
+cp "$out/seed-$best/config.toml" models/turtlenav-general.config.toml
+log "models/turtlenav-general.{postcard,safetensors,config.toml} from $out/seed-$best"

@@ -1,17 +1,17 @@
 #!/usr/bin/env bash
-# The generalist taught by the oracle (docs/results/taught/): `trainer-host imitate`, DAgger with
+# A generalist taught by the oracle (docs/results/taught/): `trainer-host imitate`, DAgger with
 # the oracle as the teacher (docs/SPEC.md section 19), every builtin target world in turn
 # (static, complex, dynamic-robotis, crowd, people, drawn, general) seen by the paper's sensor and
-# the LDS-02 preset in turn, the state with others' motion. The teacher keeps a berth from
-# random walkers that grows with their speed (spread 0.5) and its right answers are narrowed to
-# the moves the state shows clear by 0.25 m; states with a doomed move weigh 4 times. Every seed
-# of SEEDS is taught (two at a time), exported and evaluated, greedy int8, on
+# the LDS-02 preset in turn, the state with others' motion. The teacher keeps 5 cm and a berth
+# from random walkers that grows with their speed (spread 0.5); states with a doomed move weigh 4
+# times; where the student's move is doomed the teacher drives. Every seed of SEEDS is taught (two
+# at a time), exported and evaluated, greedy int8, on
 #   - selection episodes: eval seed 2000, 50 per target world, LDS-02 preset, the committed
 #     seed's choice: the largest sum over those worlds of collision-free share x goals/episode;
 #   - the table's episodes: eval seed 1000, 100 per world, paper sensor and LDS-02 preset, for the
 #     recipe's seed mean and spread.
-# The chosen seed's model, safetensors and config go to models/turtlenav-general.*; the figures to
-# $OUT/selection.csv and $OUT/seeds.csv (schemas in docs/results/taught/README.md).
+# The chosen seed's model, safetensors and config go to models/turtlenav-taught.*; the figures to
+# $OUT/selection.csv, $OUT/seeds.csv and $OUT/spread.csv (tools/py/seed-choice.py).
 # Resumable by seed: a seed whose run holds its checkpoint is not taught again; a run killed before
 # its end (imitate writes its folder when it ends) is taught again from the start.
 #   tools/train-taught.sh            (OUT=runs/taught SEEDS="1 2 3 4 5" JOBS=2)
@@ -28,7 +28,7 @@ targets=(static complex dynamic-robotis crowd people drawn general)
 recipe=(imitate --scenario general --worlds "$(IFS=,; echo "${targets[*]}")"
   --scans "paper;lds02" --scan lds02 --state motion --lr 0.001
   --rounds 16 --round-episodes 42 --epochs 10
-  --teacher-margin 0.05 --teacher-spread 0.5 --teacher-berth 0.25 --critical-weight 4)
+  --teacher-margin 0.05 --teacher-spread 0.5 --critical-weight 4 --rescue)
 
 tools/setup.sh
 cargo build --release -p trainer-host
@@ -69,7 +69,7 @@ for seed in "${seeds[@]}"; do evaluate "$seed" 1000 100 paper lds02; done >"$out
 
 best=$(python3 tools/py/seed-choice.py "$out")
 log "chosen on the selection episodes: seed $best"
-cp "$out/seed-$best/policy.postcard" models/turtlenav-general.postcard
-cp "$out/seed-$best/policy.safetensors" models/turtlenav-general.safetensors
-cp "$out/seed-$best/config.toml" models/turtlenav-general.config.toml
-log "models/turtlenav-general.{postcard,safetensors,config.toml} from $out/seed-$best"
+cp "$out/seed-$best/policy.postcard" models/turtlenav-taught.postcard
+cp "$out/seed-$best/policy.safetensors" models/turtlenav-taught.safetensors
+cp "$out/seed-$best/config.toml" models/turtlenav-taught.config.toml
+log "models/turtlenav-taught.{postcard,safetensors,config.toml} from $out/seed-$best"

@@ -19,6 +19,8 @@
 //!   and fixed cylinders (so that inner walls do not trap it). With no safe plan it takes the one
 //!   that stays safe longest. `position_error` adds Gaussian noise (sd, m, per axis, per period) to
 //!   the obstacle positions it knows, from its own generator: the world's draws are untouched.
+//!   `spread` widens the berth it keeps from the movers that neither follow a known path nor give
+//!   way ([`unforeseeable`]) along each plan, in proportion to their speed.
 //!   With [`Futures::Simulated`] it also knows the random walkers' future turns and bounces (it
 //!   steps a copy of the environment): the bound of a world whose walkers cannot be predicted.
 //!

@@ -15,6 +15,13 @@
 //! folder holds the config (its `episodes` are the fine-tuning's), the checkpoint at episode 0
 //! (online = target = the taught network, Adam fresh, the replay empty) and `imitation.csv`, a
 //! row per round ([`RoundRecord`]).
+//!
+//! The options measured in `docs/results/taught/`: the episodes may take several worlds and
+//! LIDARs in turn ([`ImitateOptions::worlds`], [`ImitateOptions::scans`]; one teacher per world);
+//! the states where one of the oracle's moves is doomed may weigh more
+//! ([`ImitateOptions::critical_weight`]) and the teacher may take over a doomed move
+//! ([`ImitateOptions::rescue`]); the right answers may be narrowed to those the state itself shows
+//! clear ([`ImitateOptions::berth`]).
 
 use std::path::PathBuf;
 
