@@ -548,6 +548,15 @@ struct Oracle {
 /// right answers, `Scripted::good_actions`): 2 periods, 0.4 s.
 const GOOD_PLAN_SLACK: f32 = 2.0;
 
+/// The actions whose best plan's periods to the goal (`by_first[a]`) pass `test`, as bits.
+fn actions_where(by_first: &[f32], test: impl Fn(f32) -> bool) -> u8 {
+    by_first
+        .iter()
+        .enumerate()
+        .filter(|&(_, &p)| test(p))
+        .fold(0u8, |m, (a, _)| m | (1 << a))
+}
+
 /// Plan `code` (its segments' actions as base-`n` digits) as one action per period, into `out`.
 fn expand_plan(code: usize, n: usize, out: &mut Vec<usize>) {
     out.clear();
@@ -693,6 +702,22 @@ impl Oracle {
         score
     }
 
+    /// Per mover, how fast the clearance kept from it grows along a plan now (m/s).
+    fn mover_growth(&self, world: &World) -> Vec<f32> {
+        self.movers
+            .iter()
+            .zip(&self.foreseen)
+            .map(|(&i, &foreseen)| {
+                let [vx, vy] = world.obstacle_velocity(i);
+                if foreseen {
+                    0.0
+                } else {
+                    self.spread * vx.hypot(vy)
+                }
+            })
+            .collect()
+    }
+
     fn action(
         &mut self,
         env: &Env,
@@ -718,19 +743,7 @@ impl Oracle {
                 }
             })
             .collect();
-        self.growth = self
-            .movers
-            .iter()
-            .zip(&self.foreseen)
-            .map(|(&i, &foreseen)| {
-                let [vx, vy] = world.obstacle_velocity(i);
-                if foreseen {
-                    0.0
-                } else {
-                    self.spread * vx.hypot(vy)
-                }
-            })
-            .collect();
+        self.growth = self.mover_growth(world);
         // Only moving obstacles are predicted: with none, there is nothing to simulate.
         let simulate = futures == Futures::Simulated && !self.movers.is_empty();
         let mut copy = simulate.then(|| env.clone());
@@ -787,16 +800,8 @@ impl Oracle {
             expand_plan(code, n, &mut self.plan);
         }
         let fastest = by_first.iter().copied().fold(f32::INFINITY, f32::min);
-        self.good = by_first
-            .iter()
-            .enumerate()
-            .filter(|&(_, &p)| p <= fastest + GOOD_PLAN_SLACK)
-            .fold(0u8, |m, (a, _)| m | (1 << a));
-        self.doomed = by_first
-            .iter()
-            .enumerate()
-            .filter(|&(_, &p)| p > UNSAFE_PERIODS - horizon as f32)
-            .fold(0u8, |m, (a, _)| m | (1 << a));
+        self.good = actions_where(&by_first, |p| p <= fastest + GOOD_PLAN_SLACK);
+        self.doomed = actions_where(&by_first, |p| p > UNSAFE_PERIODS - horizon as f32);
         self.plan[0]
     }
 }

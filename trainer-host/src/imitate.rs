@@ -195,21 +195,7 @@ pub fn imitate(
                         return Err("the teacher must answer with actions".to_string());
                     }
                 };
-                // The right answers: the oracle's as-good first moves, else its one action; with
-                // a berth, those of them the state shows clear, else every move it shows clear.
-                let mut good = teacher.good_actions().unwrap_or(1 << label);
-                if options.berth > 0.0 {
-                    let rays = match options.berth_around {
-                        BerthAround::Movers => rays_on_unforeseeable(env, obs),
-                        BerthAround::Everything => ALL_RAYS,
-                    };
-                    let clear = clear_actions(env.params(), obs, options.berth, rays);
-                    if good & clear != 0 {
-                        good &= clear;
-                    } else if clear != 0 {
-                        good = clear;
-                    }
-                }
+                let good = right_answers(teacher, label, env, obs, options);
                 let own = learner.online.greedy(&x);
                 agree += usize::from(good & (1 << own) != 0);
                 seen += 1;
@@ -263,6 +249,34 @@ pub fn imitate(
         (&states, &labels),
     )?;
     Ok(records)
+}
+
+/// The right answers for the teacher's last command (`label`, its action): the oracle's as-good
+/// first moves, else its one action; with a berth, those of them the state shows clear, else
+/// every move it shows clear, else the oracle's.
+fn right_answers(
+    teacher: &Scripted,
+    label: usize,
+    env: &sim_host::Env,
+    obs: &sim_host::Observation,
+    options: &ImitateOptions,
+) -> u8 {
+    let good = teacher.good_actions().unwrap_or(1 << label);
+    if options.berth <= 0.0 {
+        return good;
+    }
+    let rays = match options.berth_around {
+        BerthAround::Movers => rays_on_unforeseeable(env, obs),
+        BerthAround::Everything => ALL_RAYS,
+    };
+    let clear = clear_actions(env.params(), obs, options.berth, rays);
+    if good & clear != 0 {
+        good & clear
+    } else if clear != 0 {
+        clear
+    } else {
+        good
+    }
 }
 
 /// One environment per training world and LIDAR (the config's scenario and scan where the lists
