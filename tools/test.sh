@@ -113,9 +113,9 @@ tools/slurm/test.sh
 step "fuzzing: ${FUZZ_SECONDS:-30} s per target (policy-core/fuzz)"
 tools/fuzz.sh "${FUZZ_SECONDS:-30}"
 
-step "Cortex-M7 firmware under QEMU: the default model, one on the state with motion, the generalist"
+step "Cortex-M7 firmware under QEMU: the default model, one on the state with motion, the generalist, the taught student"
 tools/qemu/run-m7.sh "$(default_model)" models/per-d2mqn-dynamic-robotis-history.postcard \
-  models/turtlenav-general.postcard
+  models/turtlenav-general.postcard models/turtlenav-taught.postcard
 
 step "CAN bus tests (vcan0, in a qemu guest where the kernel has no SocketCAN)"
 tools/vcan/run-bus-tests.sh

@@ -6,7 +6,7 @@ reads OUT/selection.jsonl and OUT/table.jsonl (`trainer-host eval --json` lines,
 OUT/seed-N/policy.postcard) and writes
   - OUT/selection.csv and OUT/seeds.csv: one row per report, columns
     seed,scenario,scan,episodes,success_rate,goals_per_episode,stall_rate (rates as fractions;
-    scan: the preset's beam count, 24 for the paper's rays);
+    scan: the sensor's beam count, 0 for the paper's 24 exact rays);
   - OUT/spread.csv: per scenario and scan of the table's reports, over the seeds,
     scenario,scan,seeds,success_mean,success_sd,goals_mean,goals_sd,stall_mean
     (sd: the sample standard deviation; 0 for one seed).

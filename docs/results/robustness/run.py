@@ -24,6 +24,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]
 MODELS = {
     "turtlenav-general": ROOT / "models/turtlenav-general.postcard",
+    "turtlenav-taught": ROOT / "models/turtlenav-taught.postcard",
     "per-d2mqn-static": ROOT / "models/per-d2mqn-static.postcard",
 }
 WORLDS = ["static", "crowd"]
