@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Tests of tools/lib.sh (tools/test.sh runs them): clean-up at exit on success, failure and
-# signals, waiting for a log line, stopping a process, lints in builds, the default model. About
-# 3 s. Prints `N passed, 0 failed`; exits 1 on any failure.
+# signals, waiting for a log line, stopping a process, lints in builds, the default model, a
+# recipe's seeds run in parallel. About 4 s. Prints `N passed, 0 failed`; exits 1 on any failure.
 set -euo pipefail
 # shellcheck source=lib.sh
 . "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
@@ -104,6 +104,21 @@ fi
 check "describe_model: the committed model" \
   test "$(describe_model "$committed")" = "trained (models/per-d2mqn-static.postcard, committed)"
 check "describe_model: any other file is given" test "$(describe_model /x/m.postcard)" = given
+
+# for_each_seed: every seed runs, never more than the limit at once, and a failed one fails it.
+seed_job() { # SEED: notes how many ran beside it, then fails for seed 3
+  touch "$scratch/running-$1"
+  sleep 0.2
+  find "$scratch" -name 'running-*' | wc -l >"$scratch/beside-$1"
+  rm "$scratch/running-$1"
+  test "$1" != 3
+}
+check "for_each_seed: seeds 1 2 4 all run" for_each_seed 2 seed_job 1 2 4
+check "for_each_seed: never more than the limit at once" \
+  test "$(cat "$scratch"/beside-{1,2,4} | sort -n | tail -1)" -le 2
+rm "$scratch"/beside-*
+check "for_each_seed: a failed seed fails it" fails for_each_seed 2 seed_job 1 3 4
+check "for_each_seed: ... after the others ran" test -f "$scratch/beside-4"
 
 echo "$passed passed, $failed failed"
 ((failed == 0))

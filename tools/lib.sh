@@ -189,6 +189,32 @@ describe_model() {
   esac
 }
 
+# --- a recipe's seeds ------------------------------------------------------------------------------
+
+# Runs `FN SEED` in the background for every SEED, at most LIMIT at a time, and waits for them all;
+# fails when one of them failed.
+#   for_each_seed LIMIT FN SEED...
+for_each_seed() {
+  local limit=$1 fn=$2 seed failed=0
+  shift 2
+  for seed in "$@"; do
+    "$fn" "$seed" &
+    while (($(jobs -rp | wc -l) >= limit)); do wait -n || failed=1; done
+  done
+  while (($(jobs -rp | wc -l) > 0)); do wait -n || failed=1; done
+  return "$failed"
+}
+
+# Copies OUT/seed-SEED's policy.postcard, policy.safetensors and config.toml to models/NAME.*.
+#   install_seed_model OUT SEED NAME
+install_seed_model() {
+  local run=$1/seed-$2 name=$3
+  cp "$run/policy.postcard" "models/$name.postcard"
+  cp "$run/policy.safetensors" "models/$name.safetensors"
+  cp "$run/config.toml" "models/$name.config.toml"
+  log "models/$name.{postcard,safetensors,config.toml} from $run"
+}
+
 # True when this kernel has vcan0, creating it (and bringing it up) where the kernel can: root
 # and the vcan module. False on kernels without SocketCAN (our dev machines and CI), where the
 # bus runs in the qemu guest of tools/vcan/guest.sh instead.

@@ -34,18 +34,14 @@ mkdir -p "$out"
 
 train_seed() {
   local seed=$1 run=$out/seed-$1
+  log "training seed $seed (${recipe[*]})"
   "$bin" train "${recipe[@]}" --seed "$seed" --out "$run" --resume-if-any -q \
     --timing "$run.timing.json" >"$run.log" 2>&1 || { cat "$run.log" >&2; return 1; }
   "$bin" export "$run" -o "$run/policy.postcard" >>"$run.log"
   log "seed $seed: $(tail -2 "$run.log" | head -1)"
 }
 started=$SECONDS
-for seed in "${seeds[@]}"; do
-  log "training seed $seed (${recipe[*]})"
-  train_seed "$seed" &
-  while (($(jobs -rp | wc -l) >= jobs)); do wait -n; done
-done
-wait
+for_each_seed "$jobs" train_seed "${seeds[@]}"
 log "trained ${#seeds[@]} seeds in $((SECONDS - started)) s"
 
 evaluate() { # seed eval_seed episodes -> JSON lines
@@ -59,7 +55,4 @@ for seed in "${seeds[@]}"; do evaluate "$seed" 1000 100; done >"$out/table.jsonl
 
 best=$(python3 tools/py/seed-choice.py "$out")
 log "chosen on the selection episodes: seed $best"
-cp "$out/seed-$best/policy.postcard" models/turtlenav-general.postcard
-cp "$out/seed-$best/policy.safetensors" models/turtlenav-general.safetensors
-cp "$out/seed-$best/config.toml" models/turtlenav-general.config.toml
-log "models/turtlenav-general.{postcard,safetensors,config.toml} from $out/seed-$best"
+install_seed_model "$out" "$best" turtlenav-general

@@ -37,6 +37,7 @@ mkdir -p "$out"
 
 teach_seed() {
   local seed=$1 run=$out/seed-$1
+  log "teaching seed $seed (${recipe[*]})"
   if [[ ! -f $run/checkpoint.safetensors ]]; then
     rm -rf "$run"
     "$bin" "${recipe[@]}" --seed "$seed" --out "$run" >"$run.log" 2>&1 ||
@@ -46,12 +47,7 @@ teach_seed() {
   log "seed $seed: $(tail -1 "$run.log")"
 }
 started=$SECONDS
-for seed in "${seeds[@]}"; do
-  log "teaching seed $seed (${recipe[*]})"
-  teach_seed "$seed" &
-  while (($(jobs -rp | wc -l) >= jobs)); do wait -n; done
-done
-wait
+for_each_seed "$jobs" teach_seed "${seeds[@]}"
 log "taught ${#seeds[@]} seeds in $((SECONDS - started)) s"
 
 evaluate() { # seed eval_seed episodes scan... -> JSON lines
@@ -69,7 +65,4 @@ for seed in "${seeds[@]}"; do evaluate "$seed" 1000 100 paper lds02; done >"$out
 
 best=$(python3 tools/py/seed-choice.py "$out")
 log "chosen on the selection episodes: seed $best"
-cp "$out/seed-$best/policy.postcard" models/turtlenav-taught.postcard
-cp "$out/seed-$best/policy.safetensors" models/turtlenav-taught.safetensors
-cp "$out/seed-$best/config.toml" models/turtlenav-taught.config.toml
-log "models/turtlenav-taught.{postcard,safetensors,config.toml} from $out/seed-$best"
+install_seed_model "$out" "$best" turtlenav-taught

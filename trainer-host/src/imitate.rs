@@ -118,6 +118,10 @@ pub enum BerthAround {
     Movers,
     /// Every return, walls too.
     Everything,
+    /// Every return, walls too, while the state shows an unforeseeable mover (some ray of
+    /// `Movers` has one); none otherwise: among walkers the berth of `Everything`, elsewhere the
+    /// oracle's own passing of walls.
+    EverythingNearMovers,
 }
 
 /// One round, as `imitation.csv` holds it.
@@ -268,6 +272,12 @@ fn right_answers(
     let rays = match options.berth_around {
         BerthAround::Movers => rays_on_unforeseeable(env, obs),
         BerthAround::Everything => ALL_RAYS,
+        BerthAround::EverythingNearMovers => {
+            if rays_on_unforeseeable(env, obs) == 0 {
+                return good;
+            }
+            ALL_RAYS
+        }
     };
     let clear = clear_actions(env.params(), obs, options.berth, rays);
     if good & clear != 0 {
