@@ -14,6 +14,9 @@
 # $OUT/selection.csv, $OUT/seeds.csv and $OUT/spread.csv (tools/py/seed-choice.py).
 # Resumable by seed: a seed whose run holds its checkpoint is not taught again; a run killed before
 # its end (imitate writes its folder when it ends) is taught again from the start.
+# TEACHING (default `--rescue`) holds the teaching flags beyond the fixed ones, and MODEL (default
+# turtlenav-taught; empty: none) the models/ name the chosen seed is copied to, so that a variant of
+# the recipe (docs/results/taught/near/run.sh) runs through the same seeds, evaluations and choice.
 #   tools/train-taught.sh            (OUT=runs/taught SEEDS="1 2 3 4 5" JOBS=2)
 set -euo pipefail
 # shellcheck source=lib.sh
@@ -22,13 +25,15 @@ cd "$TURTLENAV_ROOT"
 log_tag=train-taught
 
 out=${OUT:-runs/taught}
+read -r -a teaching <<<"${TEACHING---rescue}"
+model=${MODEL-turtlenav-taught}
 read -r -a seeds <<<"${SEEDS:-1 2 3 4 5}"
 jobs=${JOBS:-2}
 targets=(static complex dynamic-robotis crowd people drawn general)
 recipe=(imitate --scenario general --worlds "$(IFS=,; echo "${targets[*]}")"
   --scans "paper;lds02" --scan lds02 --state motion --lr 0.001
   --rounds 16 --round-episodes 42 --epochs 10
-  --teacher-margin 0.05 --teacher-spread 0.5 --critical-weight 4 --rescue)
+  --teacher-margin 0.05 --teacher-spread 0.5 --critical-weight 4 "${teaching[@]}")
 
 tools/setup.sh
 cargo build --release -p trainer-host
@@ -65,4 +70,4 @@ for seed in "${seeds[@]}"; do evaluate "$seed" 1000 100 paper lds02; done >"$out
 
 best=$(python3 tools/py/seed-choice.py "$out")
 log "chosen on the selection episodes: seed $best"
-install_seed_model "$out" "$best" turtlenav-taught
+[[ -z $model ]] || install_seed_model "$out" "$best" "$model"
