@@ -17,6 +17,8 @@
 # TEACHING (default `--rescue`) holds the teaching flags beyond the fixed ones, and MODEL (default
 # turtlenav-taught; empty: none) the models/ name the chosen seed is copied to, so that a variant of
 # the recipe (docs/results/taught/near/run.sh) runs through the same seeds, evaluations and choice.
+# EXTRA_WORLDS (default none; e.g. `open`) are taught after the target worlds and evaluated on the
+# table's episodes, not on the selection's (docs/results/taught/open/run.sh).
 #   tools/train-taught.sh            (OUT=runs/taught SEEDS="1 2 3 4 5" JOBS=2)
 set -euo pipefail
 # shellcheck source=lib.sh
@@ -29,8 +31,10 @@ read -r -a teaching <<<"${TEACHING---rescue}"
 model=${MODEL-turtlenav-taught}
 read -r -a seeds <<<"${SEEDS:-1 2 3 4 5}"
 jobs=${JOBS:-2}
+read -r -a extra_worlds <<<"${EXTRA_WORLDS:-}"
 targets=(static complex dynamic-robotis crowd people drawn general)
-recipe=(imitate --scenario general --worlds "$(IFS=,; echo "${targets[*]}")"
+taught_worlds=("${targets[@]}" "${extra_worlds[@]}")
+recipe=(imitate --scenario general --worlds "$(IFS=,; echo "${taught_worlds[*]}")"
   --scans "paper;lds02" --scan lds02 --state motion --lr 0.001
   --rounds 16 --round-episodes 42 --epochs 10
   --teacher-margin 0.05 --teacher-spread 0.5 --critical-weight 4 "${teaching[@]}")
@@ -55,18 +59,21 @@ started=$SECONDS
 for_each_seed "$jobs" teach_seed "${seeds[@]}"
 log "taught ${#seeds[@]} seeds in $((SECONDS - started)) s"
 
-evaluate() { # seed eval_seed episodes scan... -> JSON lines
-  local seed=$1 eval_seed=$2 episodes=$3 scan
-  shift 3
+evaluate() { # seed eval_seed episodes worlds(comma-separated) scan... -> JSON lines
+  local seed=$1 eval_seed=$2 episodes=$3 worlds scan
+  IFS=, read -r -a worlds <<<"$4"
+  shift 4
   for scan in "$@"; do
-    for scenario in "${targets[@]}"; do
+    for scenario in "${worlds[@]}"; do
       "$bin" eval --model "$out/seed-$seed/policy.postcard" --scenario "$scenario" \
         --scan "$scan" --episodes "$episodes" --seed "$eval_seed" --json
     done
   done
 }
-for seed in "${seeds[@]}"; do evaluate "$seed" 2000 50 lds02; done >"$out/selection.jsonl"
-for seed in "${seeds[@]}"; do evaluate "$seed" 1000 100 paper lds02; done >"$out/table.jsonl"
+selected=$(IFS=,; echo "${targets[*]}")
+tabled=$(IFS=,; echo "${taught_worlds[*]}")
+for seed in "${seeds[@]}"; do evaluate "$seed" 2000 50 "$selected" lds02; done >"$out/selection.jsonl"
+for seed in "${seeds[@]}"; do evaluate "$seed" 1000 100 "$tabled" paper lds02; done >"$out/table.jsonl"
 
 best=$(python3 tools/py/seed-choice.py "$out")
 log "chosen on the selection episodes: seed $best"

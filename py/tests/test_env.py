@@ -16,7 +16,7 @@ SCENARIOS = turtlenav.builtin_scenarios()
 
 def test_every_builtin_scenario_has_a_camel_case_id() -> None:
     assert SCENARIOS == ["static", "dynamic", "complex", "dynamic-robotis", "crowd", "drawn",
-                         "people", "people-invisible", "general", "rooms"]
+                         "people", "people-invisible", "general", "rooms", "open"]
     assert turtlenav.env_id("dynamic-robotis") == "turtlenav/DynamicRobotis-v0"
     assert turtlenav.env_id("general") == "turtlenav/General-v0"
     assert turtlenav.env_id("people-invisible") == "turtlenav/PeopleInvisible-v0"

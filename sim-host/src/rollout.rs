@@ -71,8 +71,25 @@ pub struct EpisodeStats {
     pub collision: bool,
     /// Steps since the episode start or the previous goal, summed over the goals reached.
     pub goal_steps: u64,
+    /// The steps a straight drive would have taken to each goal reached, summed: the robot's
+    /// distance to the goal when it appeared, less the goal radius, over one step's drive at the
+    /// action table's speed ([`straight_steps`]).
+    pub straight_steps: f64,
     /// Sum of the step rewards.
     pub reward: f64,
+}
+
+/// The steps a straight drive at the action table's speed takes from `pose` to within the goal
+/// radius of `goal`: what a goal's steps are measured against on an open floor (docs/SPEC.md
+/// section 7, the detour).
+pub fn straight_steps(
+    params: &crate::EnvParams,
+    pose: policy_core::frame::Pose,
+    goal: (f32, f32),
+) -> f64 {
+    let distance = f64::from((goal.0 - pose.x).hypot(goal.1 - pose.y));
+    let step = f64::from(params.actions.linear) * f64::from(params.control_period);
+    (distance - f64::from(params.goal_radius)).max(0.0) / step
 }
 
 /// Runs episode `episode` from a reset with `seed` until it terminates or is truncated. Each
@@ -105,6 +122,7 @@ pub fn run_episode_seeing_world<E>(
         ..EpisodeStats::default()
     };
     let mut since_goal = 0u64;
+    let mut straight = straight_steps(env.params(), obs.pose, obs.goal);
     loop {
         let step = match controller(env, &obs)? {
             Command::Action(a) => env.step(a),
@@ -117,7 +135,10 @@ pub fn run_episode_seeing_world<E>(
         if step.info.goal_reached {
             stats.goals += 1;
             stats.goal_steps += since_goal;
+            stats.straight_steps += straight;
             since_goal = 0;
+            // The observation after a goal already shows the next one (docs/SPEC.md section 4).
+            straight = straight_steps(env.params(), step.obs.pose, step.obs.goal);
         }
         if step.terminated || step.truncated {
             stats.collision = step.info.collision;
@@ -150,6 +171,8 @@ pub struct RolloutStats {
     pub goals: u64,
     /// [`EpisodeStats::goal_steps`] summed.
     pub goal_steps: u64,
+    /// [`EpisodeStats::straight_steps`] summed.
+    pub straight_steps: f64,
     /// Rewards summed.
     pub reward: f64,
     /// Collision-free episodes by goals reached (`[g]`: exactly g goals; the last bin: that many
@@ -164,6 +187,7 @@ impl RolloutStats {
         self.collisions += u32::from(e.collision);
         self.goals += u64::from(e.goals);
         self.goal_steps += e.goal_steps;
+        self.straight_steps += e.straight_steps;
         self.reward += e.reward;
         if !e.collision {
             self.collision_free_by_goals[(e.goals as usize).min(GOAL_BINS - 1)] += 1;
@@ -212,6 +236,16 @@ impl RolloutStats {
         }
     }
 
+    /// Steps taken to the goals reached over the steps a straight drive would have taken
+    /// (NaN with no goal, or none farther than the goal radius).
+    pub fn detour(&self) -> f64 {
+        if self.goals == 0 || self.straight_steps <= 0.0 {
+            f64::NAN
+        } else {
+            self.goal_steps as f64 / self.straight_steps
+        }
+    }
+
     /// Mean episode reward.
     pub fn mean_reward(&self) -> f64 {
         self.per_episode(self.reward)
@@ -238,6 +272,11 @@ pub struct Figures<C = Completion> {
     /// Mean simulated seconds per goal reached: steps per goal x the control period (none with
     /// no goal).
     pub seconds_per_goal: Option<f64>,
+    /// Steps to the goals reached over a straight drive's steps to them ([`straight_steps`];
+    /// none with no goal). 1 is a straight line at full speed from where each goal appeared.
+    /// Absent from records written before it.
+    #[serde(default)]
+    pub detour: Option<f64>,
     /// Mean episode reward.
     pub mean_reward: f64,
     /// What circling cannot win: completed and stalled episodes.
@@ -268,6 +307,7 @@ impl From<Figures> for Figures<Option<Completion>> {
             goals_per_episode: f.goals_per_episode,
             steps_per_goal: f.steps_per_goal,
             seconds_per_goal: f.seconds_per_goal,
+            detour: f.detour,
             mean_reward: f.mean_reward,
             completion: Some(f.completion),
         }
@@ -285,6 +325,7 @@ impl RolloutStats {
             goals_per_episode: self.goals_per_episode(),
             steps_per_goal,
             seconds_per_goal: steps_per_goal.map(|s| s * f64::from(control_period)),
+            detour: Some(self.detour()).filter(|d| d.is_finite()),
             mean_reward: self.mean_reward(),
             completion: Completion {
                 completion_goals,
@@ -322,6 +363,7 @@ mod tests {
             steps: 500,
             goals,
             goal_steps,
+            straight_steps: goal_steps as f64 / 1.25,
             collision,
             reward: 10.0,
             ..EpisodeStats::default()
@@ -348,6 +390,7 @@ mod tests {
         );
         assert_eq!(f.steps_per_goal, Some(55.0));
         assert!((f.seconds_per_goal.unwrap() - 11.0).abs() < 1e-6);
+        assert!((f.detour.unwrap() - 1.25).abs() < 1e-12);
         assert_eq!(
             (
                 f.completion.completion_goals,
@@ -357,7 +400,41 @@ mod tests {
             (3, 0.5, 0.0)
         );
         let none = RolloutStats::default().figures(3, 0.2);
-        assert_eq!((none.steps_per_goal, none.seconds_per_goal), (None, None));
+        assert_eq!(
+            (none.steps_per_goal, none.seconds_per_goal, none.detour),
+            (None, None, None)
+        );
         assert_eq!(RolloutStats::default().success_rate(), 0.0);
+    }
+
+    #[test]
+    fn a_straight_drive_is_the_distance_less_the_goal_radius_at_full_speed() {
+        let params = crate::EnvParams::default();
+        let pose = policy_core::frame::Pose {
+            x: 1.0,
+            y: -1.0,
+            yaw: 2.0,
+        };
+        // 5 m away: 4.8 m to the goal's circle at 0.15 m/s x 0.2 s = 3 cm a step.
+        let steps = straight_steps(&params, pose, (4.0, 3.0));
+        assert!((steps - 160.0).abs() < 1e-4, "{steps}");
+        assert_eq!(straight_steps(&params, pose, (1.1, -1.0)), 0.0);
+    }
+
+    #[test]
+    fn a_rollout_counts_the_straight_steps_of_every_goal_it_reaches() {
+        let scenario = crate::Scenario::builtin("static").unwrap();
+        let mut env = crate::Env::new(scenario, crate::EnvParams::default());
+        let straight_ahead = |_: &Observation| Ok::<_, ()>(Command::Action(2));
+        let stats = run_episode(&mut env, 0, 1, straight_ahead, |_| Ok(())).unwrap();
+        // From the origin facing +x straight to the first goal (0.6, 0): 0.4 m at 3 cm a step;
+        // then on into the wall, no second goal.
+        assert_eq!((stats.goals, stats.collision), (1, true));
+        assert!(
+            (stats.straight_steps - 0.4 / 0.03).abs() < 1e-4,
+            "{}",
+            stats.straight_steps
+        );
+        assert_eq!(stats.goal_steps, 14);
     }
 }

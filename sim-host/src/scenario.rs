@@ -14,8 +14,9 @@ use serde::Serialize;
 /// avoiding obstacles whose paths are not known in advance is possible and needed), worlds
 /// drawn anew each episode (`crate::drawn`), pedestrians who see the robot or not
 /// (`crate::pedestrians`), the generalist's training ground (drawn worlds with all of these), and
-/// a floor of rooms larger than the LIDAR's range, for a planner's paths (`crate::planner`).
-pub const BUILTIN: [(&str, &str); 10] = [
+/// a floor of rooms larger than the LIDAR's range, for a planner's paths (`crate::planner`), and
+/// an open floor where the LIDAR sees nothing, for the detour to far goals.
+pub const BUILTIN: [(&str, &str); 11] = [
     ("static", include_str!("../scenarios/static.toml")),
     ("dynamic", include_str!("../scenarios/dynamic.toml")),
     ("complex", include_str!("../scenarios/complex.toml")),
@@ -32,6 +33,7 @@ pub const BUILTIN: [(&str, &str); 10] = [
     ),
     ("general", include_str!("../scenarios/general.toml")),
     ("rooms", include_str!("../scenarios/rooms.toml")),
+    ("open", include_str!("../scenarios/open.toml")),
 ];
 
 /// The built-in scenarios' names, comma-separated.

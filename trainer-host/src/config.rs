@@ -142,6 +142,13 @@ pub struct TrainConfig {
     /// run folder that `imitate` made (`train --resume` of it).
     #[arg(long, default_value_t = 0.0)]
     pub demo_weight: f64,
+    /// Potential-based progress shaping (`crate::shaping`, Ng et al. 1999; docs/SPEC.md section
+    /// 14): reward per metre closer to the goal, `k` of `Phi(s) = k (7 - d_g)`; every stored reward
+    /// gains `gamma Phi(s') - Phi(s)` before `reward_scale`, which leaves the optimal policy as
+    /// it is. Default 0: off, the paper's reward, which `config.toml` leaves out.
+    #[arg(long, default_value_t = 0.0)]
+    #[serde(skip_serializing_if = "is_zero")]
+    pub progress_potential: f64,
     /// Rewards summed before bootstrapping (n-step returns, `crate::nstep`). Default 1: the
     /// paper's one-step target (Algorithm 1, line 13).
     #[arg(long, default_value_t = 1)]
@@ -269,6 +276,11 @@ fn check(
     }
 }
 
+/// Whether `x` is 0 (a default that `config.toml` leaves out).
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
+}
+
 /// Whether `x` is in 0..=1.
 fn unit(x: f64) -> bool {
     (0.0..=1.0).contains(&x)
@@ -378,8 +390,8 @@ impl TrainConfig {
         check(self.per_eps > 0.0, "per_eps", self.per_eps, "> 0")
     }
 
-    /// The Munchausen target, the rewards' scale, the demonstrations' weight, n-step returns
-    /// and the Huber threshold.
+    /// The Munchausen target, the rewards' scale, the demonstrations' weight, the shaping,
+    /// n-step returns and the Huber threshold.
     fn validate_target_and_loss(&self) -> Result<(), ConfigError> {
         check(unit(self.m_alpha), "m_alpha", self.m_alpha, "0..=1")?;
         check(self.m_tau > 0.0, "m_tau", self.m_tau, "> 0")?;
@@ -395,6 +407,12 @@ impl TrainConfig {
             "demo_weight",
             self.demo_weight,
             ">= 0",
+        )?;
+        check(
+            self.progress_potential.is_finite() && (0.0..=1e4).contains(&self.progress_potential),
+            "progress_potential",
+            self.progress_potential,
+            "0..=10000 per metre",
         )?;
         check(
             (1..=50).contains(&self.n_step),
@@ -541,6 +559,23 @@ mod tests {
         assert_eq!(
             e.to_string(),
             "config: reward_scale = 0 is out of range (allowed: 0 < reward_scale <= 1000)"
+        );
+        let e = TrainConfig::from_toml_str("progress_potential = -5\n", "t.toml").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "config: progress_potential = -5 is out of range (allowed: 0..=10000 per metre)"
+        );
+        // Off by default, and then left out of config.toml, so earlier runs' files still match.
+        let text = toml::to_string(&TrainConfig::default()).unwrap();
+        assert!(!text.contains("progress_potential"), "{text}");
+        let on = TrainConfig {
+            progress_potential: 20.0,
+            ..TrainConfig::default()
+        };
+        assert!(
+            toml::to_string(&on)
+                .unwrap()
+                .contains("progress_potential = 20.0")
         );
         let e = TrainConfig::from_toml_str("state = \"scans\"\n", "t.toml").unwrap_err();
         assert!(!e.to_string().contains('\n'), "{e}");

@@ -23,6 +23,7 @@ pub mod progress;
 pub mod replay;
 pub mod run;
 pub mod schedules;
+pub mod shaping;
 pub mod tensorboard;
 pub mod timing;
 pub mod train;

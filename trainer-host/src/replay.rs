@@ -74,6 +74,35 @@ impl SumTree {
         }
     }
 
+    /// [`SumTree::set`] of `values[k]` at leaf `leaves[k]` for every k in order (a leaf named twice
+    /// keeps its last value), with the paths to the root repaired a level at a time: every inner
+    /// node is recomputed after the last change below it, from the same children, so the tree is
+    /// the one the sets in turn leave. `nodes` is scratch space.
+    pub fn set_many(
+        &mut self,
+        leaves: &[usize],
+        values: impl Iterator<Item = f64>,
+        nodes: &mut Vec<usize>,
+    ) {
+        nodes.clear();
+        for (&i, value) in leaves.iter().zip(values) {
+            let node = i + self.leaves;
+            self.sum[node] = value;
+            self.min[node] = value;
+            nodes.push(node);
+        }
+        let mut level_nodes = self.leaves;
+        while level_nodes > 1 {
+            for node in nodes.iter_mut() {
+                *node /= 2;
+                let n = *node;
+                self.sum[n] = self.sum[2 * n] + self.sum[2 * n + 1];
+                self.min[n] = self.min[2 * n].min(self.min[2 * n + 1]);
+            }
+            level_nodes /= 2;
+        }
+    }
+
     /// The value of leaf `i`.
     pub fn get(&self, i: usize) -> f64 {
         self.sum[i + self.leaves]
@@ -104,6 +133,32 @@ impl SumTree {
         }
         node - self.leaves
     }
+
+    /// [`SumTree::find_prefix`] of every mass of `masses`, into `out` (cleared first), in their
+    /// order. The descents go down the tree side by side, a level at a time, so the memory reads
+    /// of one level (a cache miss each in a tree of a million leaves) are independent and overlap;
+    /// each descent makes the same comparisons and subtractions as `find_prefix`, so the leaves
+    /// are the same.
+    pub fn find_prefixes(&self, masses: &mut [f64], out: &mut Vec<usize>) {
+        out.clear();
+        out.resize(masses.len(), 1);
+        // Every leaf is at the same depth: one pass per level moves every descent one down.
+        let mut level_nodes = 1;
+        while level_nodes < self.leaves {
+            for (node, mass) in out.iter_mut().zip(masses.iter_mut()) {
+                let left = 2 * *node;
+                let left_sum = self.sum[left];
+                if left_sum > *mass {
+                    *node = left;
+                } else {
+                    *mass -= left_sum;
+                    *node = left + 1;
+                }
+            }
+            level_nodes *= 2;
+        }
+        out.iter_mut().for_each(|node| *node -= self.leaves);
+    }
 }
 
 /// Settings of prioritized replay.
@@ -130,6 +185,8 @@ pub struct Batch {
     pub discounts: Vec<f32>,
     /// Importance weights (all 1 under uniform replay).
     pub weights: Vec<f32>,
+    /// The prefix masses drawn under PER (scratch space of [`Replay::sample_into`]).
+    pub masses: Vec<f64>,
 }
 
 /// The replay buffer; prioritized when built with [`PerParams`].
@@ -144,6 +201,8 @@ pub struct Replay {
     /// Transitions stored since the buffer was made or restored (not saved: what a checkpoint
     /// needs to know of it is [`Replay::written_since`]).
     pushed: u64,
+    /// Scratch space of [`Replay::update_priorities`].
+    scratch_nodes: Vec<usize>,
 }
 
 /// Where the buffer's writing stood at one moment ([`Replay::mark`]).
@@ -179,6 +238,7 @@ impl Replay {
             per: per.map(|p| (p, SumTree::new(capacity))),
             max_priority: 1.0,
             pushed: 0,
+            scratch_nodes: Vec::new(),
         }
     }
 
@@ -286,15 +346,26 @@ impl Replay {
             }
             Some((_, tree)) => {
                 let total = tree.total();
-                out.slots.extend((0..batch).map(|_| {
-                    let mass = rng.random::<f64>() * total;
-                    tree.find_prefix(mass).min(self.len - 1)
-                }));
+                out.masses.clear();
+                out.masses
+                    .extend((0..batch).map(|_| rng.random::<f64>() * total));
+                tree.find_prefixes(&mut out.masses, &mut out.slots);
+                out.slots
+                    .iter_mut()
+                    .for_each(|slot| *slot = (*slot).min(self.len - 1));
                 out.weights = importance_weights(tree, self.len, &out.slots, beta);
             }
         }
         let layout = self.row;
         let (n, len) = (layout.state_len, layout.len());
+        // One read of every cache line of the batch's rows first: the reads are independent, so
+        // their misses overlap, and the copies below find the rows in cache.
+        let mut touched = 0.0f32;
+        for &slot in &out.slots {
+            let row = &self.data[slot * len..(slot + 1) * len];
+            touched += row.iter().step_by(16).sum::<f32>();
+        }
+        std::hint::black_box(touched);
         out.states.resize(2 * batch * n, 0.0);
         out.actions.clear();
         out.rewards.clear();
@@ -314,11 +385,13 @@ impl Replay {
     /// uniform replay.
     pub fn update_priorities(&mut self, slots: &[usize], abs_td: &[f32]) {
         if let Some((params, tree)) = &mut self.per {
-            for (&slot, &td) in slots.iter().zip(abs_td) {
+            let max_priority = &mut self.max_priority;
+            let priorities = abs_td.iter().map(|&td| {
                 let p = f64::from(td) + params.eps;
-                tree.set(slot, p.powf(params.alpha));
-                self.max_priority = self.max_priority.max(p);
-            }
+                *max_priority = max_priority.max(p);
+                p.powf(params.alpha)
+            });
+            tree.set_many(slots, priorities, &mut self.scratch_nodes);
         }
     }
 
@@ -415,6 +488,45 @@ mod tests {
             prop_assert_eq!(tree.min(), min);
             for (i, v) in shadow.iter().enumerate() {
                 prop_assert_eq!(tree.get(i), v.unwrap_or(0.0));
+            }
+        }
+
+        /// The batched descents and repairs ([`SumTree::find_prefixes`], [`SumTree::set_many`])
+        /// leave the same leaves and the same tree, bit for bit, as one `find_prefix` and one
+        /// `set` at a time (what every committed run was trained with), over rounds of a
+        /// training step's draw-then-reprioritise, duplicates in a batch included.
+        #[test]
+        fn batched_descents_and_repairs_are_the_one_at_a_time_ones(
+            cap in 1usize..300,
+            rounds in proptest::collection::vec(
+                proptest::collection::vec((0.0f64..1.0, 0.0f64..8.0), 1..70),
+                1..12,
+            ),
+        ) {
+            let mut one = SumTree::new(cap);
+            for i in 0..cap {
+                one.set(i, 1.0 + i as f64 * 0.37);
+            }
+            let mut many = one.clone();
+            let (mut leaves, mut nodes) = (Vec::new(), Vec::new());
+            for round in rounds {
+                let mut masses: Vec<f64> = round.iter().map(|(u, _)| u * one.total()).collect();
+                let expected: Vec<usize> = masses.iter().map(|&m| one.find_prefix(m)).collect();
+                many.find_prefixes(&mut masses, &mut leaves);
+                prop_assert_eq!(&leaves, &expected);
+                let leaves: Vec<usize> = leaves.iter().map(|&l| l.min(cap - 1)).collect();
+                for (&leaf, (_, value)) in leaves.iter().zip(&round) {
+                    one.set(leaf, *value);
+                }
+                many.set_many(&leaves, round.iter().map(|(_, v)| *v), &mut nodes);
+                prop_assert_eq!(
+                    one.sum.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    many.sum.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+                );
+                prop_assert_eq!(
+                    one.min.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    many.min.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+                );
             }
         }
 

@@ -26,6 +26,7 @@ use crate::progress::{Progress, ProgressMode};
 use crate::replay::ReplayState;
 use crate::run::{CHECKPOINT_FILE, Checkpoint, OpenMode, RunDir, RunError, read_checkpoint};
 use crate::schedules;
+use crate::shaping::{self, ProgressShaping};
 use crate::timing::{Laps, StepTiming};
 
 /// A training run that could not start or go on.
@@ -146,6 +147,10 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
         env: make_env(config)?,
         input: NetInput::new(config.state),
         n_step: NStep::new(config.n_step as usize, config.gamma as f32),
+        shaping: (config.progress_potential > 0.0).then_some(ProgressShaping {
+            per_metre: config.progress_potential as f32,
+            gamma: config.gamma as f32,
+        }),
         config,
         total_steps: 0,
     };
@@ -211,13 +216,14 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
     })
 }
 
-/// The episodes of a run: the world, what the learner sees of it, the n-step buffer and the
-/// step counter.
+/// The episodes of a run: the world, what the learner sees of it, the n-step buffer, the
+/// reward's shaping (none by default) and the step counter.
 struct Episodes<'a> {
     config: &'a TrainConfig,
     env: sim_host::Env,
     input: NetInput,
     n_step: NStep,
+    shaping: Option<ProgressShaping>,
     total_steps: u64,
 }
 
@@ -249,6 +255,8 @@ impl Episodes<'_> {
             .reset(sim_host::rollout::episode_seed(config.seed, episode));
         self.input.reset();
         let mut state = self.input.next(&obs);
+        // Where the robot believes it is and the goal it pursues, for the shaping's potential.
+        let mut pursuing = (obs.odom, obs.goal);
         laps.lap(&mut learner.timing.reset_s);
         let mut m = EpisodeMetrics {
             episode,
@@ -272,7 +280,15 @@ impl Episodes<'_> {
             } else {
                 StepEnd::Running
             };
-            let reward = step.reward * config.reward_scale as f32;
+            let mut reward = step.reward;
+            if let Some(shaping) = self.shaping {
+                let before = shaping::distance_to(pursuing.0, pursuing.1);
+                let after =
+                    (!step.terminated).then(|| shaping::distance_to(step.obs.odom, pursuing.1));
+                reward += shaping.term(before, after);
+                pursuing = (step.obs.odom, step.obs.goal);
+            }
+            let reward = reward * config.reward_scale as f32;
             self.n_step.push(&state, action, reward, &next, end, |t| {
                 learner.remember(&t.state, t.action, t.reward, t.discount, &t.next);
             });

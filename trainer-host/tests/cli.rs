@@ -711,6 +711,52 @@ fn reward_scale_and_n_step_shape_what_the_replay_stores() {
     }
 }
 
+/// `--progress-potential k` adds `gamma Phi(s') - Phi(s)`, `Phi = k (7 - d_g)`, to each stored
+/// reward and changes nothing else the replay holds; the run records it in `config.toml`.
+#[test]
+fn progress_shaping_adds_the_potentials_difference_to_each_stored_reward() {
+    const COL_REWARD: usize = ROWS.reward();
+    const D_G: usize = 24; // the goal distance in a stored state, scaled by 1 / 7 m
+    let one = replay_rows("replay-unshaped", &[]);
+    let shaped = replay_rows("replay-shaped", &["--progress-potential", "50"]);
+    assert_eq!(shaped.len(), one.len());
+    let potential = |metres: f32| 50.0 * (7.0 - metres);
+    let mut goals = 0;
+    for (t, (a, b)) in one.iter().zip(&shaped).enumerate() {
+        let (s, next) = (7.0 * a[D_G], 7.0 * a[ROWS.state_len + D_G]);
+        let added = b[COL_REWARD] - a[COL_REWARD];
+        if a[COL_REWARD] == 500.0 {
+            // A goal's step: s' shows the next goal, the term is to the goal reached, within
+            // its 0.2 m radius.
+            goals += 1;
+            let (far, near) = (
+                0.99 * potential(0.2) - potential(s),
+                0.99 * potential(0.0) - potential(s),
+            );
+            assert!(
+                far - 1e-3 <= added && added <= near + 1e-3,
+                "row {t}: {added} outside {far}..{near}"
+            );
+        } else {
+            let term = 0.99 * potential(next) - potential(s);
+            assert!(
+                (added - term).abs() < 1e-3,
+                "row {t}: {added} against {term}"
+            );
+        }
+        let rest = |r: &[f32]| {
+            let mut r = r.to_vec();
+            r[COL_REWARD] = 0.0;
+            r
+        };
+        assert_eq!(rest(a), rest(b), "row {t}");
+    }
+    assert_eq!(goals, 1, "this episode reaches its first goal");
+    let config = Path::new(env!("CARGO_TARGET_TMPDIR")).join("replay-shaped/run/config.toml");
+    let config = std::fs::read_to_string(config).unwrap();
+    assert!(config.contains("progress_potential = 50.0"), "{config}");
+}
+
 /// `--state history` end to end: a killed-and-resumed run equals the uninterrupted one, its
 /// replay rows hold 36-value states whose range changes move, the export is a version 3 model of
 /// that layout, and `eval` runs it through the int8 runtime, the f32 network and the bus codec;
