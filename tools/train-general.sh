@@ -12,7 +12,10 @@
 # The chosen seed's model, safetensors and config go to models/turtlenav-general.*; the
 # figures to $OUT/selection.csv, $OUT/seeds.csv and $OUT/spread.csv (tools/py/seed-choice.py).
 # Resumable: every run goes through `train --resume-if-any`, so a killed call picks up where it
-# stopped; a finished run is not trained again.
+# stopped; a finished run is not trained again. TRAINING (default none) holds training flags
+# beyond the recipe's, and MODEL (default turtlenav-general; empty: none) the models/ name the
+# chosen seed is copied to, so that a variant (docs/results/generalist/shaped/run.sh) runs
+# through the same seeds, evaluations and choice.
 #   tools/train-general.sh            (OUT=runs/general SEEDS="1 2 3" EPISODES=5000 JOBS=2)
 set -euo pipefail
 # shellcheck source=lib.sh
@@ -24,7 +27,10 @@ out=${OUT:-runs/general}
 read -r -a seeds <<<"${SEEDS:-1 2 3}"
 episodes=${EPISODES:-5000}
 jobs=${JOBS:-2}
-recipe=(--scenario general --scan lds02 --state motion --algo per-d2mqn --episodes "$episodes")
+read -r -a training <<<"${TRAINING:-}"
+model=${MODEL-turtlenav-general}
+recipe=(--scenario general --scan lds02 --state motion --algo per-d2mqn --episodes "$episodes"
+  "${training[@]}")
 targets=(static complex dynamic-robotis crowd people)
 
 tools/setup.sh
@@ -55,4 +61,4 @@ for seed in "${seeds[@]}"; do evaluate "$seed" 1000 100; done >"$out/table.jsonl
 
 best=$(python3 tools/py/seed-choice.py "$out")
 log "chosen on the selection episodes: seed $best"
-install_seed_model "$out" "$best" turtlenav-general
+[[ -z $model ]] || install_seed_model "$out" "$best" "$model"
