@@ -130,7 +130,7 @@ struct BaselineArgs {
     /// Default: 0.15 (`sim_host::baseline::REACTIVE_MARGIN`).
     #[arg(long, value_delimiter = ',', default_values_t = [sim_host::baseline::REACTIVE_MARGIN])]
     reactive_margins: Vec<f32>,
-    /// DWB's clearances beyond the collision distance (m), one row each. Default: 0.05
+    /// DWB's clearances beyond the collision distance (m), one row each. Default: 0.10
     /// (`sim_host::dwb::DWB_MARGIN`).
     #[arg(long, value_delimiter = ',', default_values_t = [sim_host::dwb::DWB_MARGIN])]
     dwb_margins: Vec<f32>,

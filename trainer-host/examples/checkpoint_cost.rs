@@ -18,15 +18,13 @@ use trainer_host::checkpoint::{
 };
 use trainer_host::replay::{PerParams, Replay};
 
+mod common;
+
 /// Measures checkpoint saves over a filled replay buffer.
 #[derive(Parser)]
 struct Args {
-    /// Transitions in the buffer (all filled). Default: 1,000,000 (`buffer_size`).
-    #[arg(long, default_value_t = 1_000_000)]
-    rows: usize,
-    /// State values per transition. Default 52 (the state with others' motion).
-    #[arg(long, default_value_t = 52)]
-    state_len: usize,
+    #[command(flatten)]
+    buffer: common::FullBuffer,
     /// Transitions stored between two saves. Default 10,000 (25 episodes of about 400 steps, the
     /// generalist's `checkpoint_every`).
     #[arg(long, default_value_t = 10_000)]
@@ -65,9 +63,9 @@ fn main() -> anyhow::Result<()> {
         alpha: 0.6,
         eps: 1e-6,
     };
-    let mut replay = Replay::new(a.rows, a.state_len, Some(per));
+    let mut replay = Replay::new(a.buffer.rows, a.buffer.state_len, Some(per));
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    push_random(&mut replay, &mut rng, a.state_len, a.rows);
+    push_random(&mut replay, &mut rng, a.buffer.state_len, a.buffer.rows);
     let saver = Saver {
         path: dir.join(checkpoint::CHECKPOINT_FILE),
         state: empty_state(),
@@ -173,10 +171,10 @@ fn every_segment(
     }
     let row = Row {
         save: "every segment (the first save; every save before)",
-        rows_in_buffer: a.rows,
-        state_len: a.state_len,
+        rows_in_buffer: a.buffer.rows,
+        state_len: a.buffer.state_len,
         segments_written: segments.len(),
-        bytes_written: a.rows as u64 * row_bytes(replay),
+        bytes_written: a.buffer.rows as u64 * row_bytes(replay),
         seconds_median: median(&mut full),
     };
     Ok((row, segments))
@@ -196,7 +194,7 @@ fn after_interval(
     let mut written = 0;
     for _ in 0..a.repeats {
         let mark = replay.mark();
-        push_random(replay, rng, a.state_len, a.interval);
+        push_random(replay, rng, a.buffer.state_len, a.interval);
         let before: Vec<String> = segments.iter().map(|s| s.file.clone()).collect();
         let since = |r| replay.written_since(mark, r);
         let (s, segs) = saver.save(replay, *step, &since, &segments);
@@ -210,8 +208,8 @@ fn after_interval(
     }
     Ok(Row {
         save: "after one interval (what a save costs now)",
-        rows_in_buffer: a.rows,
-        state_len: a.state_len,
+        rows_in_buffer: a.buffer.rows,
+        state_len: a.buffer.state_len,
         segments_written: written,
         bytes_written: (written * SEGMENT_ROWS) as u64 * row_bytes(replay),
         seconds_median: median(&mut incremental),

@@ -16,15 +16,13 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use trainer_host::replay::{Batch, PerParams, Replay};
 
+mod common;
+
 /// Measures batch draws from a filled prioritized buffer.
 #[derive(Parser)]
 struct Args {
-    /// Transitions in the buffer (all filled). Default: 1,000,000 (`buffer_size`).
-    #[arg(long, default_value_t = 1_000_000)]
-    rows: usize,
-    /// State values per transition. Default 52 (the state with others' motion).
-    #[arg(long, default_value_t = 52)]
-    state_len: usize,
+    #[command(flatten)]
+    buffer: common::FullBuffer,
     /// Transitions per batch. Default 64 (`batch_size`, paper Table 2).
     #[arg(long, default_value_t = 64)]
     batch: usize,
@@ -60,15 +58,15 @@ fn main() -> anyhow::Result<()> {
         alpha: 0.6,
         eps: 1e-6,
     };
-    let mut replay = Replay::new(a.rows, a.state_len, Some(per));
+    let mut replay = Replay::new(a.buffer.rows, a.buffer.state_len, Some(per));
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let state: Vec<f32> = (0..a.state_len).map(|i| i as f32 * 0.01).collect();
-    for i in 0..a.rows {
+    let state: Vec<f32> = (0..a.buffer.state_len).map(|i| i as f32 * 0.01).collect();
+    for i in 0..a.buffer.rows {
         replay.push(&state, &state, i % 5, 1.0, 0.99);
     }
     // Priorities spread over three decades, as a trained buffer's are.
-    let slots: Vec<usize> = (0..a.rows).collect();
-    let td: Vec<f32> = (0..a.rows)
+    let slots: Vec<usize> = (0..a.buffer.rows).collect();
+    let td: Vec<f32> = (0..a.buffer.rows)
         .map(|_| 10f32.powf(rng.random_range(-2.0..1.0)))
         .collect();
     replay.update_priorities(&slots, &td);
@@ -93,8 +91,8 @@ fn main() -> anyhow::Result<()> {
     let both = median(update_us);
     let row = |part, us| Row {
         part,
-        rows_in_buffer: a.rows,
-        state_len: a.state_len,
+        rows_in_buffer: a.buffer.rows,
+        state_len: a.buffer.state_len,
         batch: a.batch,
         us_per_batch_median: us,
     };

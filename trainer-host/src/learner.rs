@@ -241,16 +241,7 @@ impl Learner {
         let Some(d) = &mut self.demos else {
             return;
         };
-        let n = self.online.inputs();
-        let b = self.batch_size.min(d.good.len());
-        d.batch_states.clear();
-        d.batch_good.clear();
-        for _ in 0..b {
-            let i = rng.random_range(0..d.good.len());
-            d.batch_states
-                .extend_from_slice(&d.states[i * n..(i + 1) * n]);
-            d.batch_good.push(d.good[i]);
-        }
+        d.draw(self.batch_size, self.online.inputs(), rng);
         margin_gradient(
             &self.online,
             &d.batch_states,
@@ -271,6 +262,21 @@ struct Demos {
     grad: FlatGrad,
     batch_states: Vec<f32>,
     batch_good: Vec<u8>,
+}
+
+impl Demos {
+    /// Draws `batch` demonstrations (at most as many as there are), uniformly with replacement,
+    /// into `batch_states` and `batch_good`: each state of `inputs` values with its own answers.
+    fn draw(&mut self, batch: usize, inputs: usize, rng: &mut impl rand::Rng) {
+        self.batch_states.clear();
+        self.batch_good.clear();
+        for _ in 0..batch.min(self.good.len()) {
+            let i = rng.random_range(0..self.good.len());
+            self.batch_states
+                .extend_from_slice(&self.states[i * inputs..(i + 1) * inputs]);
+            self.batch_good.push(self.good[i]);
+        }
+    }
 }
 
 /// DQfD's margin (Hester et al. 2018: 0.8), as `imitate`'s default.
@@ -514,6 +520,52 @@ mod tests {
         let (plain, none, taught) = (run(0.0), run(0.0), run(10.0));
         assert_eq!(plain, none);
         assert_ne!(plain, taught);
+    }
+
+    /// The demonstrations' batches: uniform over the demonstrations (each of 10 drawn within 20%
+    /// of its share in 20,000 draws), every state with its own answers, and no more than there
+    /// are.
+    #[test]
+    fn demonstration_batches_are_uniform_and_keep_each_state_with_its_answers() {
+        let n = 3;
+        let states: Vec<f32> = (0..10 * n).map(|k| k as f32).collect();
+        let good: Vec<u8> = (0..10).map(|i| 1 << (i % 5)).collect();
+        let mut demos = Demos {
+            states,
+            good: good.clone(),
+            weight: 1.0,
+            grad: FlatGrad::new(crate::nets::NetKind::Dueling, n),
+            batch_states: Vec::new(),
+            batch_good: Vec::new(),
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut counts = [0u32; 10];
+        for _ in 0..20_000 / 8 {
+            demos.draw(8, n, &mut rng);
+            assert_eq!(
+                (demos.batch_states.len(), demos.batch_good.len()),
+                (8 * n, 8)
+            );
+            for (row, &answers) in demos.batch_states.chunks_exact(n).zip(&demos.batch_good) {
+                let i = row[0] as usize / n;
+                assert_eq!(
+                    row,
+                    &[(i * n) as f32, (i * n + 1) as f32, (i * n + 2) as f32]
+                );
+                assert_eq!(answers, good[i]);
+                counts[i] += 1;
+            }
+        }
+        assert!(
+            counts.iter().all(|&c| (1600..=2400).contains(&c)),
+            "{counts:?}"
+        );
+        demos.draw(64, n, &mut rng);
+        assert_eq!(
+            demos.batch_good.len(),
+            10,
+            "a batch is at most the demonstrations"
+        );
     }
 
     /// One PER-D2MQN update on a seeded buffer, recomputed by hand from the networks it started
