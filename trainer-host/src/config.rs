@@ -144,8 +144,9 @@ pub struct TrainConfig {
     pub demo_weight: f64,
     /// Potential-based progress shaping (`crate::shaping`, Ng et al. 1999; docs/SPEC.md section
     /// 14): reward per metre closer to the goal, `k` of `Phi(s) = k (7 - d_g)`; every stored reward
-    /// gains `gamma Phi(s') - Phi(s)` before `reward_scale`, which leaves the optimal policy as
-    /// it is. Default 0: off, the paper's reward, which `config.toml` leaves out.
+    /// gains `gamma Phi(s') - Phi(s)` before `reward_scale`, `s'` measured to the goal `s`
+    /// pursued (potential-based along each goal's leg, not across goals: `crate::shaping`).
+    /// Default 0: off, the paper's reward, which `config.toml` leaves out.
     #[arg(long, default_value_t = 0.0)]
     #[serde(skip_serializing_if = "is_zero")]
     pub progress_potential: f64,

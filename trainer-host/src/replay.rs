@@ -358,8 +358,9 @@ impl Replay {
         }
         let layout = self.row;
         let (n, len) = (layout.state_len, layout.len());
-        // One read of every cache line of the batch's rows first: the reads are independent, so
-        // their misses overlap, and the copies below find the rows in cache.
+        // One read every 64 bytes of the batch's rows first (a row that straddles one more line
+        // may leave its last one to the copy): the reads are independent, so their misses
+        // overlap, and the copies below find the rows in cache.
         let mut touched = 0.0f32;
         for &slot in &out.slots {
             let row = &self.data[slot * len..(slot + 1) * len];

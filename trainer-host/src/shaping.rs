@@ -1,10 +1,10 @@
 //! Potential-based progress shaping (Ng, Harada & Russell 1999; not the paper's): with the
 //! potential `Phi(s) = k (D - d_g(s))`, `k` per metre of distance to the goal and `D = 7` m (the
 //! state's goal-distance scale, docs/SPEC.md section 2), every stored reward gains
-//! `F = gamma Phi(s') - Phi(s)`, the learner's own `gamma`. A shaping term of that form leaves
-//! every optimal policy as it is (Ng et al., Theorem 1): along any path its discounted sum is
-//! `gamma^T Phi(s_T) - Phi(s_0)`, so a path that comes back where it started earns
-//! `(gamma^T - 1) Phi(s_0)` whatever it did in between, and nothing at `gamma = 1`. What it adds
+//! `F = gamma Phi(s') - Phi(s)`, the learner's own `gamma`. Along the way to one goal the terms
+//! telescope (Ng et al., Theorem 1): their discounted sum is `gamma^T Phi(s_T) - Phi(s_0)`, so a
+//! path that comes back where it started earns `(gamma^T - 1) Phi(s_0)` whatever it did in
+//! between, and nothing at `gamma = 1`; among the ways to one goal no ranking changes. What it adds
 //! is credit for each step's progress at once (`gamma k` per metre closer against standing),
 //! rather than through bootstrapping; and, because `Phi > 0` inside `D`, a step that makes no
 //! progress costs `(1 - gamma) Phi(s)`, more the nearer the goal (waiting costs: a goal's terms
@@ -12,7 +12,12 @@
 //!
 //! `s'` is measured to the goal that `s` pursued: on the step that reaches a goal the
 //! environment already shows the next one (docs/SPEC.md section 4), and the new goal's distance
-//! is not progress lost. After a collision (terminal) the potential is 0.
+//! is not charged as progress lost. So the potential is that of each goal's leg, not of the whole
+//! episode: every goal reached adds `gamma^T Phi(at the goal) - Phi(where it appeared)` (about
+//! `k (d_0 - 0.2)` when reached at once, less the later), which Ng et al.'s theorem does not
+//! cover; over several goals the term can change which policy is optimal, towards reaching goals
+//! and reaching them sooner. After a collision (terminal) the potential is 0; beyond `D` it is
+//! negative (goals farther than 7 m: the open floor's diagonal, a drawn room's far corner).
 
 /// `D`: the distance (m) at which the potential is 0, the state's goal-distance scale
 /// (`policy_core::Normalisation::default_for_lds01`'s `d_g / 7`).
