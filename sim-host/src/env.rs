@@ -146,6 +146,14 @@ impl EnvParams {
     }
 }
 
+/// The distance (m) from `pose` to `point`: the reward's `d_start` (paper Eq. 12), the detour's
+/// straight drive (`crate::rollout::straight_steps`), the trainer's progress shaping. `hypot`,
+/// not the state's `policy_core::state::goal_polar` (`sqrtf` of the squares, for the Cortex-M7):
+/// the two may differ in the last bit, and every committed `d_start` and shaped run used this.
+pub fn distance_to(pose: Pose, point: (f32, f32)) -> f32 {
+    (point.0 - pose.x).hypot(point.1 - pose.y)
+}
+
 /// Where the beams of `scan` point, as a LaserScan says it.
 pub fn scan_geometry(scan: &ScanModel) -> ScanGeometry {
     ScanGeometry {
@@ -557,7 +565,7 @@ impl Env {
     }
 
     fn goal_distance(&self) -> f32 {
-        (self.goal[0] - self.pose.x).hypot(self.goal[1] - self.pose.y)
+        distance_to(self.pose, (self.goal[0], self.goal[1]))
     }
 
     /// The current observation.

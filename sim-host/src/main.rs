@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
 use sim_host::bench::{bench_env, bench_vec_env, table};
-use sim_host::{EnvParams, ScanModel, load_scenario};
+use sim_host::{DriveModel, EnvParams, ScanModel, load_scenario};
 
 /// The TurtleBot3 simulator of the PER-D2MQN reproduction.
 #[derive(Parser, Debug)]
@@ -156,6 +156,10 @@ struct BaselineArgs {
     /// section 22). Default: the scenario file's, else `paper` (the paper's 24 exact rays).
     #[arg(long, default_value = "paper", value_parser = ScanModel::parse_arg)]
     scan: ScanModel,
+    /// Command latency, wheel noise, odometry drift (docs/SPEC.md section 22), a TOML inline
+    /// table (`{ command_latency = 1 }`). Default: the scenario file's, else none.
+    #[arg(long, default_value = "none", value_parser = DriveModel::parse_arg)]
+    drive: DriveModel,
     /// Also write every row as JSON to this file: an array of `sim_host::baseline::BaselineReport`
     /// (the figures under `trainer-host eval --json`'s names). Default: none.
     #[arg(long, value_name = "FILE")]
@@ -331,6 +335,7 @@ fn baseline(a: BaselineArgs) -> anyhow::Result<ExitCode> {
     let params = EnvParams {
         max_steps: a.max_steps,
         scan: a.scan,
+        drive: a.drive,
         ..EnvParams::default()
     };
     params.validate().map_err(anyhow::Error::msg)?;

@@ -87,7 +87,7 @@ pub fn straight_steps(
     pose: policy_core::frame::Pose,
     goal: (f32, f32),
 ) -> f64 {
-    let distance = f64::from((goal.0 - pose.x).hypot(goal.1 - pose.y));
+    let distance = f64::from(crate::env::distance_to(pose, goal));
     let step = f64::from(params.actions.linear) * f64::from(params.control_period);
     (distance - f64::from(params.goal_radius)).max(0.0) / step
 }

@@ -351,6 +351,8 @@ fn the_json_rows_hold_the_tables_figures_under_evals_names() {
             "200",
             "--scan",
             "lds02",
+            "--drive",
+            "{ command_latency = 1 }",
             "--json",
         ])
         .arg(&json)
@@ -380,6 +382,7 @@ fn the_json_rows_hold_the_tables_figures_under_evals_names() {
         sim_host::ScanModel::LDS02,
         "the sensor asked for"
     );
+    assert_eq!(rows[1].drive.command_latency, 1, "the drive asked for");
     // eval --json's names, at the top level (flattened), as shares.
     let raw: serde_json::Value = serde_json::from_str(&text).unwrap();
     for key in [

@@ -45,11 +45,6 @@ impl ProgressShaping {
     }
 }
 
-/// The distance from `pose` to `goal` (m).
-pub fn distance_to(pose: policy_core::frame::Pose, goal: (f32, f32)) -> f32 {
-    (goal.0 - pose.x).hypot(goal.1 - pose.y)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -26,8 +26,9 @@ use crate::progress::{Progress, ProgressMode};
 use crate::replay::ReplayState;
 use crate::run::{CHECKPOINT_FILE, Checkpoint, OpenMode, RunDir, RunError, read_checkpoint};
 use crate::schedules;
-use crate::shaping::{self, ProgressShaping};
+use crate::shaping::ProgressShaping;
 use crate::timing::{Laps, StepTiming};
+use sim_host::env::distance_to;
 
 /// A training run that could not start or go on.
 #[derive(Debug, thiserror::Error)]
@@ -282,9 +283,8 @@ impl Episodes<'_> {
             };
             let mut reward = step.reward;
             if let Some(shaping) = self.shaping {
-                let before = shaping::distance_to(pursuing.0, pursuing.1);
-                let after =
-                    (!step.terminated).then(|| shaping::distance_to(step.obs.odom, pursuing.1));
+                let before = distance_to(pursuing.0, pursuing.1);
+                let after = (!step.terminated).then(|| distance_to(step.obs.odom, pursuing.1));
                 reward += shaping.term(before, after);
                 pursuing = (step.obs.odom, step.obs.goal);
             }
