@@ -138,17 +138,19 @@ class Peer:
         self.twists()
         self.statuses()
 
-    def answer(self, sample, timeout=1.0):
+    def answer(self, sample, timeout=1.0, accept=lambda got: True):
         """Writes a scan and returns the command answering it and the time it took (s): with
         TwistStamped the one stamped with the scan's stamp (the node's own timer stops are
-        stamped otherwise), with Twist the first after it."""
+        stamped otherwise), with Twist the first after it that `accept` takes. A plain Twist
+        carries no stamp, so a node that has seen no scan yet may publish its timer's stop
+        between the write and the answer: a test that waits for a drive says so in `accept`."""
         self.drain()
         want = (sample.header.stamp.sec, sample.header.stamp.nanosec)
         sent = time.monotonic()
         self.scans.write(sample)
         while time.monotonic() - sent < timeout:
             for got in self.twists():
-                if not self.stamped or got[2] == want:
+                if got[2] == want if self.stamped else accept(got):
                     return got, time.monotonic() - sent
             time.sleep(0.002)
         return None, timeout

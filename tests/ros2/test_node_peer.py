@@ -233,7 +233,8 @@ def test_plain_twists_by_default_and_ctrl_c_stops(domain):
         peer = Peer(domain)
         peer.wait_for_node()
         drive_ready(peer, t=3.0)
-        answer, _ = peer.answer(scan(free(), 3.25))
+        # A fresh node stops on its timer until the first scan: wait for the drive itself.
+        answer, _ = peer.answer(scan(free(), 3.25), accept=lambda got: got[:2] != (0.0, 0.0))
         assert_drives(answer)
         peer.drain()
     finally:

@@ -50,6 +50,26 @@ pub enum LossKind {
     Huber,
 }
 
+/// Which goal the progress shaping measures a step's end against (`crate::shaping`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum ProgressScope {
+    /// The goal the step began with: potential-based along each goal's leg, a goal reached
+    /// keeps its leg's progress (the first shaped runs, docs/results/generalist/README.md).
+    #[default]
+    Leg,
+    /// The goal the step ends with: on a goal's step the new goal's potential is charged, so the
+    /// terms of a whole episode telescope and no optimal policy changes (Ng et al. 1999).
+    Episode,
+}
+
+impl ProgressScope {
+    /// Whether this is the default, which `config.toml` leaves out.
+    fn is_leg(&self) -> bool {
+        *self == ProgressScope::Leg
+    }
+}
+
 /// Everything that defines a training run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, clap::Args)]
 #[serde(default, deny_unknown_fields)]
@@ -150,6 +170,13 @@ pub struct TrainConfig {
     #[arg(long, default_value_t = 0.0)]
     #[serde(skip_serializing_if = "is_zero")]
     pub progress_potential: f64,
+    /// What the progress shaping measures a step's end against: `leg` (the goal the step began
+    /// with; across goals not potential-based) or `episode` (the goal it ends with: the new
+    /// goal's potential charged on a goal's step, potential-based over the whole episode).
+    /// Default `leg`, the first shaped runs' term, which `config.toml` leaves out.
+    #[arg(long, value_enum, default_value_t = ProgressScope::Leg)]
+    #[serde(skip_serializing_if = "ProgressScope::is_leg")]
+    pub progress_scope: ProgressScope,
     /// Rewards summed before bootstrapping (n-step returns, `crate::nstep`). Default 1: the
     /// paper's one-step target (Algorithm 1, line 13).
     #[arg(long, default_value_t = 1)]
@@ -577,6 +604,21 @@ mod tests {
             toml::to_string(&on)
                 .unwrap()
                 .contains("progress_potential = 20.0")
+        );
+        // The scope: `leg` left out like the term it belongs to, `episode` written and read.
+        assert!(!text.contains("progress_scope"), "{text}");
+        let c = TrainConfig::from_toml_str(
+            "progress_potential = 50\nprogress_scope = \"episode\"\n",
+            "t.toml",
+        )
+        .unwrap();
+        assert_eq!(c.progress_scope, ProgressScope::Episode);
+        assert!(c.to_toml().contains("progress_scope = \"episode\""));
+        let e = TrainConfig::from_toml_str("progress_scope = \"goal\"\n", "t.toml").unwrap_err();
+        assert!(e.to_string().starts_with("config t.toml:"), "{e}");
+        assert!(
+            e.to_string().contains("leg") && e.to_string().contains("episode"),
+            "{e}"
         );
         let e = TrainConfig::from_toml_str("state = \"scans\"\n", "t.toml").unwrap_err();
         assert!(!e.to_string().contains('\n'), "{e}");

@@ -10,32 +10,65 @@
 //! progress costs `(1 - gamma) Phi(s)`, more the nearer the goal (waiting costs: a goal's terms
 //! sum to more the sooner it is reached), and a collision gives up `Phi(s)`.
 //!
-//! `s'` is measured to the goal that `s` pursued: on the step that reaches a goal the
-//! environment already shows the next one (docs/SPEC.md section 4), and the new goal's distance
-//! is not charged as progress lost. So the potential is that of each goal's leg, not of the whole
-//! episode: every goal reached adds `gamma^T Phi(at the goal) - Phi(where it appeared)` (about
-//! `k (d_0 - 0.2)` when reached at once, less the later), which Ng et al.'s theorem does not
-//! cover; over several goals the term can change which policy is optimal, towards reaching goals
-//! and reaching them sooner. After a collision (terminal) the potential is 0; beyond `D` it is
-//! negative (goals farther than 7 m: the open floor's diagonal, a drawn room's far corner).
+//! Which goal `s'` is measured to is the run's `ProgressScope` (`crate::config`). On the step
+//! that reaches a goal the environment already shows the next one (docs/SPEC.md section 4).
+//! - `leg` (the default): to the goal that `s` pursued, so the new goal's distance is not
+//!   charged as progress lost. The potential is that of each goal's leg, not of the whole
+//!   episode: every goal reached adds `gamma^T Phi(at the goal) - Phi(where it appeared)` (about
+//!   `k (d_0 - 0.2)` when reached at once, less the later), which Ng et al.'s theorem does not
+//!   cover; over several goals the term can change which policy is optimal, towards reaching
+//!   goals and reaching them sooner.
+//! - `episode`: to the goal `s'` shows, so a goal's step is charged the new goal's distance
+//!   (`gamma Phi_new(s') - Phi_old(s)`, about `-k (d_new - 0.2)`). Then the terms of a whole
+//!   episode telescope, and Ng et al.'s theorem holds: no optimal policy changes.
+//!
+//! After a collision (terminal) the potential is 0; beyond `D` it is negative (goals farther
+//! than 7 m: the open floor's diagonal, a drawn room's far corner).
+
+use policy_core::Pose;
+use sim_host::env::{Observation, distance_to};
+
+use crate::config::ProgressScope;
 
 /// `D`: the distance (m) at which the potential is 0, the state's goal-distance scale
 /// (`policy_core::Normalisation::default_for_lds01`'s `d_g / 7`).
 pub const POTENTIAL_REACH: f32 = 7.0;
 
-/// The shaping of one run: `k` per metre and the learner's discount.
+/// The shaping of one run: `k` per metre, the learner's discount and the goal a step's end is
+/// measured to.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ProgressShaping {
     /// `k`: reward per metre closer to the goal (`TrainConfig::progress_potential`).
     pub per_metre: f32,
     /// The learner's `gamma`.
     pub gamma: f32,
+    /// `leg` or `episode` (`TrainConfig::progress_scope`).
+    pub scope: ProgressScope,
 }
 
 impl ProgressShaping {
     /// `Phi` at `distance` metres from the goal.
     pub fn potential(&self, distance: f32) -> f32 {
         self.per_metre * (POTENTIAL_REACH - distance)
+    }
+
+    /// `F` of one environment step: from `pursuing` (the odometry and the goal the step began
+    /// with) to `end`, the step's observation, which a collision (`terminated`) ends at
+    /// potential 0. `leg` measures `end` to the goal the step began with, `episode` to the one
+    /// `end` shows.
+    pub fn step_term(
+        &self,
+        pursuing: (Pose, (f32, f32)),
+        end: &Observation,
+        terminated: bool,
+    ) -> f32 {
+        let measured_to = match self.scope {
+            ProgressScope::Leg => pursuing.1,
+            ProgressScope::Episode => end.goal,
+        };
+        let before = distance_to(pursuing.0, pursuing.1);
+        let after = (!terminated).then(|| distance_to(end.odom, measured_to));
+        self.term(before, after)
     }
 
     /// `F` of a step from `before` metres from the goal to `after` metres from the same goal
@@ -70,7 +103,7 @@ mod tests {
             start in 0.2f32..7.0,
             wander in proptest::collection::vec(0.2f32..7.0, 0..200),
         ) {
-            let s = ProgressShaping { per_metre, gamma: 1.0 };
+            let s = ProgressShaping { per_metre, gamma: 1.0, scope: ProgressScope::Leg };
             let mut path = vec![start];
             path.extend(wander);
             path.push(start);
@@ -87,7 +120,7 @@ mod tests {
             gamma in 0.9f32..1.0,
             path in proptest::collection::vec(0.2f32..7.0, 2..200),
         ) {
-            let s = ProgressShaping { per_metre, gamma };
+            let s = ProgressShaping { per_metre, gamma, scope: ProgressScope::Leg };
             let t = (path.len() - 1) as i32;
             let ends = f64::from(gamma).powi(t) * f64::from(s.potential(path[path.len() - 1]))
                 - f64::from(s.potential(path[0]));
@@ -102,6 +135,7 @@ mod tests {
         let s = ProgressShaping {
             per_metre: 10.0,
             gamma: 0.99,
+            scope: ProgressScope::Leg,
         };
         // 3 cm closer from 2 m: 0.99 x 10 x (7 - 1.97) - 10 x (7 - 2).
         let closer = s.term(2.0, Some(1.97));

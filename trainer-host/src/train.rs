@@ -28,7 +28,6 @@ use crate::run::{CHECKPOINT_FILE, Checkpoint, OpenMode, RunDir, RunError, read_c
 use crate::schedules;
 use crate::shaping::ProgressShaping;
 use crate::timing::{Laps, StepTiming};
-use sim_host::env::distance_to;
 
 /// A training run that could not start or go on.
 #[derive(Debug, thiserror::Error)]
@@ -151,6 +150,7 @@ pub fn train(config: &TrainConfig, options: &TrainOptions) -> Result<TrainSummar
         shaping: (config.progress_potential > 0.0).then_some(ProgressShaping {
             per_metre: config.progress_potential as f32,
             gamma: config.gamma as f32,
+            scope: config.progress_scope,
         }),
         config,
         total_steps: 0,
@@ -283,9 +283,7 @@ impl Episodes<'_> {
             };
             let mut reward = step.reward;
             if let Some(shaping) = self.shaping {
-                let before = distance_to(pursuing.0, pursuing.1);
-                let after = (!step.terminated).then(|| distance_to(step.obs.odom, pursuing.1));
-                reward += shaping.term(before, after);
+                reward += shaping.step_term(pursuing, &step.obs, step.terminated);
                 pursuing = (step.obs.odom, step.obs.goal);
             }
             let reward = reward * config.reward_scale as f32;

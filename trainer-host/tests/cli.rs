@@ -718,43 +718,71 @@ fn progress_shaping_adds_the_potentials_difference_to_each_stored_reward() {
     const COL_REWARD: usize = ROWS.reward();
     const D_G: usize = 24; // the goal distance in a stored state, scaled by 1 / 7 m
     let one = replay_rows("replay-unshaped", &[]);
-    let shaped = replay_rows("replay-shaped", &["--progress-potential", "50"]);
-    assert_eq!(shaped.len(), one.len());
     let potential = |metres: f32| 50.0 * (7.0 - metres);
-    let mut goals = 0;
-    for (t, (a, b)) in one.iter().zip(&shaped).enumerate() {
-        let (s, next) = (7.0 * a[D_G], 7.0 * a[ROWS.state_len + D_G]);
-        let added = b[COL_REWARD] - a[COL_REWARD];
-        if a[COL_REWARD] == 500.0 {
-            // A goal's step: s' shows the next goal, the term is to the goal reached, within
-            // its 0.2 m radius.
-            goals += 1;
-            let (far, near) = (
-                0.99 * potential(0.2) - potential(s),
-                0.99 * potential(0.0) - potential(s),
-            );
-            assert!(
-                far - 1e-3 <= added && added <= near + 1e-3,
-                "row {t}: {added} outside {far}..{near}"
-            );
-        } else {
-            let term = 0.99 * potential(next) - potential(s);
-            assert!(
-                (added - term).abs() < 1e-3,
-                "row {t}: {added} against {term}"
-            );
+    // `episode`: every step's term is to the goal its end state shows, a goal's step included
+    // (charged the new goal's distance), so the terms of the episode telescope.
+    for (name, scope) in [
+        ("replay-shaped", "leg"),
+        ("replay-shaped-episode", "episode"),
+    ] {
+        let shaped = replay_rows(
+            name,
+            &["--progress-potential", "50", "--progress-scope", scope],
+        );
+        assert_eq!(shaped.len(), one.len());
+        let mut goals = 0;
+        for (t, (a, b)) in one.iter().zip(&shaped).enumerate() {
+            let (s, next) = (7.0 * a[D_G], 7.0 * a[ROWS.state_len + D_G]);
+            let added = b[COL_REWARD] - a[COL_REWARD];
+            if a[COL_REWARD] == 500.0 && scope == "leg" {
+                // A goal's step: s' shows the next goal, the term is to the goal reached,
+                // within its 0.2 m radius.
+                goals += 1;
+                let (far, near) = (
+                    0.99 * potential(0.2) - potential(s),
+                    0.99 * potential(0.0) - potential(s),
+                );
+                assert!(
+                    far - 1e-3 <= added && added <= near + 1e-3,
+                    "{scope} row {t}: {added} outside {far}..{near}"
+                );
+            } else {
+                goals += usize::from(a[COL_REWARD] == 500.0);
+                let term = 0.99 * potential(next) - potential(s);
+                assert!(
+                    (added - term).abs() < 1e-3,
+                    "{scope} row {t}: {added} against {term}"
+                );
+            }
+            let rest = |r: &[f32]| {
+                let mut r = r.to_vec();
+                r[COL_REWARD] = 0.0;
+                r
+            };
+            assert_eq!(rest(a), rest(b), "{scope} row {t}");
         }
-        let rest = |r: &[f32]| {
-            let mut r = r.to_vec();
-            r[COL_REWARD] = 0.0;
-            r
-        };
-        assert_eq!(rest(a), rest(b), "row {t}");
+        assert_eq!(goals, 1, "this episode reaches its first goal");
+        if scope == "episode" {
+            // Across the goal too, the discounted terms sum to gamma^T Phi(s_T) - Phi(s_0).
+            let (mut sum, mut factor) = (0.0f64, 1.0f64);
+            for (a, b) in one.iter().zip(&shaped) {
+                sum += factor * f64::from(b[COL_REWARD] - a[COL_REWARD]);
+                factor *= 0.99;
+            }
+            let last = &one[one.len() - 1];
+            let ends = factor * f64::from(potential(7.0 * last[ROWS.state_len + D_G]))
+                - f64::from(potential(7.0 * one[0][D_G]));
+            assert!((sum - ends).abs() < 0.05, "{sum} against {ends}");
+        }
+        let config = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("{name}/run/config.toml"));
+        let config = std::fs::read_to_string(config).unwrap();
+        assert!(config.contains("progress_potential = 50.0"), "{config}");
+        assert_eq!(
+            config.contains("progress_scope = \"episode\""),
+            scope == "episode",
+            "{config}"
+        );
     }
-    assert_eq!(goals, 1, "this episode reaches its first goal");
-    let config = Path::new(env!("CARGO_TARGET_TMPDIR")).join("replay-shaped/run/config.toml");
-    let config = std::fs::read_to_string(config).unwrap();
-    assert!(config.contains("progress_potential = 50.0"), "{config}");
 }
 
 /// `--state history` end to end: a killed-and-resumed run equals the uninterrupted one, its
