@@ -23,6 +23,10 @@
 //!   way ([`unforeseeable`]) along each plan, in proportion to their speed.
 //!   With [`Futures::Simulated`] it also knows the random walkers' future turns and bounces (it
 //!   steps a copy of the environment): the bound of a world whose walkers cannot be predicted.
+//!   Under command latency it knows the commands it has sent that the wheels have not yet
+//!   followed ([`Env::pending_commands`]): its plans start where those leave the robot, that many
+//!   periods on (planning as if each command acted at once kept 46% of `static`'s episodes
+//!   collision-free at one period).
 //!
 //! - [`Controller::Dwb`]: a dynamic window controller in the manner of Nav2's DWB, the local
 //!   controller of ROBOTIS's `turtlebot3_navigation2` ([`DwbParams`]: its `burger.yaml`), on the
@@ -528,6 +532,9 @@ struct Oracle {
     growth: Vec<f32>,
     /// `Controller::Oracle::spread`.
     spread: f32,
+    /// Periods before the action chosen now reaches the wheels: the command latency's queue
+    /// (`Env::pending_commands`), which a plan starts after, at the pose it leaves the robot in.
+    lead: usize,
     /// Per mover, whether the spread leaves it out: an orbit (known exactly) or a pedestrian who
     /// sees the robot (and gives way: a growing clearance from those freezes the robot, 84% of
     /// `people` episodes stalled at spread 0.5).
@@ -632,6 +639,7 @@ impl Oracle {
                 .collect(),
             growth: Vec::new(),
             spread,
+            lead: 0,
             foreseen: scenario
                 .obstacles
                 .iter()
@@ -673,7 +681,7 @@ impl Oracle {
             let (v, w) = self.twists[a];
             pose = integrate_unicycle(pose, v, w, dt);
             let p = [pose.x, pose.y];
-            let t = (k + 1) as f32 * dt;
+            let t = (self.lead + k + 1) as f32 * dt;
             let mut nearest = f32::INFINITY;
             for ((o, &i), &g) in self.predicted[k].iter().zip(&self.movers).zip(&self.growth) {
                 let gap = (p[0] - o[0]).hypot(p[1] - o[1]) - world.obstacle_radius(i);
@@ -744,10 +752,23 @@ impl Oracle {
             })
             .collect();
         self.growth = self.mover_growth(world);
+        // With command latency the robot first follows the commands already sent: plans start
+        // where those leave it, that many periods on (the oracle knows its own queue).
+        self.lead = env.pending_commands().len();
+        let start = env.pending_commands().fold(obs.pose, |pose, command| {
+            let (v, w) = params.robot.twist(command);
+            integrate_unicycle(pose, v, w, dt)
+        });
         // Only moving obstacles are predicted: with none, there is nothing to simulate.
         let simulate = futures == Futures::Simulated && !self.movers.is_empty();
         let mut copy = simulate.then(|| env.clone());
-        self.predicted = (1..=horizon)
+        let lead = self.lead as u32;
+        if let Some(copy) = copy.as_mut() {
+            for _ in 0..lead {
+                copy.step(usize::MAX);
+            }
+        }
+        self.predicted = (lead + 1..=lead + horizon)
             .map(|k| {
                 if let Some(copy) = copy.as_mut() {
                     // An action past the table is a stop (`Env::step`).
@@ -781,13 +802,13 @@ impl Oracle {
         if let Some(&last) = self.plan.last() {
             self.plan.remove(0);
             self.plan.push(last);
-            let score = self.score(world, params, obs.pose, obs.goal, keep, &self.plan);
+            let score = self.score(world, params, start, obs.goal, keep, &self.plan);
             note(self.plan[0], &score);
             best = Some((score, None));
         }
         for code in 0..n.pow(PLAN_SEGMENTS.len() as u32) {
             expand_plan(code, n, &mut self.candidate);
-            let score = self.score(world, params, obs.pose, obs.goal, keep, &self.candidate);
+            let score = self.score(world, params, start, obs.goal, keep, &self.candidate);
             note(code % n, &score);
             if best
                 .as_ref()

@@ -622,6 +622,12 @@ impl Env {
         &self.world
     }
 
+    /// The commands chosen but not yet applied, oldest first: what the wheels follow in the next
+    /// `command_latency` periods, before the command chosen now (none without latency).
+    pub fn pending_commands(&self) -> impl ExactSizeIterator<Item = WheelCommand> + '_ {
+        self.pending.iter().copied()
+    }
+
     /// Distance to the current goal when it was spawned (m), the denominator of `r_d`.
     pub fn d_start(&self) -> f32 {
         self.d_start

@@ -39,6 +39,34 @@ fn oracle_never_collides_in_the_static_world_and_reaches_goals() {
     );
 }
 
+/// Under one period of command latency the oracle plans from where the command already sent will
+/// leave the robot: collision-free in static, where planning as if each command acted at once
+/// kept 46% of 50 episodes (docs/results/taught/README.md section 7).
+#[test]
+fn the_oracle_plans_past_its_pending_commands() {
+    let s = Scenario::builtin("static").unwrap();
+    let late = EnvParams {
+        drive: sim_host::DriveModel {
+            command_latency: 1,
+            ..sim_host::DriveModel::default()
+        },
+        ..params(500)
+    };
+    let oracle = Controller::Oracle {
+        margin: 0.05,
+        position_error: 0.0,
+        futures: Futures::Extrapolated,
+        spread: 0.0,
+    };
+    let run = run_baseline(&s, &late, oracle, 8, 1, no_observer).unwrap();
+    assert_eq!(run.stats.collisions, 0, "{:?}", run.episodes);
+    assert!(
+        run.episodes.iter().all(|e| e.goals >= 4),
+        "{:?}",
+        run.episodes
+    );
+}
+
 /// Every kind of scripted controller, once each.
 const EVERY_CONTROLLER: [Controller; 7] = [
     Controller::Circle,
