@@ -15,7 +15,9 @@
 # stopped; a finished run is not trained again. TRAINING (default none) holds training flags
 # beyond the recipe's, and MODEL (default turtlenav-general; empty: none) the models/ name the
 # chosen seed is copied to, so that a variant (docs/results/generalist/shaped/run.sh) runs
-# through the same seeds, evaluations and choice.
+# through the same seeds, evaluations and choice. EPISODES may list stages ("5000 7500"): each
+# run is trained to the first, then resumed to each next one (its PER beta schedule annealed
+# over the first stage), and evaluated once at the end; the timing file holds the last stage's.
 #   tools/train-general.sh            (OUT=runs/general SEEDS="1 2 3" EPISODES=5000 JOBS=2)
 set -euo pipefail
 # shellcheck source=lib.sh
@@ -25,12 +27,11 @@ log_tag=train-general
 
 out=${OUT:-runs/general}
 read -r -a seeds <<<"${SEEDS:-1 2 3}"
-episodes=${EPISODES:-5000}
+read -r -a stages <<<"${EPISODES:-5000}"
 jobs=${JOBS:-2}
 read -r -a training <<<"${TRAINING:-}"
 model=${MODEL-turtlenav-general}
-recipe=(--scenario general --scan lds02 --state motion --algo per-d2mqn --episodes "$episodes"
-  "${training[@]}")
+recipe=(--scenario general --scan lds02 --state motion --algo per-d2mqn "${training[@]}")
 targets=(static complex dynamic-robotis crowd people)
 
 tools/setup.sh
@@ -39,10 +40,14 @@ bin=target/release/trainer-host
 mkdir -p "$out"
 
 train_seed() {
-  local seed=$1 run=$out/seed-$1
-  log "training seed $seed (${recipe[*]})"
-  "$bin" train "${recipe[@]}" --seed "$seed" --out "$run" --resume-if-any -q \
-    --timing "$run.timing.json" >"$run.log" 2>&1 || { cat "$run.log" >&2; return 1; }
+  local seed=$1 run=$out/seed-$1 episodes
+  : >"$run.log"
+  for episodes in "${stages[@]}"; do
+    log "training seed $seed (${recipe[*]} --episodes $episodes)"
+    "$bin" train "${recipe[@]}" --episodes "$episodes" --seed "$seed" --out "$run" \
+      --resume-if-any -q --timing "$run.timing.json" >>"$run.log" 2>&1 ||
+      { cat "$run.log" >&2; return 1; }
+  done
   "$bin" export "$run" -o "$run/policy.postcard" >>"$run.log"
   log "seed $seed: $(tail -2 "$run.log" | head -1)"
 }

@@ -150,7 +150,8 @@ class Peer:
         self.scans.write(sample)
         while time.monotonic() - sent < timeout:
             for got in self.twists():
-                if got[2] == want if self.stamped else accept(got):
+                answers = got[2] == want if self.stamped else accept(got)
+                if answers:
                     return got, time.monotonic() - sent
             time.sleep(0.002)
         return None, timeout

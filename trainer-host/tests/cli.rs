@@ -734,10 +734,11 @@ fn progress_shaping_adds_the_potentials_difference_to_each_stored_reward() {
         for (t, (a, b)) in one.iter().zip(&shaped).enumerate() {
             let (s, next) = (7.0 * a[D_G], 7.0 * a[ROWS.state_len + D_G]);
             let added = b[COL_REWARD] - a[COL_REWARD];
-            if a[COL_REWARD] == 500.0 && scope == "leg" {
+            let goal_step = a[COL_REWARD] == 500.0;
+            goals += usize::from(goal_step);
+            if goal_step && scope == "leg" {
                 // A goal's step: s' shows the next goal, the term is to the goal reached,
                 // within its 0.2 m radius.
-                goals += 1;
                 let (far, near) = (
                     0.99 * potential(0.2) - potential(s),
                     0.99 * potential(0.0) - potential(s),
@@ -747,7 +748,6 @@ fn progress_shaping_adds_the_potentials_difference_to_each_stored_reward() {
                     "{scope} row {t}: {added} outside {far}..{near}"
                 );
             } else {
-                goals += usize::from(a[COL_REWARD] == 500.0);
                 let term = 0.99 * potential(next) - potential(s);
                 assert!(
                     (added - term).abs() < 1e-3,
