@@ -8,8 +8,9 @@
 //! - A policy trained on the state with motion ([`StateLayout::History`]) gets it from a
 //!   [`StateHistory`] fed every such state in fixed memory: the range changes start over after a
 //!   stop for a missing pose or goal, after the safety stop, after a scan lost in between (a gap
-//!   in the sequence numbers), and when the pose jumps (an episode reset in the simulator). No
-//!   frame changes: the bus carries the same scans.
+//!   in the sequence numbers), and when the pose jumps (an episode reset in the simulator). The
+//!   state with the last commands ([`StateLayout::MotionCommands`]) also holds the actions sent
+//!   since then. No frame changes: the bus carries the same scans.
 //! - No complete scan for [`ControllerConfig::timeout_periods`] control periods: a zero-velocity
 //!   command flagged `timeout_stop`, repeated every period until scans come back.
 //! - Any malformed frame (wrong length, unknown id, extended or remote frame, reserved bits, value
@@ -269,6 +270,8 @@ impl<P: Policy> Controller<P> {
         let pose = pose.pose();
         let state = assemble_state(&scan.ranges_m(), pose, goal.xy(), &self.config.lidar);
         let action = self.policy.act(self.history.push(&state, pose));
+        // The state with the last commands holds the one sent now (ignored by the others).
+        self.history.record_command(action);
         let (wheels, action_code, saturated) = match self.actions.twist(action) {
             Some((v, w)) => {
                 let robot = &self.config.robot;
@@ -495,16 +498,21 @@ mod tests {
         assert_eq!(c.poll(1_000 + 8 * P - 1), None);
     }
 
-    /// A policy on the state with motion that records every state it is given.
-    struct Recorder(std::cell::RefCell<Vec<Vec<f32>>>);
+    /// A policy that records every state it is given: on the state with motion, always straight
+    /// ahead; on the state with the last commands, action `k % 5` on its `k`-th state.
+    struct Recorder(std::cell::RefCell<Vec<Vec<f32>>>, StateLayout);
 
     impl Policy for &Recorder {
         fn act(&self, state: &[f32]) -> usize {
-            self.0.borrow_mut().push(state.to_vec());
-            2
+            let mut states = self.0.borrow_mut();
+            states.push(state.to_vec());
+            match self.1 {
+                StateLayout::MotionCommands => (states.len() - 1) % 5,
+                _ => 2,
+            }
         }
         fn layout(&self) -> StateLayout {
-            StateLayout::History
+            self.1
         }
         fn actions(&self) -> ActionTable {
             ActionTable::PAPER
@@ -514,38 +522,44 @@ mod tests {
         }
     }
 
+    /// Sends a goal, the odometry of scan `seq` at `x` and the scan (2 m everywhere, `ahead` on
+    /// ray 0); returns the action answered.
+    fn send_scan(c: &mut Controller<&Recorder>, seq: u8, x: f32, ahead: f32, now: u64) -> u8 {
+        let goal = Goal::from_xy(1.0, 0.0, 0).unwrap();
+        c.on_frame(
+            RxId::Standard(id::GOAL),
+            &Frame::Goal(goal).encode(),
+            false,
+            now,
+        );
+        let pose = Pose {
+            x,
+            ..Pose::default()
+        };
+        let odometry = Frame::Odometry(Odometry::from_pose(pose, seq).unwrap());
+        c.on_frame(
+            RxId::Standard(odometry.id()),
+            &odometry.encode(),
+            false,
+            now,
+        );
+        let mut ranges = [2.0; N_RAYS];
+        ranges[0] = ahead;
+        let mut out = None;
+        for s in LidarSegment::split_scan(seq, &ranges) {
+            let f = Frame::LidarSegment(s);
+            out = out.or(c.on_frame(RxId::Standard(f.id()), &f.encode(), false, now));
+        }
+        out.unwrap().command.action
+    }
+
     #[test]
     fn a_policy_on_the_state_with_motion_gets_range_changes_that_restart_after_a_stop() {
         use policy_core::{HISTORY_STATE_LEN, STATE_LEN};
-        let recorder = Recorder(Default::default());
+        let recorder = Recorder(Default::default(), StateLayout::History);
         let mut c = Controller::new(&recorder, ControllerConfig::default(), 0);
         let scan = |c: &mut Controller<&Recorder>, seq: u8, x: f32, ahead: f32, now: u64| {
-            let goal = Goal::from_xy(1.0, 0.0, 0).unwrap();
-            c.on_frame(
-                RxId::Standard(id::GOAL),
-                &Frame::Goal(goal).encode(),
-                false,
-                now,
-            );
-            let pose = Pose {
-                x,
-                ..Pose::default()
-            };
-            let odometry = Frame::Odometry(Odometry::from_pose(pose, seq).unwrap());
-            c.on_frame(
-                RxId::Standard(odometry.id()),
-                &odometry.encode(),
-                false,
-                now,
-            );
-            let mut ranges = [2.0; N_RAYS];
-            ranges[0] = ahead;
-            let mut out = None;
-            for s in LidarSegment::split_scan(seq, &ranges) {
-                let f = Frame::LidarSegment(s);
-                out = out.or(c.on_frame(RxId::Standard(f.id()), &f.encode(), false, now));
-            }
-            assert_eq!(out.unwrap().command.action, 2);
+            assert_eq!(send_scan(c, seq, x, ahead, now), 2);
         };
         let change_ahead = |k: usize| {
             let states = recorder.0.borrow();
@@ -570,6 +584,27 @@ mod tests {
         // A scan lost in between (sequence 6 never completes): no change across the gap.
         scan(&mut c, 7, 1.1, 0.6, 10 * P);
         assert_eq!(change_ahead(6), 0.0);
+    }
+
+    #[test]
+    fn a_policy_on_the_state_with_the_last_commands_gets_the_actions_it_sent() {
+        use policy_core::state::IDX_LAST_COMMAND;
+        let recorder = Recorder(Default::default(), StateLayout::MotionCommands);
+        let mut c = Controller::new(&recorder, ControllerConfig::default(), 0);
+        for k in 0..6u8 {
+            assert_eq!(
+                send_scan(&mut c, k, 0.03 * f32::from(k), 1.5, u64::from(k) * P),
+                k % 5
+            );
+        }
+        let commands = |k: usize| recorder.0.borrow()[k][IDX_LAST_COMMAND..].to_vec();
+        assert_eq!(commands(0), [0.0; 4], "nothing sent before the first scan");
+        assert_eq!(commands(1), [-1.0, 0.0, 0.0, 0.0]);
+        assert_eq!(commands(5), [1.0, 0.5, 0.0, -0.5], "newest first");
+        // The safety stop sends no action: the next state starts over.
+        assert!(c.poll(10 * P).unwrap().command.timeout_stop);
+        send_scan(&mut c, 6, 0.18, 1.5, 11 * P);
+        assert_eq!(commands(6), [0.0; 4]);
     }
 
     #[test]

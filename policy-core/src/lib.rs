@@ -27,6 +27,6 @@ pub use model::{Model, ModelError};
 pub use net::{FloatHead, FloatNetwork, HeadKind, Inference, Normalisation};
 pub use scan::{ScanError, ScanGeometry, pool_sectors};
 pub use state::{
-    HISTORY_STATE_LEN, LidarLimits, MAX_STATE_LEN, MOTION_STATE_LEN, N_RAYS, Pose, STATE_LEN,
-    StateHistory, StateLayout, assemble_state,
+    HISTORY_STATE_LEN, LidarLimits, MAX_STATE_LEN, MOTION_COMMANDS_STATE_LEN, MOTION_STATE_LEN,
+    N_RAYS, Pose, STATE_LEN, StateHistory, StateLayout, assemble_state,
 };

@@ -22,8 +22,9 @@
 //! 2. control period (f32, s);
 //! 3. [`ActionTable`]: the linear speed (f32), then the 5 angular velocities (f32);
 //! 4. in version 3 only, the state layout (varint: 1 the 36 values with motion,
-//!    [`StateLayout::History`]; 2 the 52 values with others' motion, [`StateLayout::Motion`]; 0,
-//!    the paper's 28, is refused there, since a version 2 file is the paper's);
+//!    [`StateLayout::History`]; 2 the 52 values with others' motion, [`StateLayout::Motion`]; 3
+//!    the 56 values with others' motion and the last commands, [`StateLayout::MotionCommands`];
+//!    0, the paper's 28, is refused there, since a version 2 file is the paper's);
 //! 5. [`Normalisation`]: N scales, then N offsets (f32 each; N the layout's length, 28 in version
 //!    2);
 //! 6. input scale `s_in` (f32);
@@ -61,7 +62,7 @@ use crate::quant::{
     BIAS_LIMIT, Codes, Kernel, PackedLayer, SCALE_MAX, WeightWidth, network, quantise_input,
 };
 use crate::state::STATE_LEN;
-use crate::state::{HISTORY_STATE_LEN, MOTION_STATE_LEN, StateLayout};
+use crate::state::{HISTORY_STATE_LEN, MOTION_COMMANDS_STATE_LEN, MOTION_STATE_LEN, StateLayout};
 
 /// First four bytes of every model file.
 pub const MAGIC: [u8; 4] = *b"TB3Q";
@@ -74,7 +75,7 @@ pub const FORMAT_VERSION_PAPER: u16 = 2;
 pub const fn format_version(layout: StateLayout) -> u16 {
     match layout {
         StateLayout::Paper => FORMAT_VERSION_PAPER,
-        StateLayout::History | StateLayout::Motion => FORMAT_VERSION,
+        StateLayout::History | StateLayout::Motion | StateLayout::MotionCommands => FORMAT_VERSION,
     }
 }
 /// Rows of the head layer: the dueling value and five advantages, or five Q values and a padding
@@ -113,7 +114,7 @@ impl M7Budget {
                 ram: 4 * 1024,
                 instructions: 15_000,
             },
-            StateLayout::History | StateLayout::Motion => Self {
+            StateLayout::History | StateLayout::Motion | StateLayout::MotionCommands => Self {
                 flash: 64 * 1024,
                 ram: 16 * 1024,
                 instructions: 100_000,
@@ -365,6 +366,7 @@ enum WireNormalisation {
     Paper(Normalisation<STATE_LEN>),
     History(Normalisation<HISTORY_STATE_LEN>),
     Motion(Normalisation<MOTION_STATE_LEN>),
+    MotionCommands(Normalisation<MOTION_COMMANDS_STATE_LEN>),
 }
 
 /// `$body` on the normalisation and first layer of an [`Input`] of either layout (the two
@@ -375,6 +377,7 @@ macro_rules! with_input {
             Input::Paper($norm, $layer) => $body,
             Input::History($norm, $layer) => $body,
             Input::Motion($norm, $layer) => $body,
+            Input::MotionCommands($norm, $layer) => $body,
         }
     };
 }
@@ -393,6 +396,10 @@ enum Input<'a> {
     Motion(
         Normalisation<MOTION_STATE_LEN>,
         PackedLayer<'a, MOTION_STATE_LEN, HIDDEN1>,
+    ),
+    MotionCommands(
+        Normalisation<MOTION_COMMANDS_STATE_LEN>,
+        PackedLayer<'a, MOTION_COMMANDS_STATE_LEN, HIDDEN1>,
     ),
 }
 
@@ -558,6 +565,10 @@ impl<'a> Model<'a> {
                 let (n, rest) = take::<Normalisation<MOTION_STATE_LEN>>(rest)?;
                 (WireNormalisation::Motion(n), rest)
             }
+            StateLayout::MotionCommands => {
+                let (n, rest) = take::<Normalisation<MOTION_COMMANDS_STATE_LEN>>(rest)?;
+                (WireNormalisation::MotionCommands(n), rest)
+            }
         };
         let ((input_scale, head_kind, hidden1, hidden2, head), rest) = take::<WireTail<'a>>(rest)?;
         if !rest.is_empty() {
@@ -573,6 +584,7 @@ impl<'a> Model<'a> {
             WireNormalisation::Paper(n) => n.is_finite(),
             WireNormalisation::History(n) => n.is_finite(),
             WireNormalisation::Motion(n) => n.is_finite(),
+            WireNormalisation::MotionCommands(n) => n.is_finite(),
         };
         if !finite {
             return Err(ModelError::InvalidNormalisation);
@@ -592,6 +604,10 @@ impl<'a> Model<'a> {
                 layer(&hidden1, LayerId::Hidden1, base, Post::Multiplier)?,
             ),
             WireNormalisation::Motion(n) => Input::Motion(
+                n,
+                layer(&hidden1, LayerId::Hidden1, base, Post::Multiplier)?,
+            ),
+            WireNormalisation::MotionCommands(n) => Input::MotionCommands(
                 n,
                 layer(&hidden1, LayerId::Hidden1, base, Post::Multiplier)?,
             ),
@@ -659,6 +675,7 @@ impl<'a> Model<'a> {
             Input::Paper(..) => StateLayout::Paper,
             Input::History(..) => StateLayout::History,
             Input::Motion(..) => StateLayout::Motion,
+            Input::MotionCommands(..) => StateLayout::MotionCommands,
         }
     }
 
@@ -693,7 +710,7 @@ impl<'a> Model<'a> {
     pub fn hidden1(&self) -> Option<&PackedLayer<'a, STATE_LEN, HIDDEN1>> {
         match &self.input {
             Input::Paper(_, l) => Some(l),
-            Input::History(..) | Input::Motion(..) => None,
+            Input::History(..) | Input::Motion(..) | Input::MotionCommands(..) => None,
         }
     }
 

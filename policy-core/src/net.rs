@@ -12,8 +12,8 @@
 
 use crate::action::N_ACTIONS;
 use crate::state::{
-    HISTORY_CHANGE_MAX, IDX_GOAL_BEARING, IDX_GOAL_DISTANCE, IDX_MIN_INDEX, IDX_MIN_RANGE, N_RAYS,
-    STATE_LEN,
+    HISTORY_CHANGE_MAX, IDX_GOAL_BEARING, IDX_GOAL_DISTANCE, IDX_LAST_COMMAND, IDX_MIN_INDEX,
+    IDX_MIN_RANGE, MOTION_COMMANDS_STATE_LEN, N_RAYS, STATE_LEN,
 };
 
 /// Width of the first hidden layer (docs/SPEC.md section 6).
@@ -96,7 +96,8 @@ impl<const N: usize> Normalisation<N> {
 
     /// The normalisation the trainer uses for LDS-01 states: every value into [0, 1] (the bearing
     /// into (-1, 1]), no offsets: `r_i / 3.5`, `d_g / 7`, `theta_g / pi`, `d_o / 3.5`, `n / 23`;
-    /// the range changes of the state with motion into [-1, 1]: `/ HISTORY_CHANGE_MAX`.
+    /// the range changes of the state with motion into [-1, 1]: `/ HISTORY_CHANGE_MAX`; the
+    /// commands of [`crate::StateLayout::MotionCommands`] as they are.
     pub const fn default_for_lds01() -> Self {
         let mut scale = [1.0 / Self::RANGE_MAX; N];
         let mut i = STATE_LEN;
@@ -108,6 +109,14 @@ impl<const N: usize> Normalisation<N> {
         scale[IDX_GOAL_BEARING] = 1.0 / Self::BEARING_MAX;
         scale[IDX_MIN_RANGE] = 1.0 / Self::RANGE_MAX;
         scale[IDX_MIN_INDEX] = 1.0 / Self::INDEX_MAX;
+        // The commands of the state with them are already in [-1, 1].
+        if N == MOTION_COMMANDS_STATE_LEN {
+            let mut i = IDX_LAST_COMMAND;
+            while i < N {
+                scale[i] = 1.0;
+                i += 1;
+            }
+        }
         Self {
             scale,
             offset: [0.0; N],

@@ -41,6 +41,17 @@
 //! +-[`HISTORY_CHANGE_MAX`], then shrunk towards 0 by [`MOTION_DEADBAND`] (the sensor's noise and
 //! the 24 rays' sampling); 0 where the earlier scan predicts nothing, where the ray has no return,
 //! and until [`MOTION_BASELINE`] scans since a reset are held (the same reset rules as above).
+//!
+//! # The state with others' motion and the last commands ([`StateLayout::MotionCommands`])
+//! Under command latency the wheels follow a command sent periods ago while the next one is
+//! chosen, so where the robot will be when that choice acts depends on commands the 52 values do
+//! not show: the state is no longer Markov (a delayed decision process; it is again once the
+//! pending commands are part of the state). This layout appends to the motion layout's 52 values
+//! the last [`COMMAND_HISTORY`] commands sent, newest first, each as `(i - 2) / 2` for action `i`
+//! (-1 the hardest right turn, +1 the hardest left; [`StateHistory::record_command`]): enough for
+//! up to 4 periods of latency, and four values because a layer's inputs come in groups of four
+//! ([`crate::quant`]). A command not yet recorded since a reset reads 0 (straight ahead). Its
+//! user must record every command it sends, in order.
 
 // The frame's basics stay nameable here, where the state's users have always found them.
 use crate::frame::RAY_STEP;
@@ -55,8 +66,15 @@ pub const HISTORY_SECTORS: usize = 8;
 pub const HISTORY_STATE_LEN: usize = STATE_LEN + HISTORY_SECTORS;
 /// Length of the state with others' motion: the 28 values and one motion value per ray.
 pub const MOTION_STATE_LEN: usize = STATE_LEN + N_RAYS;
+/// Commands a state of [`StateLayout::MotionCommands`] holds.
+pub const COMMAND_HISTORY: usize = 4;
+/// Length of the state with others' motion and the last commands: the 52 values and 4 commands.
+pub const MOTION_COMMANDS_STATE_LEN: usize = MOTION_STATE_LEN + COMMAND_HISTORY;
+/// Index of the newest command in a state of [`StateLayout::MotionCommands`]; the older ones
+/// follow it.
+pub const IDX_LAST_COMMAND: usize = MOTION_STATE_LEN;
 /// The longest state of any layout.
-pub const MAX_STATE_LEN: usize = MOTION_STATE_LEN;
+pub const MAX_STATE_LEN: usize = MOTION_COMMANDS_STATE_LEN;
 /// Periods between the two scans the motion layout compares (0.8 s at 5 Hz): the slowest movers
 /// of our worlds, the orbiting cylinders of `dynamic-robotis` at 0.13 m/s, move 0.1 m in it, twice
 /// [`MOTION_DEADBAND`]; over one period they stay under it (docs/SPEC.md section 24).
@@ -86,11 +104,18 @@ pub enum StateLayout {
     /// The 28 values and, per ray, the motion of what it sees with the robot's own taken out
     /// ([`StateHistory`], [`crate::motion`]).
     Motion,
+    /// The motion layout's values and the last 4 commands sent ([`StateHistory::record_command`]).
+    MotionCommands,
 }
 
 impl StateLayout {
     /// Every layout.
-    pub const ALL: [Self; 3] = [Self::Paper, Self::History, Self::Motion];
+    pub const ALL: [Self; 4] = [
+        Self::Paper,
+        Self::History,
+        Self::Motion,
+        Self::MotionCommands,
+    ];
 
     /// Number of values in a state of this layout.
     pub const fn state_len(self) -> usize {
@@ -98,6 +123,7 @@ impl StateLayout {
             Self::Paper => STATE_LEN,
             Self::History => HISTORY_STATE_LEN,
             Self::Motion => MOTION_STATE_LEN,
+            Self::MotionCommands => MOTION_COMMANDS_STATE_LEN,
         }
     }
 
@@ -107,6 +133,7 @@ impl StateLayout {
             Self::Paper => "paper",
             Self::History => "history",
             Self::Motion => "motion",
+            Self::MotionCommands => "motion-commands",
         }
     }
 
@@ -153,6 +180,8 @@ pub struct StateHistory {
     scans: [([f32; N_RAYS], Pose); MOTION_BASELINE],
     newest: usize,
     held: usize,
+    /// The last recorded commands as the state holds them, `(i - 2) / 2`, newest first.
+    commands: [f32; COMMAND_HISTORY],
     state: [f32; MAX_STATE_LEN],
 }
 
@@ -171,6 +200,7 @@ impl StateHistory {
             ); MOTION_BASELINE],
             newest: 0,
             held: 0,
+            commands: [0.0; COMMAND_HISTORY],
             state: [0.0; MAX_STATE_LEN],
         }
     }
@@ -180,9 +210,23 @@ impl StateHistory {
         self.layout
     }
 
-    /// Forgets the previous scans: the next state's changes are 0.
+    /// Forgets the previous scans and commands: the next state's changes are 0, its commands
+    /// straight ahead.
     pub fn reset(&mut self) {
         self.held = 0;
+        self.commands = [0.0; COMMAND_HISTORY];
+    }
+
+    /// Records the command sent after the last [`Self::push`] (an index of the 5-action table),
+    /// for the next states of [`StateLayout::MotionCommands`]; the other layouts hold no commands.
+    /// An index outside the table (no command sent: a safety stop) records straight ahead.
+    pub fn record_command(&mut self, action: usize) {
+        self.commands.copy_within(..COMMAND_HISTORY - 1, 1);
+        self.commands[0] = if action < crate::action::N_ACTIONS {
+            (action as f32 - 2.0) / 2.0
+        } else {
+            0.0
+        };
     }
 
     /// The state of this history's layout for `state` (a 28-value state, as from
@@ -200,8 +244,10 @@ impl StateHistory {
         let d2 = dx * dx + dy * dy;
         if d2.is_nan() || d2 > HISTORY_JUMP_M * HISTORY_JUMP_M {
             self.held = 0;
+            self.commands = [0.0; COMMAND_HISTORY];
         }
-        let values = &mut self.state[STATE_LEN..len];
+        let motion_end = len.min(MOTION_STATE_LEN);
+        let values = &mut self.state[STATE_LEN..motion_end];
         match self.layout {
             StateLayout::History if self.held > 0 => {
                 let (ranges, at) = &self.scans[self.newest];
@@ -214,7 +260,7 @@ impl StateHistory {
                     *c = (n - b).clamp(-HISTORY_CHANGE_MAX, HISTORY_CHANGE_MAX);
                 }
             }
-            StateLayout::Motion if self.held == MOTION_BASELINE => {
+            StateLayout::Motion | StateLayout::MotionCommands if self.held == MOTION_BASELINE => {
                 // With the ring full, the oldest scan is the one after the newest.
                 let (ranges, at) = &self.scans[(self.newest + 1) % MOTION_BASELINE];
                 let range_max = LidarLimits::LDS01.range_max;
@@ -235,6 +281,9 @@ impl StateHistory {
                 }
             }
             _ => values.fill(0.0),
+        }
+        if self.layout == StateLayout::MotionCommands {
+            self.state[IDX_LAST_COMMAND..len].copy_from_slice(&self.commands);
         }
         self.newest = (self.newest + 1) % MOTION_BASELINE;
         self.scans[self.newest].0.copy_from_slice(&state[..N_RAYS]);
@@ -495,6 +544,62 @@ mod tests {
     }
 
     #[test]
+    fn motion_commands_are_the_motion_state_and_the_last_commands() {
+        let mut motion = StateHistory::new(StateLayout::Motion);
+        let mut commands = StateHistory::new(StateLayout::MotionCommands);
+        let mut ranges = [3.5f32; N_RAYS];
+        let value = |i: usize| (i as f32 - 2.0) / 2.0;
+        for k in 0..8 {
+            let pose = Pose {
+                x: 0.04 * k as f32,
+                ..Pose::default()
+            };
+            ranges[0] = 2.0 - 0.09 * k as f32;
+            let s = assemble_state(&ranges, pose, (3.0, 0.0), &L);
+            let m = motion.push(&s, pose).to_vec();
+            let c = commands.push(&s, pose).to_vec();
+            assert_eq!(c.len(), MOTION_COMMANDS_STATE_LEN);
+            assert_eq!(&c[..MOTION_STATE_LEN], &m[..], "period {k}");
+            // Newest first; straight ahead where none was recorded yet.
+            let want: [f32; COMMAND_HISTORY] = core::array::from_fn(|age| {
+                if age < k {
+                    value((k - 1 - age) % 5)
+                } else {
+                    0.0
+                }
+            });
+            assert_eq!(c[IDX_LAST_COMMAND..], want[..], "period {k}");
+            commands.record_command(k % 5);
+            motion.record_command(k % 5);
+        }
+        // A reset, a jump of the pose and a command outside the table all read straight ahead.
+        commands.record_command(4);
+        commands.reset();
+        let s = assemble_state(&ranges, Pose::default(), (3.0, 0.0), &L);
+        assert!(
+            commands.push(&s, Pose::default())[IDX_LAST_COMMAND..]
+                .iter()
+                .all(|&c| c == 0.0)
+        );
+        commands.record_command(0);
+        let far = Pose {
+            x: 1.0,
+            ..Pose::default()
+        };
+        assert!(
+            commands.push(&s, far)[IDX_LAST_COMMAND..]
+                .iter()
+                .all(|&c| c == 0.0)
+        );
+        commands.record_command(7);
+        assert!(
+            commands.push(&s, far)[IDX_LAST_COMMAND..]
+                .iter()
+                .all(|&c| c == 0.0)
+        );
+    }
+
+    #[test]
     fn layouts_are_named_and_sized() {
         for l in StateLayout::ALL {
             assert_eq!(StateLayout::from_name(l.name()), Some(l));
@@ -502,6 +607,7 @@ mod tests {
         }
         assert_eq!(StateLayout::History.state_len(), 36);
         assert_eq!(StateLayout::Motion.state_len(), 52);
+        assert_eq!(StateLayout::MotionCommands.state_len(), 56);
         assert_eq!(StateLayout::from_name("scan"), None);
     }
 

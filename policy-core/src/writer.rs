@@ -83,7 +83,7 @@ impl fmt::Display for WriteError {
             Encode => f.write_str("postcard could not encode the model body"),
             Refused(e) => write!(f, "the written model does not load: {e}"),
             NoStateLayout { inputs } => {
-                write!(f, "no state layout has {inputs} values (28 or 36)")
+                write!(f, "no state layout has {inputs} values (28, 36, 52 or 56)")
             }
         }
     }

@@ -802,7 +802,8 @@ impl StateHistory {
     fn new(layout: &str) -> PyResult<Self> {
         let layout = policy_core::StateLayout::from_name(layout).ok_or_else(|| {
             PyValueError::new_err(format!(
-                "unknown state layout {layout:?} (\"paper\", \"history\" or \"motion\")"
+                "unknown state layout {layout:?} (\"paper\", \"history\", \"motion\" or \
+                 \"motion-commands\")"
             ))
         })?;
         Ok(Self {
@@ -810,12 +811,20 @@ impl StateHistory {
         })
     }
 
-    /// Forgets the previous observations: the next state's motion values are 0.
+    /// Forgets the previous observations: the next state's motion values are 0, its commands
+    /// straight ahead.
     fn reset(&mut self) {
         self.inner.reset();
     }
 
-    /// The state (float32, `(36,)` for `"history"`, `(52,)` for `"motion"`) for observation `obs`
+    /// Records the action sent on the last state (0-4), which `"motion-commands"` states hold;
+    /// call after every action, in order.
+    fn record_command(&mut self, action: usize) {
+        self.inner.record_command(action);
+    }
+
+    /// The state (float32, `(36,)` for `"history"`, `(52,)` for `"motion"`, `(56,)` for
+    /// `"motion-commands"`) for observation `obs`
     /// (float32, `(28,)`)
     /// seen at pose `(x, y, yaw)`; feed every observation, in order.
     fn push<'py>(
@@ -837,7 +846,7 @@ impl StateHistory {
         Ok(PyArray1::from_slice(py, self.inner.push(&state, pose)))
     }
 
-    /// `"paper"`, `"history"` or `"motion"`.
+    /// `"paper"`, `"history"`, `"motion"` or `"motion-commands"`.
     #[getter]
     fn layout(&self) -> &'static str {
         self.inner.layout().name()

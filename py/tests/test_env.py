@@ -181,6 +181,19 @@ def test_info_reports_the_sensed_pose_for_the_state_with_motion() -> None:
         turtlenav.StateHistory("motions")
 
 
+def test_the_state_with_the_last_commands_holds_the_actions_stepped() -> None:
+    env = turtlenav.make("crowd", state="motion-commands")
+    obs, _ = env.reset(seed=3)
+    assert obs.shape == (56,) and env.observation_space.contains(obs)
+    assert np.all(obs[52:] == 0.0)
+    for action in [0, 4, 3]:
+        obs, *_ = env.step(action)
+    assert obs[52:].tolist() == [0.5, 1.0, -1.0, 0.0]  # newest first
+    assert env.observation_space.contains(obs)
+    obs, _ = env.reset(seed=4)
+    assert np.all(obs[52:] == 0.0)
+
+
 def test_render_shows_the_world() -> None:
     env = turtlenav.make("complex", render_mode="rgb_array", render_size=200)
     env.reset(seed=0)

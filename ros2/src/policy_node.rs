@@ -559,6 +559,8 @@ impl<'m> PolicyNode<'m> {
             .model
             .infer(input)
             .expect("the history gives states of the model's layout");
+        // The state with the last commands holds the one sent now (ignored by the others).
+        self.history.record_command(inference.action);
         let robot = &self.settings.robot;
         let (v, w) = robot.twist(robot.command(self.model.action_table(), inference.action));
         Decision {

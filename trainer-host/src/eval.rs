@@ -10,7 +10,8 @@ use std::path::{Path, PathBuf};
 
 use firmware_demo::controller::{Controller, ControllerConfig, RxId};
 use policy_core::{
-    FloatNetwork, HISTORY_STATE_LEN, MOTION_STATE_LEN, Model, Normalisation, StateLayout,
+    FloatNetwork, HISTORY_STATE_LEN, MOTION_COMMANDS_STATE_LEN, MOTION_STATE_LEN, Model,
+    Normalisation, StateLayout,
 };
 use sim_host::mcap_log::{McapLog, McapLogError, Time, Twist};
 use sim_host::robot_frames::period_frames;
@@ -188,6 +189,11 @@ pub enum Policy<'a> {
         Box<FloatNetwork<MOTION_STATE_LEN>>,
         Normalisation<MOTION_STATE_LEN>,
     ),
+    /// The f32 reference on the state with others' motion and the last commands.
+    FloatMotionCommands(
+        Box<FloatNetwork<MOTION_COMMANDS_STATE_LEN>>,
+        Normalisation<MOTION_COMMANDS_STATE_LEN>,
+    ),
 }
 
 impl Policy<'_> {
@@ -201,6 +207,9 @@ impl Policy<'_> {
                 net.infer(norm, state.try_into().map_err(mismatch)?).action
             }
             Policy::FloatMotion(net, norm) => {
+                net.infer(norm, state.try_into().map_err(mismatch)?).action
+            }
+            Policy::FloatMotionCommands(net, norm) => {
                 net.infer(norm, state.try_into().map_err(mismatch)?).action
             }
         })
@@ -272,6 +281,10 @@ fn float_policy(model: &Path, layout: StateLayout) -> Result<Policy<'static>, Ev
         StateLayout::Motion => {
             let (net, norm) = read_float_safetensors(&st).map_err(shown)?;
             Policy::FloatMotion(Box::new(net), norm)
+        }
+        StateLayout::MotionCommands => {
+            let (net, norm) = read_float_safetensors(&st).map_err(shown)?;
+            Policy::FloatMotionCommands(Box::new(net), norm)
         }
     })
 }
@@ -369,7 +382,11 @@ impl Episodes<'_, '_> {
             let command = match bus {
                 // The firmware's controller builds the model's state itself, from the frames.
                 Some(bus) => bus.command(obs, goal_id.get()).map_err(run_err)?,
-                None => Command::Action(policy.act(input.raw(obs)).map_err(run_err)?),
+                None => {
+                    let action = policy.act(input.raw(obs)).map_err(run_err)?;
+                    input.record_command(action);
+                    Command::Action(action)
+                }
             };
             if let Some(r) = recording.as_mut() {
                 r.command(env, command)?;

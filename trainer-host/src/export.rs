@@ -11,7 +11,8 @@ use std::path::{Path, PathBuf};
 
 use policy_core::net::{FloatHead, FloatNetwork, HIDDEN1, HIDDEN2};
 use policy_core::{
-    HISTORY_STATE_LEN, MOTION_STATE_LEN, N_ACTIONS, Normalisation, STATE_LEN, StateLayout,
+    HISTORY_STATE_LEN, MOTION_COMMANDS_STATE_LEN, MOTION_STATE_LEN, N_ACTIONS, Normalisation,
+    STATE_LEN, StateLayout,
 };
 use rand::SeedableRng;
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
@@ -143,6 +144,7 @@ pub fn calibration_states<const N: usize>(
             } else {
                 net.greedy(&input.normalise(&raw))
             };
+            input.record_command(action);
             Ok::<_, Infallible>(Command::Action(action))
         };
         let seed = episode_seed(CALIBRATION_SEED, episode);
@@ -160,6 +162,9 @@ pub fn export(run: &Path, model: &Path, episodes: u32) -> Result<ExportSummary, 
         StateLayout::Paper => export_n::<STATE_LEN>(run, model, episodes, &config, &net),
         StateLayout::History => export_n::<HISTORY_STATE_LEN>(run, model, episodes, &config, &net),
         StateLayout::Motion => export_n::<MOTION_STATE_LEN>(run, model, episodes, &config, &net),
+        StateLayout::MotionCommands => {
+            export_n::<MOTION_COMMANDS_STATE_LEN>(run, model, episodes, &config, &net)
+        }
     }
 }
 

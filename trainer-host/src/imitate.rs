@@ -209,11 +209,13 @@ pub fn imitate(
                 critical.push(doomed != 0);
                 let rescue = options.rescue && doomed & (1 << own) != 0;
                 rescued += usize::from(student_drives && rescue);
-                Ok(Command::Action(if student_drives && !rescue {
+                let sent = if student_drives && !rescue {
                     own
                 } else {
                     label
-                }))
+                };
+                input.record_command(sent);
+                Ok(Command::Action(sent))
             };
             let e = run_episode_seeing_world(env, episode, seed, controller, |_| Ok(()))
                 .map_err(ImitateError::Options)?;

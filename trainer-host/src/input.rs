@@ -9,7 +9,8 @@
 //! within 0.1 m of the next one's start.
 
 use policy_core::{
-    HISTORY_STATE_LEN, MOTION_STATE_LEN, Normalisation, STATE_LEN, StateHistory, StateLayout,
+    HISTORY_STATE_LEN, MOTION_COMMANDS_STATE_LEN, MOTION_STATE_LEN, Normalisation, STATE_LEN,
+    StateHistory, StateLayout,
 };
 use sim_host::Observation;
 
@@ -34,6 +35,10 @@ pub fn default_normalisation(layout: StateLayout) -> (Vec<f32>, Vec<f32>) {
         }
         StateLayout::Motion => {
             let n = Normalisation::<MOTION_STATE_LEN>::default_for_lds01();
+            (n.scale.to_vec(), n.offset.to_vec())
+        }
+        StateLayout::MotionCommands => {
+            let n = Normalisation::<MOTION_COMMANDS_STATE_LEN>::default_for_lds01();
             (n.scale.to_vec(), n.offset.to_vec())
         }
     }
@@ -65,6 +70,12 @@ impl NetInput {
     /// Starts the history over (an episode's reset).
     pub fn reset(&mut self) {
         self.history.reset();
+    }
+
+    /// Records the action sent on the last state, for the layouts that hold the last commands
+    /// (`StateHistory::record_command`); call after every action, in order.
+    pub fn record_command(&mut self, action: usize) {
+        self.history.record_command(action);
     }
 
     /// The raw state of `obs` (the model's input before its normalisation); call once per

@@ -268,6 +268,7 @@ impl Episodes<'_> {
         let (mut loss_sum, mut td_sum, mut n_updates) = (0.0, 0.0, 0u32);
         loop {
             let action = learner.act(&state, epsilon, rng);
+            self.input.record_command(action);
             laps.lap(&mut learner.timing.act_s);
             let step = self.env.step(action);
             laps.lap(&mut learner.timing.env_s);

@@ -800,6 +800,13 @@ fn the_state_with_others_motion_trains_resumes_exports_and_evaluates() {
     a_layout_with_motion_end_to_end(policy_core::StateLayout::Motion);
 }
 
+/// `--state motion-commands` (56 values: others' motion and the last 4 commands), the same way,
+/// and every stored transition's next state holds its action.
+#[test]
+fn the_state_with_the_last_commands_trains_resumes_exports_and_evaluates() {
+    a_layout_with_motion_end_to_end(policy_core::StateLayout::MotionCommands);
+}
+
 fn a_layout_with_motion_end_to_end(layout: policy_core::StateLayout) {
     let h = layout.state_len();
     let name = layout.name();
@@ -865,6 +872,20 @@ fn a_layout_with_motion_end_to_end(layout: policy_core::StateLayout) {
         .filter(|r| r[policy_core::STATE_LEN..h].iter().any(|&c| c != 0.0))
         .count();
     assert!(moved > 0, "no motion value in any stored state");
+    if layout == policy_core::StateLayout::MotionCommands {
+        // Each stored next state holds the transition's action as its newest command, and the
+        // state's commands one period older.
+        use policy_core::state::{COMMAND_HISTORY, IDX_LAST_COMMAND};
+        for r in tensors.replay_rows.chunks_exact(rows.len()) {
+            let (state, next) = (&r[..h], &r[h..2 * h]);
+            let action = r[rows.action()];
+            assert_eq!(next[IDX_LAST_COMMAND], (action - 2.0) / 2.0, "{r:?}");
+            assert_eq!(
+                next[IDX_LAST_COMMAND + 1..h],
+                state[IDX_LAST_COMMAND..IDX_LAST_COMMAND + COMMAND_HISTORY - 1]
+            );
+        }
+    }
 
     let model = whole.join("policy.postcard");
     let stdout = ok(&[

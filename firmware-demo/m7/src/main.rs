@@ -158,6 +158,9 @@ fn check_states(
             history.reset();
         }
         let out = full_inference(model, &mut history, &s.ranges, s.pose, s.goal);
+        // The command sent, for the layout that holds the last commands: the host's, so that one
+        // mismatch does not shift every later state (a few instructions, outside the count).
+        history.record_command(usize::from(s.action));
         n += 1;
         match out {
             Ok(out) if out.action == usize::from(s.action) => {}

@@ -39,15 +39,20 @@ def state_space(sim: Any) -> spaces.Box:
 
 
 # Values each state layout adds after the 28, all clamped to +-0.5 m (policy-core's
-# `StateHistory`: docs/SPEC.md sections 10 and 24).
-MOTION_VALUES = {"paper": 0, "history": 8, "motion": 24}
+# `StateHistory`: docs/SPEC.md sections 10 and 24), and the last commands it holds after them,
+# each in [-1, 1] (section 24).
+MOTION_VALUES = {"paper": 0, "history": 8, "motion": 24, "motion-commands": 24}
+COMMAND_VALUES = {"motion-commands": 4}
 
 
 def layout_space(base: spaces.Box, layout: str) -> spaces.Box:
-    """The Box of a state layout: the 28-value Box, then the layout's motion values."""
-    extra = MOTION_VALUES[layout]
-    low = np.concatenate([base.low, np.full(extra, -0.5, dtype=np.float32)])
-    high = np.concatenate([base.high, np.full(extra, 0.5, dtype=np.float32)])
+    """The Box of a state layout: the 28-value Box, then the layout's motion values and
+    commands."""
+    extra, commands = MOTION_VALUES[layout], COMMAND_VALUES.get(layout, 0)
+    low = np.concatenate([base.low, np.full(extra, -0.5, dtype=np.float32),
+                          np.full(commands, -1.0, dtype=np.float32)])
+    high = np.concatenate([base.high, np.full(extra, 0.5, dtype=np.float32),
+                           np.full(commands, 1.0, dtype=np.float32)])
     return spaces.Box(low=low, high=high, dtype=np.float32)
 
 
@@ -64,8 +69,9 @@ class TurtleNavEnv(gym.Env):
         render_mode: ``None`` or ``"rgb_array"`` (``render()`` returns an ``(H, W, 3)`` uint8 array).
         render_size: side of the rendered picture in pixels (400).
         state: the observation's layout, as a model takes it (``Policy.state_layout``):
-            ``"paper"`` (the 28 values, default), ``"history"`` (36: with the scan's motion) or
-            ``"motion"`` (52: with others' motion), built by policy-core's ``StateHistory`` from
+            ``"paper"`` (the 28 values, default), ``"history"`` (36: with the scan's motion),
+            ``"motion"`` (52: with others' motion) or ``"motion-commands"`` (56: with others'
+            motion and the last 4 actions), built by policy-core's ``StateHistory`` from
             the 28 values and the odometry pose, started over at every reset as the trainer does.
         **env_params: sim-host ``EnvParams`` fields, e.g. ``max_steps=300``,
             ``scan={"noise_sd": 0.0}``, ``goal_reward=1.0`` (defaults: docs/SPEC.md sections 1, 3, 4).
@@ -112,6 +118,8 @@ class TurtleNavEnv(gym.Env):
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self._sim.step(action)
+        if self._history is not None:
+            self._history.record_command(int(action))
         return self._observe(obs, info), reward, terminated, truncated, info
 
     def _observe(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:

@@ -236,6 +236,7 @@ fn label_actions(model: Model<'_>, used: &mut [StateRecord]) -> Result<(), Box<d
             .infer(history.push(&state, s.pose))
             .map_err(|e| format!("model: {e}"))?
             .action as u8;
+        history.record_command(usize::from(s.action));
     }
     Ok(())
 }
