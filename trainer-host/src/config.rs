@@ -186,7 +186,9 @@ pub struct TrainConfig {
     /// 36 values: motion in the state, docs/SPEC.md section 10) or `motion` (those and, per ray,
     /// what it reads against the scan of 4 periods ago carried into the present frame by
     /// odometry: others' motion with the robot's own taken out, 52 values, docs/SPEC.md section
-    /// 24). Default `paper`. Recorded in the model file.
+    /// 24) or `motion-commands` (those and the last 4 actions sent, 56 values, section 24.1: the
+    /// state that is Markov again under command latency). Default `paper`. Recorded in the model
+    /// file.
     #[arg(long = "state", default_value = "paper", value_parser = layout_name::parse)]
     #[serde(with = "layout_name")]
     pub state: policy_core::StateLayout,
@@ -623,8 +625,9 @@ mod tests {
         let e = TrainConfig::from_toml_str("state = \"scans\"\n", "t.toml").unwrap_err();
         assert!(!e.to_string().contains('\n'), "{e}");
         assert!(
-            e.to_string()
-                .contains("unknown state layout `scans` (one of: paper, history, motion)"),
+            e.to_string().contains(
+                "unknown state layout `scans` (one of: paper, history, motion, motion-commands)"
+            ),
             "{e}"
         );
         let c = TrainConfig::from_toml_str("state = \"history\"\n", "t.toml").unwrap();
