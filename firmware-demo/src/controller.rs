@@ -270,8 +270,13 @@ impl<P: Policy> Controller<P> {
         let pose = pose.pose();
         let state = assemble_state(&scan.ranges_m(), pose, goal.xy(), &self.config.lidar);
         let action = self.policy.act(self.history.push(&state, pose));
-        // The state with the last commands holds the one sent now (ignored by the others).
-        self.history.record_command(action);
+        // The state with the last commands holds the one sent now (ignored by the others); no
+        // action (a stop) starts the history over, as every other stop does.
+        if action < policy_core::N_ACTIONS {
+            self.history.record_command(action);
+        } else {
+            self.history.reset();
+        }
         let (wheels, action_code, saturated) = match self.actions.twist(action) {
             Some((v, w)) => {
                 let robot = &self.config.robot;

@@ -346,6 +346,20 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_default_normalisation_keeps_the_commands_as_they_are() {
+        use crate::state::{MOTION_STATE_LEN, STATE_LEN};
+        let n = Normalisation::<MOTION_COMMANDS_STATE_LEN>::default_for_lds01();
+        assert!(
+            n.scale[STATE_LEN..MOTION_STATE_LEN]
+                .iter()
+                .all(|&s| s == 2.0)
+        );
+        assert!(n.scale[IDX_LAST_COMMAND..].iter().all(|&s| s == 1.0));
+        let motion = Normalisation::<MOTION_STATE_LEN>::default_for_lds01();
+        assert_eq!(n.scale[..MOTION_STATE_LEN], motion.scale[..]);
+    }
+
+    #[test]
     fn argmax_takes_first_on_ties_and_ignores_nan() {
         assert_eq!(argmax(&[1.0, 3.0, 3.0, 0.0, 2.0]), 1);
         assert_eq!(argmax(&[0.0; 5]), 0);

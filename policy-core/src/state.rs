@@ -591,11 +591,11 @@ mod tests {
                 .iter()
                 .all(|&c| c == 0.0)
         );
+        commands.record_command(4);
         commands.record_command(7);
-        assert!(
-            commands.push(&s, far)[IDX_LAST_COMMAND..]
-                .iter()
-                .all(|&c| c == 0.0)
+        assert_eq!(
+            commands.push(&s, far)[IDX_LAST_COMMAND..],
+            [0.0, 1.0, 0.0, 0.0]
         );
     }
 

@@ -647,7 +647,7 @@ impl Policy {
     }
 
     /// Greedy actions (int64, `(n,)`) for raw states (float32, `(n, 28)` as the env returns them,
-    /// or `(n, 36)` for a model on the state with motion: see `state_layout`).
+    /// or `(n, 36)`, `(n, 52)`, `(n, 56)` for a model on another layout: see `state_layout`).
     fn act<'py>(
         &self,
         py: Python<'py>,
@@ -703,9 +703,10 @@ impl Policy {
         };
         let state = policy_core::state::assemble_state(&pooled, pose, goal, &limits);
         let layout = model.layout();
-        let input: Vec<f32> = match (layout, history) {
+        let mut history = history;
+        let input: Vec<f32> = match (layout, history.as_mut()) {
             (policy_core::StateLayout::Paper, _) => state.to_vec(),
-            (_, Some(mut h)) if h.inner.layout() == layout => h.inner.push(&state, pose).to_vec(),
+            (_, Some(h)) if h.inner.layout() == layout => h.inner.push(&state, pose).to_vec(),
             (_, Some(h)) => {
                 return Err(PyValueError::new_err(format!(
                     "this model takes the {layout} state; the history builds the {}",
@@ -720,6 +721,10 @@ impl Policy {
             }
         };
         let inference = model.infer(&input).map_err(value_error)?;
+        if let Some(h) = history.as_mut() {
+            // The state with the last commands holds the one sent now (ignored by the others).
+            h.inner.record_command(inference.action);
+        }
         let robot = policy_core::RobotLimits::BURGER;
         let twist = robot.twist(robot.command(model.action_table(), inference.action));
         Ok((
@@ -761,8 +766,8 @@ impl Policy {
         }
     }
 
-    /// The state the model takes: `"paper"` (28 values), `"history"` (36: with motion) or
-    /// `"motion"` (52: with others' motion).
+    /// The state the model takes: `"paper"` (28 values), `"history"` (36: with motion),
+    /// `"motion"` (52: with others' motion) or `"motion-commands"` (56: and the last 4 actions).
     #[getter]
     fn state_layout(&self) -> &'static str {
         self.model().layout().name()
@@ -787,7 +792,8 @@ impl Policy {
 
 /// Builds the state a model on a state with motion takes (policy-core's `StateHistory`, the
 /// code the robot's controller runs) from the env's 28-value observations and the pose in `info`
-/// (`x`, `y`, `yaw`). Call `reset()` at every episode's reset, as `trainer-host` does.
+/// (`x`, `y`, `yaw`). Call `reset()` at every episode's reset, as `trainer-host` does, and for
+/// `"motion-commands"` `record_command(action)` after every action (`Policy.act_scan` does it).
 #[pyclass(module = "turtlenav._turtlenav")]
 struct StateHistory {
     inner: policy_core::StateHistory,

@@ -2,9 +2,10 @@
 //! Schaul et al. 2016, Sec. 3.3, as in OpenAI baselines' `PrioritizedReplayBuffer`).
 //!
 //! Transitions live in one preallocated `capacity x row` array (a ring), one row per transition:
-//! `s (N) | s' (N) | a | r | discount` ([`RowLayout`]; N = 28 or 36, the state layout's), where `discount = gamma * (1 - terminal)` (a collision is
-//! terminal; the 500-step time limit is not, so it bootstraps). Priorities live in a [`SumTree`]
-//! (sum and min over `p^alpha`), so drawing, weighting and updating a batch costs O(B log N).
+//! `s (N) | s' (N) | a | r | discount` ([`RowLayout`]; N = 28, 36, 52 or 56, the state layout's),
+//! where `discount = gamma * (1 - terminal)` (a collision is terminal; the 500-step time limit is
+//! not, so it bootstraps). Priorities live in a [`SumTree`] (sum and min over `p^alpha`), so
+//! drawing, weighting and updating a batch costs O(B log N).
 //!
 //! Why host memory and not a preallocated tensor gathered with `index_select`: libtorch runs on
 //! the CPU here, so a tensor's storage is host memory anyway, and every libtorch call costs

@@ -10,8 +10,8 @@ use policy_core::model::{CRC_LEN, crc32};
 use policy_core::{MAX_STATE_LEN, Model, N_ACTIONS};
 
 /// Decodes `bytes`; a model it accepts must infer an in-range action with finite Q values for a
-/// state of its layout read from `bytes` (28 or 36 little-endian f32, zeros past the end: NaN and
-/// infinities included), and refuse a state of any other length.
+/// state of its layout read from `bytes` (28, 36, 52 or 56 little-endian f32, zeros past the end:
+/// NaN and infinities included), and refuse a state of any other length.
 fn check(bytes: &[u8]) {
     if let Ok(model) = Model::from_bytes(bytes) {
         let mut state = [0.0f32; MAX_STATE_LEN];

@@ -8,7 +8,9 @@
 >>> policy.act(obs[None])                                               # doctest: +SKIP
 
 A model trained with ``--state history`` (``policy.state_layout == "history"``) takes 36 values,
-one with ``--state motion`` 52: ``turtlenav.StateHistory(policy.state_layout)`` builds them from
+one with ``--state motion`` 52, one with ``--state motion-commands`` 56 (after each action,
+``history.record_command(action)``: ``Policy.act_scan`` and ``make(..., state=...)`` do it):
+``turtlenav.StateHistory(policy.state_layout)`` builds them from
 each observation and the pose the robot senses in ``info``
 (``history.push(obs, info["odom_x"], info["odom_y"], info["odom_yaw"])``, ``history.reset()`` at
 each reset; ``info["x"]``, ``["y"]``, ``["yaw"]`` are the true pose, the same unless the
