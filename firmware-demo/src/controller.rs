@@ -270,15 +270,10 @@ impl<P: Policy> Controller<P> {
         let pose = pose.pose();
         let state = assemble_state(&scan.ranges_m(), pose, goal.xy(), &self.config.lidar);
         let action = self.policy.act(self.history.push(&state, pose));
-        // The state with the last commands holds the one sent now (ignored by the others); no
-        // action (a stop) starts the history over, as every other stop does.
-        if action < policy_core::N_ACTIONS {
-            self.history.record_command(action);
-        } else {
-            self.history.reset();
-        }
         let (wheels, action_code, saturated) = match self.actions.twist(action) {
             Some((v, w)) => {
+                // The state with the last commands holds the one sent now (ignored by the others).
+                self.history.record_command(action);
                 let robot = &self.config.robot;
                 let command = robot.wheels(v, w);
                 let half = 0.5 * robot.wheel_separation;
@@ -287,7 +282,11 @@ impl<P: Policy> Controller<P> {
                     .max(((v + w * half) / robot.wheel_radius).abs());
                 (command, action as u8, peak > robot.max_wheel_speed)
             }
-            None => (WheelCommand::STOP, ACTION_NONE, false),
+            None => {
+                // No action, a stop: the history starts over, as after every other stop.
+                self.history.reset();
+                (WheelCommand::STOP, ACTION_NONE, false)
+            }
         };
         self.scans_used = self.scans_used.wrapping_add(1);
         self.mode = Mode::Running;

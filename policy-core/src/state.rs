@@ -219,7 +219,8 @@ impl StateHistory {
 
     /// Records the command sent after the last [`Self::push`] (an index of the 5-action table),
     /// for the next states of [`StateLayout::MotionCommands`]; the other layouts hold no commands.
-    /// An index outside the table (no command sent: a safety stop) records straight ahead.
+    /// An index outside the table records straight ahead; a caller that sends a stop instead (the
+    /// firmware's controller) starts the history over with [`Self::reset`], as after every stop.
     pub fn record_command(&mut self, action: usize) {
         self.commands.copy_within(..COMMAND_HISTORY - 1, 1);
         self.commands[0] = if action < crate::action::N_ACTIONS {
