@@ -181,6 +181,19 @@ pub struct ImitateArgs {
     /// (export's calibration).
     #[arg(long, value_delimiter = ';', value_name = "SCAN;...", value_parser = sim_host::ScanModel::parse_arg)]
     pub scans: Vec<sim_host::ScanModel>,
+    /// A learned policy (an exported model, any state layout) that teaches in the worlds of
+    /// --learned-teacher-worlds in the oracle's place: its greedy action is the right answer and
+    /// round 0's driver there; the oracle still judges the doomed moves. Default: none.
+    #[arg(long, value_name = "MODEL", requires = "learned_teacher_worlds")]
+    pub learned_teacher: Option<PathBuf>,
+    /// The worlds the learned teacher teaches in (comma-separated, each one of --worlds).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "WORLD,...",
+        requires = "learned_teacher"
+    )]
+    pub learned_teacher_worlds: Vec<String>,
     /// TOML file of configuration values (flags given here override it).
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
@@ -451,6 +464,12 @@ fn imitate(args: &ImitateArgs, matches: &clap::ArgMatches) -> anyhow::Result<()>
             berth_around: args.berth_around,
             worlds: args.worlds.clone(),
             scans: args.scans.clone(),
+            learned_teacher: args.learned_teacher.as_ref().map(|model| {
+                trainer_host::imitate::LearnedTeacher {
+                    model: model.clone(),
+                    worlds: args.learned_teacher_worlds.clone(),
+                }
+            }),
             progress: !args.quiet,
         },
     )?;

@@ -21,7 +21,10 @@
 //! the states where one of the oracle's moves is doomed may weigh more
 //! ([`ImitateOptions::critical_weight`]) and the teacher may take over a doomed move
 //! ([`ImitateOptions::rescue`]); the right answers may be narrowed to those the state itself shows
-//! clear ([`ImitateOptions::berth`]).
+//! clear ([`ImitateOptions::berth`]); in some worlds a learned policy may be the teacher instead
+//! of the oracle ([`ImitateOptions::learned_teacher`]): among random walkers a student copies a
+//! teacher whose moves rest on its own state (docs/results/taught/ section 2), and the oracle's
+//! do not.
 
 use std::path::PathBuf;
 
@@ -106,8 +109,22 @@ pub struct ImitateOptions {
     /// `k % (worlds x scans)` of the worlds' and scans' product, world-major); empty: the
     /// config's. A student taught with one sensor's returns alone drives another's worse.
     pub scans: Vec<sim_host::ScanModel>,
+    /// A learned policy that labels the states of some worlds in the oracle's place.
+    pub learned_teacher: Option<LearnedTeacher>,
     /// Print a line per round on stderr.
     pub progress: bool,
+}
+
+/// A learned policy as the teacher of some worlds: an exported int8 model (any state layout: it
+/// builds its own state from the same observations and the commands sent). There its greedy
+/// action is the one right answer and the driver of round 0; the oracle still judges which moves
+/// are doomed (the critical weight, the rescue, whose move is the oracle's).
+#[derive(Clone, Debug)]
+pub struct LearnedTeacher {
+    /// The model file (`trainer-host export`'s postcard).
+    pub model: PathBuf,
+    /// The worlds it teaches in, each one of [`ImitateOptions::worlds`].
+    pub worlds: Vec<String>,
 }
 
 /// The scan points a teacher's berth ([`ImitateOptions::berth`]) is kept from.
@@ -171,6 +188,15 @@ pub fn imitate(
         .iter()
         .map(|env| Scripted::new(options.teacher, env.params()))
         .collect();
+    let learned_bytes = match &options.learned_teacher {
+        Some(learned) => Some(read_learned_teacher(learned)?),
+        None => None,
+    };
+    let learned_model = learned_bytes
+        .as_deref()
+        .map(|bytes| policy_core::Model::from_bytes(bytes).expect("checked when read"));
+    let learned_here = learned_worlds(options, envs.len());
+    let mut learned_input = learned_model.as_ref().map(|m| NetInput::new(m.layout()));
     let mut input = NetInput::new(config.state);
     let n = config.state.state_len();
     let (mut states, mut labels) = (Vec::<f32>::new(), Vec::<u8>::new());
@@ -186,6 +212,13 @@ pub fn imitate(
             input.reset();
             let world = episode as usize % envs.len();
             let (env, teacher) = (&mut envs[world], &mut teachers[world]);
+            let mut learned = match (&learned_model, &mut learned_input) {
+                (Some(model), Some(input)) if learned_here[world] => {
+                    input.reset();
+                    Some((model, input))
+                }
+                _ => None,
+            };
             let mut started = false;
             let controller = |env: &sim_host::Env, obs: &sim_host::Observation| {
                 if !started {
@@ -193,13 +226,22 @@ pub fn imitate(
                     started = true;
                 }
                 let x = input.next(obs);
-                let label = match teacher.command(env, obs) {
+                let oracle = match teacher.command(env, obs) {
                     Command::Action(a) => a,
                     Command::Wheels(_) => {
                         return Err("the teacher must answer with actions".to_string());
                     }
                 };
-                let good = right_answers(teacher, label, env, obs, options);
+                let (label, good) = match &mut learned {
+                    Some((model, input)) => {
+                        let action = model
+                            .infer(input.raw(obs))
+                            .map_err(|e| format!("the learned teacher: {e}"))?
+                            .action;
+                        (action, 1u8 << action)
+                    }
+                    None => (oracle, right_answers(teacher, oracle, env, obs, options)),
+                };
                 let own = learner.online.greedy(&x);
                 agree += usize::from(good & (1 << own) != 0);
                 seen += 1;
@@ -209,12 +251,15 @@ pub fn imitate(
                 critical.push(doomed != 0);
                 let rescue = options.rescue && doomed & (1 << own) != 0;
                 rescued += usize::from(student_drives && rescue);
-                let sent = if student_drives && !rescue {
-                    own
-                } else {
-                    label
+                let sent = match (student_drives, rescue) {
+                    (true, false) => own,
+                    (true, true) => oracle,
+                    (false, _) => label,
                 };
                 input.record_command(sent);
+                if let Some((_, input)) = &mut learned {
+                    input.record_command(sent);
+                }
                 Ok(Command::Action(sent))
             };
             let e = run_episode_seeing_world(env, episode, seed, controller, |_| Ok(()))
@@ -322,7 +367,38 @@ fn training_worlds(
     Ok(envs)
 }
 
-/// Refuses no rounds, no episodes, no epochs and a margin that is not positive.
+/// The learned teacher's model file, checked to be a model.
+fn read_learned_teacher(learned: &LearnedTeacher) -> Result<Vec<u8>, ImitateError> {
+    let shown = |reason: String| {
+        ImitateError::Options(format!(
+            "--learned-teacher {}: {reason}",
+            learned.model.display()
+        ))
+    };
+    let bytes = std::fs::read(&learned.model).map_err(|e| shown(e.to_string()))?;
+    policy_core::Model::from_bytes(&bytes).map_err(|e| shown(e.to_string()))?;
+    Ok(bytes)
+}
+
+/// For each training environment (world-major, as [`training_worlds`] makes them), whether the
+/// learned teacher teaches there.
+fn learned_worlds(options: &ImitateOptions, envs: usize) -> Vec<bool> {
+    let Some(learned) = &options.learned_teacher else {
+        return vec![false; envs];
+    };
+    let scans = options.scans.len().max(1);
+    (0..envs)
+        .map(|i| {
+            options
+                .worlds
+                .get(i / scans)
+                .is_some_and(|world| learned.worlds.contains(world))
+        })
+        .collect()
+}
+
+/// Refuses no rounds, no episodes, no epochs, a margin that is not positive and a learned
+/// teacher without worlds or in a world not taught.
 fn check_options(options: &ImitateOptions) -> Result<(), ImitateError> {
     if options.rounds == 0
         || options.round_episodes == 0
@@ -332,6 +408,24 @@ fn check_options(options: &ImitateOptions) -> Result<(), ImitateError> {
         return Err(ImitateError::Options(
             "--rounds, --round-episodes, --epochs and --critical-weight must be at least 1".into(),
         ));
+    }
+    if let Some(learned) = &options.learned_teacher {
+        if let Some(stray) = learned
+            .worlds
+            .iter()
+            .find(|world| !options.worlds.contains(world))
+        {
+            return Err(ImitateError::Options(format!(
+                "--learned-teacher-worlds: {stray} is not one of --worlds ({})",
+                options.worlds.join(",")
+            )));
+        }
+        if learned.worlds.is_empty() {
+            return Err(ImitateError::Options(
+                "--learned-teacher needs --learned-teacher-worlds (the worlds it teaches in)"
+                    .into(),
+            ));
+        }
     }
     if !(options.margin.is_finite() && options.margin > 0.0) {
         return Err(ImitateError::Options(format!(

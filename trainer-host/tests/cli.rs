@@ -1115,6 +1115,84 @@ fn imitation_takes_its_episodes_in_several_worlds() {
     assert!(!missing.exists());
 }
 
+/// `imitate --learned-teacher`: in its worlds a committed model is the teacher, so every state
+/// gathered there is labelled with that model's greedy int8 action on it, alone (the oracle's
+/// labels are its as-good moves, often several); a world not taught and a file that is no model
+/// are refused by name before anything is written.
+#[test]
+fn a_learned_teacher_labels_its_worlds_with_its_own_greedy_actions() {
+    let dir = scratch("imitate-learned");
+    let run = dir.join("taught");
+    let run_s = run.display().to_string();
+    let teacher = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/per-d2mqn-static.postcard");
+    let teacher_s = teacher.display().to_string();
+    let taught = |worlds: &str, out: &str| {
+        vec![
+            "imitate".to_string(),
+            "--scenario".into(),
+            "static".into(),
+            "--worlds".into(),
+            "static".into(),
+            "--learned-teacher".into(),
+            teacher_s.clone(),
+            "--learned-teacher-worlds".into(),
+            worlds.into(),
+            "--rescue".into(),
+            "--rounds".into(),
+            "2".into(),
+            "--round-episodes".into(),
+            "2".into(),
+            "--epochs".into(),
+            "1".into(),
+            "--max-steps".into(),
+            "60".into(),
+            "-q".into(),
+            "--out".into(),
+            out.into(),
+        ]
+    };
+    let args = taught("static", &run_s);
+    ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let good = std::fs::read(run.join("demonstrations.good")).unwrap();
+    let states = std::fs::read(run.join("demonstrations.f32")).unwrap();
+    let states: Vec<f32> = states
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+        .collect();
+    assert_eq!(states.len(), good.len() * policy_core::STATE_LEN);
+    let bytes = std::fs::read(&teacher).unwrap();
+    let model = Model::from_bytes(&bytes).unwrap();
+    let norm = Normalisation::<{ policy_core::STATE_LEN }>::default_for_lds01();
+    for (x, &label) in states.chunks_exact(policy_core::STATE_LEN).zip(&good) {
+        // The stored state is the student's normalised input; the teacher reads the raw one.
+        let raw: Vec<f32> = x
+            .iter()
+            .zip(norm.scale.iter().zip(&norm.offset))
+            .map(|(v, (s, o))| (v - o) / s)
+            .collect();
+        let action = model.infer(&raw).unwrap().action;
+        assert_eq!(
+            label,
+            1 << action,
+            "a label that is not the teacher's action"
+        );
+    }
+    let stray = dir.join("stray");
+    let args = taught("crowd", &stray.display().to_string());
+    let e = fails(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(e.contains("crowd is not one of --worlds"), "{e}");
+    assert!(!stray.exists());
+    let broken = dir.join("broken.postcard");
+    std::fs::write(&broken, b"not a model").unwrap();
+    let mut args = taught("static", &stray.display().to_string());
+    args[6] = broken.display().to_string();
+    let e = fails(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(
+        e.contains("--learned-teacher") && e.contains("broken.postcard"),
+        "{e}"
+    );
+    assert!(!stray.exists());
+}
 /// Every command that takes a scenario names every builtin in its help (built from
 /// `sim_host::scenario::BUILTIN`).
 #[test]
