@@ -194,6 +194,10 @@ pub struct ImitateArgs {
         requires = "learned_teacher"
     )]
     pub learned_teacher_worlds: Vec<String>,
+    /// The learned teacher's right answers: every action whose Q is within this share of the
+    /// best's (of max(|Q_best|, 1)). Default 0 (its greedy action alone).
+    #[arg(long, default_value_t = 0.0, requires = "learned_teacher")]
+    pub learned_teacher_gap: f32,
     /// TOML file of configuration values (flags given here override it).
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
@@ -468,6 +472,7 @@ fn imitate(args: &ImitateArgs, matches: &clap::ArgMatches) -> anyhow::Result<()>
                 trainer_host::imitate::LearnedTeacher {
                     model: model.clone(),
                     worlds: args.learned_teacher_worlds.clone(),
+                    gap: args.learned_teacher_gap,
                 }
             }),
             progress: !args.quiet,

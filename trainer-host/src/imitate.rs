@@ -125,6 +125,27 @@ pub struct LearnedTeacher {
     pub model: PathBuf,
     /// The worlds it teaches in, each one of [`ImitateOptions::worlds`].
     pub worlds: Vec<String>,
+    /// Right answers are the actions whose Q is within this share of the best one's (of
+    /// `max(|Q_best|, 1)`, the clear-preference rule of the int8 agreement target, docs/SPEC.md
+    /// section 20); 0: the greedy action alone. Where the teacher hardly prefers one move, the
+    /// label of one would be noise (as for the oracle's as-good moves).
+    pub gap: f32,
+}
+
+impl ImitateOptions {
+    fn learned_gap(&self) -> f32 {
+        self.learned_teacher.as_ref().map_or(0.0, |l| l.gap)
+    }
+}
+
+/// The actions whose Q is within `gap x max(|Q_best|, 1)` of the best (the best always).
+fn near_best(q: &[f32; policy_core::N_ACTIONS], gap: f32) -> u8 {
+    let best = q.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let within = gap * best.abs().max(1.0);
+    q.iter()
+        .enumerate()
+        .filter(|&(_, &v)| best - v <= within)
+        .fold(0u8, |bits, (a, _)| bits | 1 << a)
 }
 
 /// The scan points a teacher's berth ([`ImitateOptions::berth`]) is kept from.
@@ -234,11 +255,13 @@ pub fn imitate(
                 };
                 let (label, good) = match &mut learned {
                     Some((model, input)) => {
-                        let action = model
+                        let inference = model
                             .infer(input.raw(obs))
-                            .map_err(|e| format!("the learned teacher: {e}"))?
-                            .action;
-                        (action, 1u8 << action)
+                            .map_err(|e| format!("the learned teacher: {e}"))?;
+                        (
+                            inference.action,
+                            near_best(&inference.q, options.learned_gap()),
+                        )
                     }
                     None => (oracle, right_answers(teacher, oracle, env, obs, options)),
                 };
@@ -420,6 +443,12 @@ fn check_options(options: &ImitateOptions) -> Result<(), ImitateError> {
                 options.worlds.join(",")
             )));
         }
+        if !(learned.gap.is_finite() && learned.gap >= 0.0) {
+            return Err(ImitateError::Options(format!(
+                "--learned-teacher-gap must be >= 0, got {}",
+                learned.gap
+            )));
+        }
         if learned.worlds.is_empty() {
             return Err(ImitateError::Options(
                 "--learned-teacher needs --learned-teacher-worlds (the worlds it teaches in)"
@@ -523,4 +552,24 @@ fn write_run(
     };
     run.save_checkpoint(&state, &tensors, &rows, &[])?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::near_best;
+
+    #[test]
+    fn the_learned_teachers_right_answers_are_the_moves_near_its_best() {
+        let q = [100.0, 99.5, 90.0, 98.9, -5.0];
+        assert_eq!(near_best(&q, 0.0), 0b00001);
+        // 1% of |Q_best| = 1: the moves within 1 of 100.
+        assert_eq!(near_best(&q, 0.01), 0b00011);
+        assert_eq!(near_best(&q, 0.02), 0b01011);
+        // Below 1 in size the share is of 1; a negative best is measured by its size.
+        assert_eq!(near_best(&[0.2, 0.195, 0.1, 0.0, 0.191], 0.01), 0b10011);
+        assert_eq!(
+            near_best(&[-50.0, -50.4, -51.0, -60.0, -50.6], 0.01),
+            0b00011
+        );
+    }
 }
