@@ -3,8 +3,9 @@
 # int8 runtime, 100 episodes of evaluation seed 1000 (episodes that no model was selected on: the
 # ablation chose them on evaluation seeds 1-3, the generalist's seed was chosen on seed 2000).
 # The specialists (per-d2mqn-*) in the five worlds (the paper's three, dynamic-robotis and crowd)
-# with the paper's sensor; the generalist (turtlenav-general, PER-D2MQN) and the student taught
-# by the oracle (turtlenav-taught) in every builtin with the paper's sensor and the LDS-01 and
+# with the paper's sensor; the generalist (turtlenav-general, PER-D2MQN) and the students taught
+# by the oracle and the generalist (turtlenav-taught) and by the oracle alone
+# (turtlenav-taught-oracle) in every builtin with the paper's sensor and the LDS-01 and
 # LDS-02 presets. One Markdown row per model, scenario and sensor, read
 # from eval's JSON report (schema: trainer_host::eval::EvalReport); EVAL_JSONL=FILE keeps the
 # reports themselves.
@@ -23,7 +24,8 @@ eval_one() {
       eval_one "$model" "$scenario" paper
     done
   done
-  for model in models/turtlenav-general.postcard models/turtlenav-taught.postcard; do
+  for model in models/turtlenav-general.postcard models/turtlenav-taught.postcard \
+    models/turtlenav-taught-oracle.postcard; do
     [[ -f $model ]] || continue
     for scan in paper lds01 lds02; do
       for scenario in static dynamic complex dynamic-robotis crowd people people-invisible drawn general; do

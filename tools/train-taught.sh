@@ -10,12 +10,14 @@
 #     seed's choice: the largest sum over those worlds of collision-free share x goals/episode;
 #   - the table's episodes: eval seed 1000, 100 per world, paper sensor and LDS-02 preset, for the
 #     recipe's seed mean and spread.
-# The chosen seed's model, safetensors and config go to models/turtlenav-taught.*; the figures to
+# The chosen seed's model, safetensors and config go to models/turtlenav-taught-oracle.* (the
+# oracle-taught recipe's model; models/turtlenav-taught.* is docs/results/taught/learned/run.sh's,
+# this script with a learned teacher among random walkers); the figures to
 # $OUT/selection.csv, $OUT/seeds.csv and $OUT/spread.csv (tools/py/seed-choice.py).
 # Resumable by seed: a seed whose run holds its checkpoint is not taught again; a run killed before
 # its end (imitate writes its folder when it ends) is taught again from the start.
 # TEACHING (default `--rescue`) holds the teaching flags beyond the fixed ones, and MODEL (default
-# turtlenav-taught; empty: none) the models/ name the chosen seed is copied to, so that a variant of
+# turtlenav-taught-oracle; empty: none) the models/ name the chosen seed is copied to, so that a variant of
 # the recipe (docs/results/taught/near/run.sh) runs through the same seeds, evaluations and choice.
 # EXTRA_WORLDS (default none; e.g. `open`) are taught after the target worlds and evaluated on the
 # table's episodes, not on the selection's (docs/results/taught/open/run.sh).
@@ -28,7 +30,7 @@ log_tag=train-taught
 
 out=${OUT:-runs/taught}
 read -r -a teaching <<<"${TEACHING---rescue}"
-model=${MODEL-turtlenav-taught}
+model=${MODEL-turtlenav-taught-oracle}
 read -r -a seeds <<<"${SEEDS:-1 2 3 4 5}"
 jobs=${JOBS:-2}
 read -r -a extra_worlds <<<"${EXTRA_WORLDS:-}"
@@ -71,7 +73,8 @@ evaluate() { # seed eval_seed episodes worlds(comma-separated) scan... -> JSON l
   done
 }
 selected=$(IFS=,; echo "${targets[*]}")
-tabled=$(IFS=,; echo "${taught_worlds[*]}")
+# A world taught twice (more of its episodes) is tabled once.
+tabled=$(printf '%s\n' "${taught_worlds[@]}" | awk '!seen[$0]++' | paste -sd,)
 for seed in "${seeds[@]}"; do evaluate "$seed" 2000 50 "$selected" lds02; done >"$out/selection.jsonl"
 for seed in "${seeds[@]}"; do evaluate "$seed" 1000 100 "$tabled" paper lds02; done >"$out/table.jsonl"
 

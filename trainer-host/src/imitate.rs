@@ -138,6 +138,45 @@ impl ImitateOptions {
     }
 }
 
+/// The learned teacher at work: its model, the state it builds for it, and where it teaches.
+struct LearnedLabeller<'a> {
+    model: policy_core::Model<'a>,
+    input: NetInput,
+    /// For each training environment, whether it teaches there.
+    here: Vec<bool>,
+    gap: f32,
+}
+
+impl<'a> LearnedLabeller<'a> {
+    /// `bytes` checked by [`read_learned_teacher`].
+    fn new(bytes: &'a [u8], options: &ImitateOptions, envs: usize) -> Self {
+        let model = policy_core::Model::from_bytes(bytes).expect("checked when read");
+        Self {
+            input: NetInput::new(model.layout()),
+            model,
+            here: learned_worlds(options, envs),
+            gap: options.learned_gap(),
+        }
+    }
+
+    /// Itself with its state started over where it teaches in environment `world`'s episode.
+    fn start(&mut self, world: usize) -> Option<&mut Self> {
+        self.here[world].then(|| {
+            self.input.reset();
+            self
+        })
+    }
+
+    /// Its greedy action on `obs` and the right answers (the moves near its best).
+    fn label(&mut self, obs: &sim_host::Observation) -> Result<(usize, u8), String> {
+        let inference = self
+            .model
+            .infer(self.input.raw(obs))
+            .map_err(|e| format!("the learned teacher: {e}"))?;
+        Ok((inference.action, near_best(&inference.q, self.gap)))
+    }
+}
+
 /// The actions whose Q is within `gap x max(|Q_best|, 1)` of the best (the best always).
 fn near_best(q: &[f32; policy_core::N_ACTIONS], gap: f32) -> u8 {
     let best = q.iter().copied().fold(f32::NEG_INFINITY, f32::max);
@@ -193,6 +232,41 @@ pub struct RoundRecord {
     pub loss: f64,
 }
 
+/// A round's counts of the periods gathered.
+#[derive(Default)]
+struct Tally {
+    /// Where the student's greedy action was a right answer.
+    agree: usize,
+    /// All of them.
+    seen: usize,
+    /// Where the teacher's move replaced the student's doomed one.
+    rescued: usize,
+}
+
+impl RoundRecord {
+    fn of(
+        round: u32,
+        options: &ImitateOptions,
+        states: usize,
+        tally: Tally,
+        stats: &RolloutStats,
+        loss: f64,
+    ) -> Self {
+        let share = |count: usize| count as f64 / tally.seen.max(1) as f64;
+        Self {
+            round,
+            driver: if round > 0 { "student" } else { "teacher" }.into(),
+            episodes: options.round_episodes,
+            states,
+            agreement: share(tally.agree),
+            rescued: share(tally.rescued),
+            success_rate: stats.success_rate(),
+            goals_per_episode: stats.goals_per_episode(),
+            loss,
+        }
+    }
+}
+
 /// Teaches a network for `config` (its scenario, sensor, state layout, seed, batch size and
 /// Adam) and writes the run folder (module docs). Returns the rounds.
 pub fn imitate(
@@ -209,15 +283,12 @@ pub fn imitate(
         .iter()
         .map(|env| Scripted::new(options.teacher, env.params()))
         .collect();
-    let learned_bytes = match &options.learned_teacher {
-        Some(learned) => Some(read_learned_teacher(learned)?),
-        None => None,
-    };
-    let learned_model = learned_bytes
+    let learned_bytes = (options.learned_teacher.as_ref())
+        .map(read_learned_teacher)
+        .transpose()?;
+    let mut learned = learned_bytes
         .as_deref()
-        .map(|bytes| policy_core::Model::from_bytes(bytes).expect("checked when read"));
-    let learned_here = learned_worlds(options, envs.len());
-    let mut learned_input = learned_model.as_ref().map(|m| NetInput::new(m.layout()));
+        .map(|bytes| LearnedLabeller::new(bytes, options, envs.len()));
     let mut input = NetInput::new(config.state);
     let n = config.state.state_len();
     let (mut states, mut labels) = (Vec::<f32>::new(), Vec::<u8>::new());
@@ -225,7 +296,7 @@ pub fn imitate(
     let mut records = Vec::new();
     for round in 0..options.rounds {
         let student_drives = round > 0;
-        let (mut agree, mut seen, mut rescued) = (0usize, 0usize, 0usize);
+        let mut tally = Tally::default();
         let mut stats = RolloutStats::default();
         for k in 0..options.round_episodes {
             let episode = round * options.round_episodes + k;
@@ -233,13 +304,7 @@ pub fn imitate(
             input.reset();
             let world = episode as usize % envs.len();
             let (env, teacher) = (&mut envs[world], &mut teachers[world]);
-            let mut learned = match (&learned_model, &mut learned_input) {
-                (Some(model), Some(input)) if learned_here[world] => {
-                    input.reset();
-                    Some((model, input))
-                }
-                _ => None,
-            };
+            let mut learned = learned.as_mut().and_then(|l| l.start(world));
             let mut started = false;
             let controller = |env: &sim_host::Env, obs: &sim_host::Observation| {
                 if !started {
@@ -247,41 +312,30 @@ pub fn imitate(
                     started = true;
                 }
                 let x = input.next(obs);
-                let oracle = match teacher.command(env, obs) {
-                    Command::Action(a) => a,
-                    Command::Wheels(_) => {
-                        return Err("the teacher must answer with actions".to_string());
-                    }
+                let Command::Action(oracle) = teacher.command(env, obs) else {
+                    return Err("the teacher must answer with actions".to_string());
                 };
-                let (label, good) = match &mut learned {
-                    Some((model, input)) => {
-                        let inference = model
-                            .infer(input.raw(obs))
-                            .map_err(|e| format!("the learned teacher: {e}"))?;
-                        (
-                            inference.action,
-                            near_best(&inference.q, options.learned_gap()),
-                        )
-                    }
+                let (label, good) = match learned.as_deref_mut() {
+                    Some(learned) => learned.label(obs)?,
                     None => (oracle, right_answers(teacher, oracle, env, obs, options)),
                 };
                 let own = learner.online.greedy(&x);
-                agree += usize::from(good & (1 << own) != 0);
-                seen += 1;
+                tally.agree += usize::from(good & (1 << own) != 0);
+                tally.seen += 1;
                 let doomed = teacher.doomed_actions().unwrap_or(0);
                 states.extend_from_slice(&x);
                 labels.push(good);
                 critical.push(doomed != 0);
                 let rescue = options.rescue && doomed & (1 << own) != 0;
-                rescued += usize::from(student_drives && rescue);
+                tally.rescued += usize::from(student_drives && rescue);
                 let sent = match (student_drives, rescue) {
                     (true, false) => own,
                     (true, true) => oracle,
                     (false, _) => label,
                 };
                 input.record_command(sent);
-                if let Some((_, input)) = &mut learned {
-                    input.record_command(sent);
+                if let Some(learned) = learned.as_deref_mut() {
+                    learned.input.record_command(sent);
                 }
                 Ok(Command::Action(sent))
             };
@@ -297,17 +351,7 @@ pub fn imitate(
             options,
             &mut rng,
         );
-        let record = RoundRecord {
-            round,
-            driver: if student_drives { "student" } else { "teacher" }.into(),
-            episodes: options.round_episodes,
-            states: labels.len(),
-            agreement: agree as f64 / seen.max(1) as f64,
-            rescued: rescued as f64 / seen.max(1) as f64,
-            success_rate: stats.success_rate(),
-            goals_per_episode: stats.goals_per_episode(),
-            loss,
-        };
+        let record = RoundRecord::of(round, options, labels.len(), tally, &stats, loss);
         if options.progress {
             print_round(&record);
         }

@@ -25,6 +25,7 @@ ROOT = HERE.parents[2]
 MODELS = {
     "turtlenav-general": ROOT / "models/turtlenav-general.postcard",
     "turtlenav-taught": ROOT / "models/turtlenav-taught.postcard",
+    "turtlenav-taught-oracle": ROOT / "models/turtlenav-taught-oracle.postcard",
     "per-d2mqn-static": ROOT / "models/per-d2mqn-static.postcard",
 }
 WORLDS = ["static", "crowd"]
