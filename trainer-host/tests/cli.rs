@@ -1117,8 +1117,8 @@ fn imitation_takes_its_episodes_in_several_worlds() {
 
 /// `imitate --learned-teacher`: in its worlds a committed model is the teacher, so every state
 /// gathered there is labelled with that model's greedy int8 action on it, alone (the oracle's
-/// labels are its as-good moves, often several); a world not taught and a file that is no model
-/// are refused by name before anything is written.
+/// labels are its as-good moves, often several); a world not taught, a negative gap and a file
+/// that is no model are refused by name before anything is written.
 #[test]
 fn a_learned_teacher_labels_its_worlds_with_its_own_greedy_actions() {
     let dir = scratch("imitate-learned");
@@ -1181,6 +1181,11 @@ fn a_learned_teacher_labels_its_worlds_with_its_own_greedy_actions() {
     let args = taught("crowd", &stray.display().to_string());
     let e = fails(&args.iter().map(String::as_str).collect::<Vec<_>>());
     assert!(e.contains("crowd is not one of --worlds"), "{e}");
+    assert!(!stray.exists());
+    let mut args = taught("static", &stray.display().to_string());
+    args.push("--learned-teacher-gap=-0.5".into());
+    let e = fails(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(e.contains("--learned-teacher-gap must be >= 0"), "{e}");
     assert!(!stray.exists());
     let broken = dir.join("broken.postcard");
     std::fs::write(&broken, b"not a model").unwrap();
