@@ -132,12 +132,6 @@ pub struct LearnedTeacher {
     pub gap: f32,
 }
 
-impl ImitateOptions {
-    fn learned_gap(&self) -> f32 {
-        self.learned_teacher.as_ref().map_or(0.0, |l| l.gap)
-    }
-}
-
 /// The learned teacher at work: its model, the state it builds for it, and where it teaches.
 struct LearnedLabeller<'a> {
     model: policy_core::Model<'a>,
@@ -148,15 +142,22 @@ struct LearnedLabeller<'a> {
 }
 
 impl<'a> LearnedLabeller<'a> {
-    /// `bytes` checked by [`read_learned_teacher`].
-    fn new(bytes: &'a [u8], options: &ImitateOptions, envs: usize) -> Self {
-        let model = policy_core::Model::from_bytes(bytes).expect("checked when read");
-        Self {
+    /// The teacher of `learned` from its model file's `bytes`, for the `envs` training
+    /// environments of `options`; a file that is no model is refused by name.
+    fn new(
+        bytes: &'a [u8],
+        learned: &LearnedTeacher,
+        options: &ImitateOptions,
+        envs: usize,
+    ) -> Result<Self, ImitateError> {
+        let model = policy_core::Model::from_bytes(bytes)
+            .map_err(|e| learned_teacher_error(learned, &e.to_string()))?;
+        Ok(Self {
             input: NetInput::new(model.layout()),
             model,
-            here: learned_worlds(options, envs),
-            gap: options.learned_gap(),
-        }
+            here: learned_worlds(learned, options, envs),
+            gap: learned.gap,
+        })
     }
 
     /// Itself with its state started over where it teaches in environment `world`'s episode.
@@ -283,12 +284,10 @@ pub fn imitate(
         .iter()
         .map(|env| Scripted::new(options.teacher, env.params()))
         .collect();
-    let learned_bytes = (options.learned_teacher.as_ref())
-        .map(read_learned_teacher)
+    let learned_bytes = read_learned_teacher(options)?;
+    let mut labeller = (learned_bytes.as_ref())
+        .map(|(learned, bytes)| LearnedLabeller::new(bytes, learned, options, envs.len()))
         .transpose()?;
-    let mut learned = learned_bytes
-        .as_deref()
-        .map(|bytes| LearnedLabeller::new(bytes, options, envs.len()));
     let mut input = NetInput::new(config.state);
     let n = config.state.state_len();
     let (mut states, mut labels) = (Vec::<f32>::new(), Vec::<u8>::new());
@@ -304,7 +303,7 @@ pub fn imitate(
             input.reset();
             let world = episode as usize % envs.len();
             let (env, teacher) = (&mut envs[world], &mut teachers[world]);
-            let mut learned = learned.as_mut().and_then(|l| l.start(world));
+            let mut learned = labeller.as_mut().and_then(|l| l.start(world));
             let mut started = false;
             let controller = |env: &sim_host::Env, obs: &sim_host::Observation| {
                 if !started {
@@ -434,25 +433,29 @@ fn training_worlds(
     Ok(envs)
 }
 
-/// The learned teacher's model file, checked to be a model.
-fn read_learned_teacher(learned: &LearnedTeacher) -> Result<Vec<u8>, ImitateError> {
-    let shown = |reason: String| {
-        ImitateError::Options(format!(
-            "--learned-teacher {}: {reason}",
-            learned.model.display()
-        ))
+/// The learned teacher, if any, with its model file's bytes.
+fn read_learned_teacher(
+    options: &ImitateOptions,
+) -> Result<Option<(&LearnedTeacher, Vec<u8>)>, ImitateError> {
+    let Some(learned) = &options.learned_teacher else {
+        return Ok(None);
     };
-    let bytes = std::fs::read(&learned.model).map_err(|e| shown(e.to_string()))?;
-    policy_core::Model::from_bytes(&bytes).map_err(|e| shown(e.to_string()))?;
-    Ok(bytes)
+    let bytes = std::fs::read(&learned.model)
+        .map_err(|e| learned_teacher_error(learned, &e.to_string()))?;
+    Ok(Some((learned, bytes)))
+}
+
+/// What is wrong with the learned teacher's model file, named.
+fn learned_teacher_error(learned: &LearnedTeacher, reason: &str) -> ImitateError {
+    ImitateError::Options(format!(
+        "--learned-teacher {}: {reason}",
+        learned.model.display()
+    ))
 }
 
 /// For each training environment (world-major, as [`training_worlds`] makes them), whether the
 /// learned teacher teaches there.
-fn learned_worlds(options: &ImitateOptions, envs: usize) -> Vec<bool> {
-    let Some(learned) = &options.learned_teacher else {
-        return vec![false; envs];
-    };
+fn learned_worlds(learned: &LearnedTeacher, options: &ImitateOptions, envs: usize) -> Vec<bool> {
     let scans = options.scans.len().max(1);
     (0..envs)
         .map(|i| {
